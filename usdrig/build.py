@@ -1,0 +1,89 @@
+"""`usdrig build`: a widget stage -> layered rig output (root layer + skeleton layer).
+
+Output layers, strongest first: the root layer (stage metadata, defaultPrim, the
+character's SkelRoot with its extent, provenance) sublayering '<stem>.skeleton.usda'
+(the Skeleton and the body part groups). All files are written atomically together.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+
+from . import __version__, schema, widgets
+from .errors import UsdrigError
+from .layers import AtomicWriter, apply_conventions
+from .skeleton import JointPlan, author_skeleton, plan_joints, skeleton_path
+
+RIG_GROUP = "Rig"
+
+
+@dataclass
+class BuildResult:
+    files: list[Path]
+    plan: JointPlan
+    character: str
+
+
+def character_name(plan_name: str) -> str:
+    return plan_name.capitalize()
+
+
+def sublayer_path(out: Path, name: str) -> Path:
+    return out.with_name(f"{out.stem}.{name}{out.suffix}")
+
+
+def _new_layer(name: str) -> tuple[Sdf.Layer, Usd.Stage]:
+    layer = Sdf.Layer.CreateAnonymous(name)
+    return layer, Usd.Stage.Open(layer)
+
+
+def _author_parts(stage: Usd.Stage, plan: JointPlan, character: str) -> None:
+    group = UsdGeom.Xform.Define(stage, f"/{character}/{RIG_GROUP}")
+    for instance in sorted(plan.parts):
+        part_type, side = plan.parts[instance]
+        prim = UsdGeom.Xform.Define(stage, group.GetPath().AppendChild(instance)).GetPrim()
+        prim.AddAppliedSchema(schema.PART_API)
+        prim.CreateAttribute(schema.PART_TYPE, Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(part_type)
+        prim.CreateAttribute(schema.PART_SIDE, Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(side)
+        tokens = [j.token for j in plan.joints if j.part == instance]
+        prim.CreateAttribute(schema.PART_JOINTS, Sdf.ValueTypeNames.TokenArray,
+                             variability=Sdf.VariabilityUniform).Set(Vt.TokenArray(tokens))
+        prim.CreateRelationship(schema.PART_SKELETON, custom=False).SetTargets([skeleton_path(character)])
+
+
+def build(widget_file: str | os.PathLike, out: str | os.PathLike, keep_asymmetry: bool = False) -> BuildResult:
+    """Build the rig layers from a widget layer; nothing is written unless everything succeeds."""
+    out = Path(out)
+    if out.suffix.lower() not in (".usda", ".usdc", ".usd"):
+        raise UsdrigError(f"{out}: output must be a .usda, .usdc or .usd file")
+    ws = widgets.read(widget_file)
+    joints = plan_joints(ws, keep_asymmetry)
+    character = character_name(ws.plan)
+    skel_file = sublayer_path(out, "skeleton")
+
+    skel_layer, skel_stage = _new_layer(skel_file.name)
+    author_skeleton(skel_stage, joints, character)
+    _author_parts(skel_stage, joints, character)
+
+    root_layer, root_stage = _new_layer(out.name)
+    apply_conventions(root_layer, ws.conv)
+    root = UsdSkel.Root.Define(root_stage, f"/{character}")
+    root_stage.SetDefaultPrim(root.GetPrim())
+    pts = np.array([j.position for j in joints.joints])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    root.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
+    root_layer.customLayerData = {"usdrig": {
+        "version": __version__, "template": ws.plan, "input": Path(widget_file).name,
+        "inputHash": ws.input_hash(), "keepAsymmetry": bool(keep_asymmetry)}}
+    del root_stage  # sublayers are named last, with no stage open to recompose
+    root_layer.subLayerPaths.append(f"./{skel_file.name}")
+
+    inputs = [layer.realPath for layer in ws.stage.GetLayerStack(includeSessionLayers=False) if layer.realPath]
+    with AtomicWriter(protected=inputs) as writer:
+        writer.add_layer(skel_file, skel_layer)
+        writer.add_layer(out, root_layer)
+    return BuildResult([out, skel_file], joints, character)

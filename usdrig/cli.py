@@ -1,0 +1,178 @@
+"""The `usdrig` command line: one small Typer function per command, parsing only."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from . import __version__
+from .errors import UsdrigError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="USD-native procedural auto-rigger for bipeds and quadrupeds.")
+widgets_app = typer.Typer(no_args_is_help=True, help="Read and edit a widget layer without a DCC.")
+app.add_typer(widgets_app, name="widgets")
+
+
+def _parts_list(text: Optional[str]) -> Optional[list[str]]:
+    if text is None:
+        return None
+    return [p.strip() for p in text.split(",") if p.strip()]
+
+
+@app.command()
+def init(
+    out: Path = typer.Option(..., "-o", "--output", help="The user's widget layer to write (.usda)."),
+    biped: bool = typer.Option(False, "--biped", help="Biped template (A-pose, 1.8 m)."),
+    quadruped: bool = typer.Option(False, "--quadruped", help="Quadruped template (dog, 0.62 m at the withers)."),
+    template: Optional[str] = typer.Option(None, "--template", help="Template by name (biped, quadruped)."),
+    parts: Optional[str] = typer.Option(None, "--parts", help="Comma-separated part types to create (default: all)."),
+    height: Optional[float] = typer.Option(None, "--height", help="Character height in metres (quadruped: at the withers)."),
+    up_axis: str = typer.Option("Y", "--up-axis", help="Y or Z."),
+    meters_per_unit: float = typer.Option(1.0, "--meters-per-unit", help="Stage units: 1 = metres, 0.01 = centimetres."),
+    force: bool = typer.Option(False, "--force", help="Overwrite existing files."),
+):
+    """Write a widget layer (and the template copy it sublayers) to fit to a character."""
+    from . import widgets
+
+    chosen = [name for name, flag in (("biped", biped), ("quadruped", quadruped)) if flag]
+    if template:
+        chosen.append(template)
+    if len(chosen) != 1:
+        raise UsdrigError("choose one template: --biped, --quadruped or --template NAME")
+    files = widgets.init(out, chosen[0], _parts_list(parts), height, up_axis, meters_per_unit, force)
+    typer.echo(f"wrote {', '.join(str(f) for f in files)}")
+
+
+@app.command()
+def build(
+    widget_file: Path = typer.Argument(..., help="The widget layer."),
+    out: Path = typer.Option(..., "-o", "--output", help="The rig's root layer to write."),
+    keep_asymmetry: bool = typer.Option(False, "--keep-asymmetry",
+                                        help="Keep right widgets that have their own authored positions."),
+):
+    """Build the skeleton and rig layers from a widget layer."""
+    from .build import build as run_build
+
+    result = run_build(widget_file, out, keep_asymmetry)
+    typer.echo(f"wrote {', '.join(str(f) for f in result.files)} ({len(result.plan.joints)} joints)")
+
+
+@app.command("schema-path")
+def schema_path():
+    """Print the schema plugin folder (for PXR_PLUGINPATH_NAME in DCCs)."""
+    from .resources import schemas_dir
+
+    typer.echo(str(schemas_dir()))
+
+
+@app.command()
+def version():
+    """Print the usdrig version."""
+    typer.echo(__version__)
+
+
+@widgets_app.command("list")
+def widgets_list(
+    widget_file: Path = typer.Argument(...),
+    format: str = typer.Option("text", "--format", help="text or json."),
+):
+    """List widgets: name, parent, side, part and world position."""
+    from . import widgets
+
+    if format not in ("text", "json"):
+        raise UsdrigError(f"--format must be text or json, not '{format}'")
+    rows = widgets.listing(widget_file)
+    if format == "json":
+        typer.echo(json.dumps(rows, indent=2))
+        return
+    for r in rows:
+        x, y, z = r["position"]
+        typer.echo(f"{r['name']:<24} {r['side']} {r['part']:<14} {x:10.4f} {y:10.4f} {z:10.4f}  <- {r['parent'] or '-'}")
+
+
+@widgets_app.command("set")
+def widgets_set(
+    widget_file: Path = typer.Argument(...),
+    name: Optional[str] = typer.Argument(None),
+    x: Optional[float] = typer.Argument(None),
+    y: Optional[float] = typer.Argument(None),
+    z: Optional[float] = typer.Argument(None),
+    from_json: Optional[Path] = typer.Option(None, "--from-json", help="JSON object: widget name -> [x, y, z]."),
+):
+    """Move widgets to world positions (sparse opinions in the user's layer)."""
+    from . import widgets
+
+    if from_json is not None:
+        if name is not None:
+            raise UsdrigError("give either NAME X Y Z or --from-json, not both")
+        positions = _read_positions(from_json)
+    else:
+        if name is None or None in (x, y, z):
+            raise UsdrigError("usage: usdrig widgets set FILE NAME X Y Z (or --from-json FILE)")
+        positions = {name: (x, y, z)}
+    widgets.set_positions(widget_file, positions)
+    typer.echo(f"moved {len(positions)} widget(s) in {widget_file}")
+
+
+def _read_positions(path: Path) -> dict:
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise UsdrigError(f"{path}: file not found") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UsdrigError(f"{path}: not a JSON file ({exc})") from None
+    if not isinstance(data, dict):
+        raise UsdrigError(f"{path}: expected a JSON object mapping widget names to [x, y, z]")
+    for key, value in data.items():
+        if not (isinstance(value, list) and len(value) == 3 and all(isinstance(v, (int, float)) for v in value)):
+            raise UsdrigError(f"{path}: '{key}' must map to [x, y, z]")
+    return data
+
+
+@widgets_app.command("mirror")
+def widgets_mirror(widget_file: Path = typer.Argument(...)):
+    """Write the mirrored left positions onto the right widgets (for viewing)."""
+    from . import widgets
+
+    count = widgets.mirror(widget_file)
+    typer.echo(f"mirrored {count} widget(s) in {widget_file}")
+
+
+@widgets_app.command("add")
+def widgets_add(
+    widget_file: Path = typer.Argument(...),
+    part: str = typer.Argument(..., help="Part type, e.g. tail, arm, ear."),
+    side: str = typer.Option("C", "--side", help="L, R or C."),
+    parent: str = typer.Option(..., "--parent", help="Widget to attach the part to."),
+    single: bool = typer.Option(False, "--single", help="Sided parts: add only this side, no mirror twin."),
+):
+    """Add one body part's widgets (a tail on a biped, a second pair of arms)."""
+    from . import widgets
+
+    added = widgets.add_part(widget_file, part, side, parent, both_sides=not single)
+    typer.echo(f"added {len(added)} widget(s): {', '.join(added)}")
+
+
+def main(argv: Optional[list[str]] = None) -> None:
+    """Entry point: one-line errors and exit code 2 for unusable input."""
+    try:
+        app(args=argv, standalone_mode=False)
+    except UsdrigError as exc:
+        typer.echo(f"usdrig: error: {exc}", err=True)
+        sys.exit(exc.exit_code)
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except typer.Abort:
+        typer.echo("usdrig: aborted", err=True)
+        sys.exit(130)
+    except Exception as exc:  # click usage errors
+        import click
+
+        if isinstance(exc, click.ClickException):
+            exc.show()
+            sys.exit(2)
+        raise

@@ -1,0 +1,210 @@
+"""Opening inputs safely, writing outputs atomically, and the stage's conventions."""
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pxr import Sdf, Tf, Usd, UsdGeom
+
+from .errors import UsdrigError
+
+USD_EXTENSIONS = (".usda", ".usdc", ".usd")
+
+
+@contextlib.contextmanager
+def captured_stderr(sink: list[str]):
+    """Capture C++ diagnostics (TF_WARN, TF_RUNTIME_ERROR) so errors stay one line."""
+    import sys
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            text = tmp.read().decode("utf-8", "replace")
+            sink.extend(line.strip() for line in text.splitlines() if line.strip())
+
+
+def _first_reason(lines: list[str], exc: Exception | None = None) -> str:
+    candidates = list(lines)
+    if exc is not None:
+        candidates = [str(exc)] + candidates
+    for text in candidates:
+        for line in str(text).splitlines():
+            line = line.strip().strip("-").strip()
+            if line and not line.startswith("Error in") and not line.startswith("Warning in"):
+                return line[:200]
+    return "unknown USD error"
+
+
+def check_input_file(path: str | os.PathLike) -> Path:
+    """A readable USD file, or a one-line error naming it."""
+    p = Path(path)
+    if not p.exists():
+        raise UsdrigError(f"{p}: file not found")
+    if not p.is_file():
+        raise UsdrigError(f"{p}: not a file")
+    if p.suffix.lower() not in USD_EXTENSIONS:
+        raise UsdrigError(f"{p}: not a USD file (expected {', '.join(USD_EXTENSIONS)})")
+    if not os.access(p, os.R_OK):
+        raise UsdrigError(f"{p}: not readable")
+    return p
+
+
+def open_stage(path: str | os.PathLike) -> Usd.Stage:
+    """Open a USD stage; unreadable, malformed or badly composed files raise UsdrigError."""
+    p = check_input_file(path)
+    lines: list[str] = []
+    stage = None
+    error: Exception | None = None
+    with captured_stderr(lines):
+        try:
+            layer = Sdf.Layer.FindOrOpen(str(p))
+            if layer is not None:
+                stage = Usd.Stage.Open(layer, Usd.Stage.LoadAll)
+        except Tf.ErrorException as exc:
+            error = exc
+    if stage is None:
+        raise UsdrigError(f"{p}: not a readable USD layer ({_first_reason(lines, error)})")
+    for layer in stage.GetLayerStack(includeSessionLayers=False):
+        for sub in layer.subLayerPaths:
+            if not Path(layer.ComputeAbsolutePath(sub)).is_file():
+                raise UsdrigError(f"{layer.realPath or layer.identifier}: sublayer '{sub}' not found")
+    errors = stage.GetCompositionErrors() if hasattr(stage, "GetCompositionErrors") else []
+    if errors:
+        first = errors[0]
+        raise UsdrigError(f"{p}:{first.GetSitePath()}: composition error ({first.GetErrorType()}: "
+                          f"{' '.join(first.GetMessage().split())[:160]})")
+    if lines:
+        raise UsdrigError(f"{p}: USD reported a problem while opening ({_first_reason(lines)})")
+    return stage
+
+
+@dataclass(frozen=True)
+class Conventions:
+    """Up axis and units of a stage; usdrig's canonical frame is x left, y up, z forward, metres."""
+
+    up_axis: str = "Y"
+    meters_per_unit: float = 1.0
+
+    @property
+    def canonical_to_stage(self) -> np.ndarray:
+        """Rotation taking canonical Y-up directions to the stage's (column vectors)."""
+        if self.up_axis == "Y":
+            return np.eye(3)
+        # Z-up: up y -> z, forward z -> -y, left x stays x (a proper rotation about X).
+        return np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+
+    def to_stage(self, position_m) -> np.ndarray:
+        """A canonical position in metres -> stage coordinates and units."""
+        return self.canonical_to_stage @ np.asarray(position_m, float) / self.meters_per_unit
+
+    def direction(self, canonical_dir) -> np.ndarray:
+        return self.canonical_to_stage @ np.asarray(canonical_dir, float)
+
+    @property
+    def up(self) -> np.ndarray:
+        return self.direction((0, 1, 0))
+
+    @property
+    def forward(self) -> np.ndarray:
+        return self.direction((0, 0, 1))
+
+    @staticmethod
+    def of_stage(stage: Usd.Stage) -> "Conventions":
+        return Conventions(str(UsdGeom.GetStageUpAxis(stage)), float(UsdGeom.GetStageMetersPerUnit(stage)))
+
+    @staticmethod
+    def of_layer(layer: Sdf.Layer) -> "Conventions | None":
+        """The conventions a layer itself authors, or None where it authors none."""
+        data = layer.pseudoRoot.GetInfo
+        fields = layer.pseudoRoot.ListInfoKeys()
+        if "upAxis" not in fields and "metersPerUnit" not in fields:
+            return None
+        up = data("upAxis") if "upAxis" in fields else "Y"
+        mpu = data("metersPerUnit") if "metersPerUnit" in fields else 0.01
+        return Conventions(str(up), float(mpu))
+
+
+def apply_conventions(target: Usd.Stage | Sdf.Layer, conv: Conventions) -> None:
+    """Author upAxis and metersPerUnit on a stage's root layer or on a layer."""
+    layer = target.GetRootLayer() if isinstance(target, Usd.Stage) else target
+    layer.pseudoRoot.SetInfo(UsdGeom.Tokens.upAxis, conv.up_axis)
+    layer.pseudoRoot.SetInfo(UsdGeom.Tokens.metersPerUnit, float(conv.meters_per_unit))
+
+
+def layer_text(layer: Sdf.Layer) -> str:
+    return layer.ExportToString()
+
+
+class AtomicWriter:
+    """Write several files so that either all of them land or none does.
+
+    Each file goes to a temporary sibling first; commit() renames them into place
+    (sublayers before the root layer that names them); abort() removes the temporaries.
+    """
+
+    def __init__(self, protected: list[str | os.PathLike] = ()):
+        self._pending: list[tuple[Path, Path]] = []
+        self._protected = {os.path.realpath(p) for p in protected}
+
+    def add_text(self, path: str | os.PathLike, text: str) -> None:
+        self.add_bytes(path, text.encode("utf-8"))
+
+    def add_layer(self, path: str | os.PathLike, layer: Sdf.Layer) -> None:
+        target = Path(path)
+        if target.suffix.lower() == ".usda":
+            self.add_text(target, layer.ExportToString())
+            return
+        tmp = self._temp_for(target)
+        if not layer.Export(str(tmp)):
+            raise UsdrigError(f"{target}: cannot write USD layer")
+        self._pending.append((tmp, target))
+
+    def add_bytes(self, path: str | os.PathLike, data: bytes) -> None:
+        target = Path(path)
+        tmp = self._temp_for(target)
+        tmp.write_bytes(data)
+        self._pending.append((tmp, target))
+
+    def _temp_for(self, target: Path) -> Path:
+        if os.path.realpath(target) in self._protected:
+            raise UsdrigError(f"{target}: output would overwrite an input file")
+        folder = target.parent if str(target.parent) else Path(".")
+        if not folder.is_dir():
+            raise UsdrigError(f"{target}: output folder does not exist")
+        if not os.access(folder, os.W_OK):
+            raise UsdrigError(f"{target}: output folder is not writable")
+        fd, name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=folder)
+        os.close(fd)
+        return Path(name)
+
+    def commit(self) -> None:
+        for tmp, target in self._pending:
+            os.replace(tmp, target)
+        self._pending.clear()
+
+    def abort(self) -> None:
+        for tmp, _ in self._pending:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+        self._pending.clear()
+
+    def __enter__(self) -> "AtomicWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.commit()
+        else:
+            self.abort()

@@ -1,0 +1,17 @@
+"""An ear: two joints and an end; a positive bend folds it back."""
+from .base import BACKWARD, PartType, WidgetSpec
+
+PART = PartType(
+    type_name="ear",
+    sided=True,
+    layouts={
+        "quadruped": (
+            WidgetSpec("ear_01", (0.035, 0.775, 0.345), bend=BACKWARD),
+            WidgetSpec("ear_02", (0.05, 0.83, 0.34), parent="ear_01", bend=BACKWARD),
+            WidgetSpec("ear_end", (0.06, 0.88, 0.335), parent="ear_02", bend=BACKWARD, deform=False),
+        ),
+    },
+    attach={"quadruped": "head", "biped": "head"},
+    display_radius=0.008,
+    description="ear chain (two joints and an end)",
+)

@@ -1,0 +1,36 @@
+"""Register the usdrig schema plugin at import and name its tokens in one place.
+
+Registration must happen before any stage is opened: prim definitions are built when the
+schema registry is first used, and a plugin registered later silently adds nothing.
+"""
+from pxr import Plug, Usd
+
+from .resources import schemas_dir
+
+Plug.Registry().RegisterPlugins(str(schemas_dir()))
+
+WIDGET_API = "UsdrigWidgetAPI"
+PART_API = "UsdrigPartAPI"
+
+WIDGET_NAME = "usdrig:widget:name"
+WIDGET_PART = "usdrig:widget:part"
+WIDGET_PART_TYPE = "usdrig:widget:partType"
+WIDGET_SIDE = "usdrig:widget:side"
+WIDGET_KIND = "usdrig:widget:kind"
+WIDGET_MIRROR = "usdrig:widget:mirror"
+WIDGET_BEND = "usdrig:widget:bendDirection"
+
+PART_TYPE = "usdrig:part:type"
+PART_SIDE = "usdrig:part:side"
+PART_JOINTS = "usdrig:part:joints"
+PART_SKELETON = "usdrig:part:skeleton"
+
+
+def is_registered() -> bool:
+    """True when the schema registry knows our API schemas (checked by tests)."""
+    return Usd.SchemaRegistry().FindAppliedAPIPrimDefinition(WIDGET_API) is not None
+
+
+def has_api(prim: Usd.Prim, api_name: str) -> bool:
+    """Applied-schema test that also works where the plugin is not registered."""
+    return api_name in prim.GetAppliedSchemas()
