@@ -94,7 +94,7 @@ def widgets_list(
         typer.echo(f"{r['name']:<24} {r['side']} {r['part']:<14} {x:10.4f} {y:10.4f} {z:10.4f}  <- {r['parent'] or '-'}")
 
 
-@widgets_app.command("set")
+@widgets_app.command("set", context_settings={"ignore_unknown_options": True})
 def widgets_set(
     widget_file: Path = typer.Argument(...),
     name: Optional[str] = typer.Argument(None),
@@ -158,21 +158,9 @@ def widgets_add(
 
 
 def main(argv: Optional[list[str]] = None) -> None:
-    """Entry point: one-line errors and exit code 2 for unusable input."""
+    """Entry point: one-line errors and exit code 2 for unusable input (usage errors too)."""
     try:
-        app(args=argv, standalone_mode=False)
+        app(args=argv, prog_name="usdrig")
     except UsdrigError as exc:
         typer.echo(f"usdrig: error: {exc}", err=True)
         sys.exit(exc.exit_code)
-    except typer.Exit as exc:
-        sys.exit(exc.exit_code)
-    except typer.Abort:
-        typer.echo("usdrig: aborted", err=True)
-        sys.exit(130)
-    except Exception as exc:  # click usage errors
-        import click
-
-        if isinstance(exc, click.ClickException):
-            exc.show()
-            sys.exit(2)
-        raise

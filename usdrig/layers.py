@@ -36,15 +36,15 @@ def captured_stderr(sink: list[str]):
 
 
 def _first_reason(lines: list[str], exc: Exception | None = None) -> str:
-    candidates = list(lines)
-    if exc is not None:
-        candidates = [str(exc)] + candidates
-    for text in candidates:
-        for line in str(text).splitlines():
-            line = line.strip().strip("-").strip()
-            if line and not line.startswith("Error in") and not line.startswith("Warning in"):
-                return line[:200]
-    return "unknown USD error"
+    """The first USD diagnostic's own message, without the C++ location around it."""
+    text = "\n".join(([str(exc)] if exc is not None else []) + list(lines))
+    for chunk in text.split("Error in ")[1:] + text.split("Warning in ")[1:]:
+        if " : '" in chunk:
+            message = " ".join(chunk.split(" : '", 1)[1].split()).rstrip("'").strip()
+            if message:
+                return message[:200]
+    plain = " ".join(text.split())
+    return plain[:200] or "unknown USD error"
 
 
 def check_input_file(path: str | os.PathLike) -> Path:
@@ -83,8 +83,13 @@ def open_stage(path: str | os.PathLike) -> Usd.Stage:
     errors = stage.GetCompositionErrors() if hasattr(stage, "GetCompositionErrors") else []
     if errors:
         first = errors[0]
-        raise UsdrigError(f"{p}:{first.GetSitePath()}: composition error ({first.GetErrorType()}: "
-                          f"{' '.join(first.GetMessage().split())[:160]})")
+        site = getattr(first, "rootSite", None)
+        prim = getattr(site, "path", None) if site is not None else None
+        kind = str(first.errorType).rsplit(".", 1)[-1].replace("ErrorType_", "")
+        if kind == "ArcCycle":
+            raise UsdrigError(f"{p}:{prim or '/'}: cyclic hierarchy: a composition arc leads back to this prim")
+        detail = " ".join(str(first).split())[:160]
+        raise UsdrigError(f"{p}:{prim or '/'}: composition error ({kind}: {detail})")
     if lines:
         raise UsdrigError(f"{p}: USD reported a problem while opening ({_first_reason(lines)})")
     return stage

@@ -105,7 +105,7 @@ def plan_joints(ws: WidgetStage, keep_asymmetry: bool = False) -> JointPlan:
             if k.part == w.part:
                 return k
         for k in kids:
-            if REGISTRY[k.part_type].continues_parent == k.role:
+            if k.role in REGISTRY[k.part_type].continues_parent:
                 return k
         return None
 
@@ -115,6 +115,12 @@ def plan_joints(ws: WidgetStage, keep_asymmetry: bool = False) -> JointPlan:
         w = stack.pop()
         order.append(w)
         stack.extend(reversed(children.get(w.name, [])))
+
+    for w in order:  # bone lengths first: a zero-length bone has no direction to frame
+        p = joint_parent(w)
+        if p is not None and np.linalg.norm(positions[w.name] - positions[p.name]) <= ZERO_LENGTH * size:
+            raise UsdrigError(f"{ws.file}:{w.path}: zero-length bone: '{w.name}' is at the same "
+                              f"position as its parent '{p.name}'")
 
     joints: list[Joint] = []
     index: dict[str, int] = {}
@@ -128,11 +134,6 @@ def plan_joints(ws: WidgetStage, keep_asymmetry: bool = False) -> JointPlan:
         p = joint_parent(w)
         pos = positions[w.name]
         parent_index = index[p.name] if p else None
-        if p is not None:
-            bone = float(np.linalg.norm(pos - positions[p.name]))
-            if bone <= ZERO_LENGTH * size:
-                raise UsdrigError(f"{ws.file}:{w.path}: zero-length bone: '{w.name}' is at the same "
-                                  f"position as its parent '{p.name}'")
         rotation = _frame(ws, w, aim_child(w), positions, bends, widgets, joints, parent_index)
         spec = specs[w.name]
         joint = Joint(w.name, parent_index, pos, rotation, w.part, w.role, w.side, spec.deform, w.name)

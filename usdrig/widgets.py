@@ -132,10 +132,10 @@ def read(file: str | os.PathLike, stage: Usd.Stage | None = None) -> WidgetStage
     conv = Conventions.of_stage(stage)
     authored = Conventions.of_layer(template) or Conventions("Y", 0.01)
     if authored.up_axis != conv.up_axis:
-        raise UsdrigError(f"{file}: up-axis mismatch: the stage is {conv.up_axis}-up but its template "
+        raise UsdrigError(f"{file}:{WIDGETS_ROOT}: up-axis mismatch: the stage is {conv.up_axis}-up but its template "
                           f"{Path(template.realPath).name} is {authored.up_axis}-up")
     if not np.isclose(authored.meters_per_unit, conv.meters_per_unit, rtol=1e-9):
-        raise UsdrigError(f"{file}: metersPerUnit mismatch: the stage says {conv.meters_per_unit} but its "
+        raise UsdrigError(f"{file}:{WIDGETS_ROOT}: metersPerUnit mismatch: the stage says {conv.meters_per_unit} but its "
                           f"template {Path(template.realPath).name} says {authored.meters_per_unit}")
     cache = UsdGeom.XformCache(DEFAULT)
     widgets: dict[str, Widget] = {}

@@ -48,8 +48,8 @@ class PartType:
             ('chest' -> chest_C; 'hand@side' -> hand_L for a left part).
     planes: (root, mid, end) role triples whose joints bend in the plane of those three
             widgets (two-bone limbs), so FK bends and IK solutions share one plane.
-    continues_parent: role of the joint that continues the parent widget's bone (the
-            neck's first joint continues the spine): the parent joint aims at it.
+    continues_parent: roles of joints that continue the parent widget's bone (the neck's
+            first joint continues the chest): the parent joint aims at them.
     display_radius: widget sphere radius in metres for the default character.
     """
 
@@ -58,7 +58,7 @@ class PartType:
     layouts: dict[str, tuple[WidgetSpec, ...]]
     attach: dict[str, str | None]
     planes: tuple[tuple[str, str, str], ...] = ()
-    continues_parent: str | None = None
+    continues_parent: tuple[str, ...] = ()
     display_radius: float = 0.015
     description: str = ""
 

@@ -58,7 +58,7 @@ PART = PartType(
     sided=True,
     layouts={"biped": _BIPED},
     attach={"biped": "hand@side"},
-    continues_parent="middle_meta",
+    continues_parent=("middle_meta",),
     display_radius=0.004,
     description="thumb (3 joints) and four fingers (metacarpal + 3 joints), with tips",
 )

@@ -20,7 +20,7 @@ PART = PartType(
     sided=False,
     layouts={"biped": _BIPED, "quadruped": _QUADRUPED},
     attach={"biped": "chest", "quadruped": "chest"},
-    continues_parent="neck_01",
+    continues_parent=("neck_01",),
     display_radius=0.015,
     description="neck chain, head and head end",
 )

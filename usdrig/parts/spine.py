@@ -22,7 +22,7 @@ PART = PartType(
     sided=False,
     layouts={"biped": _BIPED, "quadruped": _QUADRUPED},
     attach={"biped": "root", "quadruped": "root"},
-    continues_parent="hips",
+    continues_parent=("hips", "pelvis"),
     display_radius=0.02,
     description="hips/pelvis, spine and chest",
 )
