@@ -135,7 +135,7 @@ def test_cyclic_hierarchy_by_override(cli, fresh):
     layer, spec = user_prim(folder, "/Widgets/root_C/hips_C")
     spec.referenceList.Prepend(Sdf.Reference(primPath="/Widgets/root_C"))
     layer.Save()
-    assert_fails_cleanly(cli, folder, *build_args(folder), expect=("w.usda", "/Widgets/root_C/hips_C", "cycle"))
+    assert_fails_cleanly(cli, folder, *build_args(folder), expect=("w.usda", "/Widgets/root_C/hips_C", "cyclic hierarchy"))
 
 
 def test_widget_claimed_by_another_part(cli, fresh):
