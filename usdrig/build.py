@@ -1,8 +1,10 @@
 """`usdrig build`: a widget stage -> layered rig output (root layer + skeleton layer).
 
 Output layers, strongest first: the root layer (stage metadata, defaultPrim, the
-character's SkelRoot with its extent, provenance) sublayering '<stem>.skeleton.usda'
-(the Skeleton and the body part groups). All files are written atomically together.
+character's SkelRoot with its extent, provenance) sublayering '<stem>.operators.usda'
+(constraint stack and control-side operators), '<stem>.controls.usda' (controls, offsets,
+spaces, pivots) and '<stem>.skeleton.usda' (the Skeleton and the body part groups).
+All files are written atomically together.
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 from . import __version__, schema, widgets
 from .errors import UsdrigError
 from .layers import AtomicWriter, apply_conventions
+from .rig import RigBuilder
 from .skeleton import JointPlan, author_skeleton, plan_joints, skeleton_path
 
 RIG_GROUP = "Rig"
@@ -26,6 +29,7 @@ class BuildResult:
     files: list[Path]
     plan: JointPlan
     character: str
+    counts: dict[str, int]
 
 
 def character_name(plan_name: str) -> str:
@@ -68,6 +72,9 @@ def build(widget_file: str | os.PathLike, out: str | os.PathLike, keep_asymmetry
     skel_layer, skel_stage = _new_layer(skel_file.name)
     author_skeleton(skel_stage, joints, character)
     _author_parts(skel_stage, joints, character)
+    rig = RigBuilder(joints, character, ws.scale, ws.conv.up, ws.conv.forward)
+    rig.build()
+    controls_file, ops_file = sublayer_path(out, "controls"), sublayer_path(out, "operators")
 
     root_layer, root_stage = _new_layer(out.name)
     apply_conventions(root_layer, ws.conv)
@@ -80,10 +87,13 @@ def build(widget_file: str | os.PathLike, out: str | os.PathLike, keep_asymmetry
         "version": __version__, "template": ws.plan, "input": Path(widget_file).name,
         "inputHash": ws.input_hash(), "keepAsymmetry": bool(keep_asymmetry)}}
     del root_stage  # sublayers are named last, with no stage open to recompose
-    root_layer.subLayerPaths.append(f"./{skel_file.name}")
+    for sub in (ops_file, controls_file, skel_file):
+        root_layer.subLayerPaths.append(f"./{sub.name}")
 
     inputs = [layer.realPath for layer in ws.stage.GetLayerStack(includeSessionLayers=False) if layer.realPath]
     with AtomicWriter(protected=inputs) as writer:
         writer.add_layer(skel_file, skel_layer)
+        writer.add_layer(controls_file, rig.controls_layer)
+        writer.add_layer(ops_file, rig.ops_layer)
         writer.add_layer(out, root_layer)
-    return BuildResult([out, skel_file], joints, character)
+    return BuildResult([out, ops_file, controls_file, skel_file], joints, character, dict(rig.counts))

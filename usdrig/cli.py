@@ -58,7 +58,28 @@ def build(
     from .build import build as run_build
 
     result = run_build(widget_file, out, keep_asymmetry)
-    typer.echo(f"wrote {', '.join(str(f) for f in result.files)} ({len(result.plan.joints)} joints)")
+    typer.echo(f"wrote {', '.join(str(f) for f in result.files)} ({len(result.plan.joints)} joints, "
+               f"{result.counts['controls']} controls, {result.counts['operators']} operators)")
+
+
+@app.command("eval")
+def eval_command(
+    shot: Path = typer.Argument(..., help="A rig or a shot layer over one."),
+    time: float = typer.Option(0.0, "--time", help="Time code to evaluate."),
+    format: str = typer.Option("json", "--format", help="json or text."),
+    matrices: bool = typer.Option(False, "--matrices", help="World matrices instead of positions."),
+):
+    """Evaluate the rig: joint world positions (or matrices) at a time."""
+    from .evaluate import joint_world
+
+    if format not in ("text", "json"):
+        raise UsdrigError(f"--format must be text or json, not '{format}'")
+    result = joint_world(shot, time, matrices)
+    if format == "json":
+        typer.echo(json.dumps(result, indent=1))
+        return
+    for token, value in result.items():
+        typer.echo(f"{token}: {value}")
 
 
 @app.command("schema-path")

@@ -20,6 +20,18 @@ WIDGET_KIND = "usdrig:widget:kind"
 WIDGET_MIRROR = "usdrig:widget:mirror"
 WIDGET_BEND = "usdrig:widget:bendDirection"
 
+CONTROL_API = "UsdrigControlAPI"
+CONTROL_ROLE = "usdrig:control:role"
+CONTROL_PART = "usdrig:control:part"
+CONTROL_SIDE = "usdrig:control:side"
+CONTROL_SHAPE = "usdrig:control:shape"
+CONTROL_CHANNELS = "usdrig:control:channels"
+CONTROL_MIRROR = "usdrig:control:mirror"
+ATTR_NAMESPACE = "usdrig:attr:"
+
+OPERATOR_TYPES = ("UsdrigFkDriver", "UsdrigTwoBoneIk", "UsdrigSplineIk", "UsdrigConstraint",
+                  "UsdrigDrivenKey", "UsdrigTwistDistribution")
+
 PART_TYPE = "usdrig:part:type"
 PART_SIDE = "usdrig:part:side"
 PART_JOINTS = "usdrig:part:joints"

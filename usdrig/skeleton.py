@@ -44,6 +44,7 @@ class Joint:
 class JointPlan:
     joints: list[Joint]
     parts: dict[str, tuple[str, str]]  # instance -> (part type, side)
+    pivots: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # instance -> role -> position
 
     def index(self, name: str) -> int:
         for i, j in enumerate(self.joints):
@@ -151,7 +152,11 @@ def plan_joints(ws: WidgetStage, keep_asymmetry: bool = False) -> JointPlan:
             index[twist_name] = len(joints) - 1
     _assign_tokens(joints, ws)
     parts = {inst: (m[0].part_type, m[0].side) for inst, m in part_instances(ws).items()}
-    return JointPlan(joints, parts)
+    pivots: dict[str, dict[str, np.ndarray]] = {}
+    for w in widgets.values():
+        if w.kind == "pivot":
+            pivots.setdefault(w.part, {})[w.role] = positions[w.name]
+    return JointPlan(joints, parts, pivots)
 
 
 def _character_size(positions: dict[str, np.ndarray]) -> float:

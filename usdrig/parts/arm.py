@@ -13,6 +13,40 @@ _BIPED = (
     WidgetSpec("hand", (0.601, 1.117, 0.0), parent="forearm", bend=DOWN),
 )
 
+def _rig(ctx) -> None:
+    """Clavicle (orient switch spine/body), FK chain, two-bone IK with pole, IK hand space
+    switch (world/body/chest), one settings control (ikFk, stretch, lock), twist joints."""
+    import numpy as np
+
+    space = ctx.space("arm_space", ["ctl_chest_C"])
+    clav_space = ctx.space("clavicle_space", ["ctl_chest_C", "ctl_cog_C"], kind="orient", parent=space)
+    clav = ctx.control("ctl_clavicle", "clavicle", ctx.bind("clavicle"), 0.07, ("rotate",), clav_space)
+    ctx.bind_weights(clav_space, [ctx.attr(clav, "followSpine", 1.0, 0.0, 1.0),
+                                  ctx.attr(clav, "followBody", 0.0, 0.0, 1.0)])
+    ctx.fk("clavicle", clav)
+    parent = clav
+    for role, size in (("upperarm", 0.07), ("forearm", 0.06), ("hand", 0.05)):
+        parent = ctx.control(f"fk_{role}", "fk", ctx.bind(role), size, ("rotate",), parent)
+        ctx.fk(role, parent)
+    ik_space = ctx.space("arm_ik_space", ["ctl_cog_C", "ctl_chest_C"])
+    ik_hand = ctx.control("ik_hand", "ik_goal", ctx.bind("hand"), 0.05, ("translate", "rotate"), ik_space)
+    ctx.bind_weights(ik_space, [ctx.attr(ik_hand, "followBody", 0.0, 0.0, 1.0),
+                                ctx.attr(ik_hand, "followChest", 0.0, 0.0, 1.0)])
+    a, m, e = (ctx.position(r) for r in ("upperarm", "forearm", "hand"))
+    along = np.dot(m - a, e - a) / np.dot(e - a, e - a)
+    out = m - (a + along * (e - a))
+    pole_at = m + out / np.linalg.norm(out) * np.linalg.norm(m - a)
+    pole = ctx.control("pole_arm", "pole", ctx.upright(pole_at), 0.03, ("translate",), ik_space)
+    settings = ctx.control("settings_arm", "settings", ctx.upright(e + ctx.up * 0.08 * ctx.scale), 0.025, (), space)
+    ikfk = ctx.attr(settings, "ikFk", 0.0, 0.0, 1.0)
+    stretch = ctx.attr(settings, "stretch", 0.0, 0.0, 1.0)
+    lock = ctx.attr(settings, "lock", 0.0, 0.0, 1.0)
+    ctx.two_bone_ik(("upperarm", "forearm", "hand"), ik_hand, pole, ikfk, stretch, lock)
+    ctx.twist("forearm", ctx.joint("hand").token, counter=False)
+    ctx.twist("upperarm", ctx.joint("clavicle").token, counter=True)
+
+
+
 PART = PartType(
     type_name="arm",
     sided=True,
@@ -21,4 +55,5 @@ PART = PartType(
     planes=(("upperarm", "forearm", "hand"),),
     display_radius=0.015,
     description="clavicle, upper arm, forearm and hand (wrist) with twist joints",
+    rig=_rig,
 )

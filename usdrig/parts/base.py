@@ -9,6 +9,7 @@ part is understood in one file.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 FORWARD = (0.0, 0.0, 1.0)
 BACKWARD = (0.0, 0.0, -1.0)
@@ -51,6 +52,7 @@ class PartType:
     continues_parent: roles of joints that continue the parent widget's bone (the neck's
             first joint continues the chest): the parent joint aims at them.
     display_radius: widget sphere radius in metres for the default character.
+    rig: the part's build stage: given a PartContext, it adds controls, spaces and operators.
     """
 
     type_name: str
@@ -61,6 +63,7 @@ class PartType:
     continues_parent: tuple[str, ...] = ()
     display_radius: float = 0.015
     description: str = ""
+    rig: Callable | None = None  # rig(ctx: usdrig.rig.PartContext): controls and operators
 
     def layout(self, plan: str) -> tuple[WidgetSpec, ...]:
         """The widgets for a plan; a part foreign to the plan uses its first layout."""

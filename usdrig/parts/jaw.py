@@ -1,6 +1,13 @@
 """The jaw: hinge below the ear to the chin; a positive bend opens the mouth."""
 from .base import DOWN, PartType, WidgetSpec
 
+def _rig(ctx) -> None:
+    """A jaw control following the head; a positive X rotation opens the mouth."""
+    space = ctx.space("jaw_space", ["ctl_head_C"])
+    ctx.fk("jaw", ctx.control("ctl_jaw", "jaw", ctx.bind("jaw"), 0.05, ("rotate",), space))
+
+
+
 PART = PartType(
     type_name="jaw",
     sided=False,
@@ -17,4 +24,5 @@ PART = PartType(
     attach={"biped": "head", "quadruped": "head"},
     display_radius=0.01,
     description="jaw hinge and chin",
+    rig=_rig,
 )

@@ -15,6 +15,24 @@ _QUADRUPED = (
     WidgetSpec("head_end", (0.0, 0.69, 0.55), parent="head", bend=DOWN, deform=False),
 )
 
+def _rig(ctx) -> None:
+    """Neck control following the chest (followChest), head control under it with an orient
+    space switch (followNeck / followBody; both 0 = world), a neck spline and head FK."""
+    from ..rig import POST_IK_ORDER
+
+    space = ctx.space("neck_space", ["ctl_chest_C"])
+    neck = ctx.control("ctl_neck", "neck", ctx.bind("neck_01"), 0.1, ("translate", "rotate"), space)
+    ctx.bind_weights(space, [ctx.attr(neck, "followChest", 1.0, 0.0, 1.0)])
+    head_space = ctx.space("head_space", ["ctl_neck_C", "ctl_cog_C"], kind="orient", parent=neck)
+    head = ctx.control("ctl_head", "head", ctx.upright(ctx.position("head")), 0.13, ("translate", "rotate"), head_space)
+    ctx.bind_weights(head_space, [ctx.attr(head, "followNeck", 1.0, 0.0, 1.0),
+                                  ctx.attr(head, "followBody", 0.0, 0.0, 1.0)])
+    stretch = ctx.attr(head, "neckStretch", 0.0, 0.0, 1.0)
+    ctx.spline(["neck_01", "neck_02", "head"], neck, head, stretch_attr=stretch)
+    ctx.fk("head", head, order=POST_IK_ORDER)
+
+
+
 PART = PartType(
     type_name="neck",
     sided=False,
@@ -23,4 +41,5 @@ PART = PartType(
     continues_parent=("neck_01",),
     display_radius=0.015,
     description="neck chain, head and head end",
+    rig=_rig,
 )

@@ -1,0 +1,61 @@
+"""Test helpers: pose a built rig on its session layer and read joint worlds."""
+from __future__ import annotations
+
+import numpy as np
+from pxr import Gf, Usd, UsdGeom
+
+from usdrig.solve import Evaluator
+
+M = np.diag([-1.0, 1.0, 1.0])
+
+
+class Posed:
+    """A rig stage whose session layer holds the test's control values."""
+
+    def __init__(self, path):
+        self.stage = Usd.Stage.Open(str(path))
+        self.stage.SetEditTarget(self.stage.GetSessionLayer())
+        self.controls = {p.GetName(): p for p in self.stage.Traverse() if "UsdrigControlAPI" in p.GetAppliedSchemas()}
+        self.evaluator = Evaluator(self.stage, str(path))
+        self.tokens = self.evaluator.rig.tokens
+        self.names = [t.rsplit("/", 1)[-1] for t in self.tokens]
+
+    def control(self, name: str) -> Usd.Prim:
+        return self.controls[name]
+
+    def rotate(self, name: str, xyz, time=None) -> None:
+        op = next(o for o in UsdGeom.Xformable(self.control(name)).GetOrderedXformOps()
+                  if o.GetOpType().name.startswith("TypeRotate"))
+        op.Set(Gf.Vec3f(*map(float, xyz)), Usd.TimeCode.Default() if time is None else time)
+
+    def translate(self, name: str, xyz, time=None) -> None:
+        op = next(o for o in UsdGeom.Xformable(self.control(name)).GetOrderedXformOps()
+                  if o.GetOpType() == UsdGeom.XformOp.TypeTranslate and not o.IsInverseOp()
+                  and "pivot" not in o.GetName())
+        op.Set(Gf.Vec3d(*map(float, xyz)), Usd.TimeCode.Default() if time is None else time)
+
+    def set(self, name: str, attr: str, value: float, time=None) -> None:
+        self.control(name).GetAttribute(f"usdrig:attr:{attr}").Set(
+            float(value), Usd.TimeCode.Default() if time is None else time)
+
+    def world(self, time: float = 0.0) -> dict[str, np.ndarray]:
+        w = self.evaluator.evaluate([time]).world[0]
+        return {n: w[i] for i, n in enumerate(self.names)}
+
+    def pos(self, time: float = 0.0) -> dict[str, np.ndarray]:
+        return {n: m[3, :3] for n, m in self.world(time).items()}
+
+    def control_world(self, name: str, time: float = 0.0) -> np.ndarray:
+        """World transform of any control-rig Xform (control, pivot, space) by name."""
+        path = next(p for p in self.evaluator.rig.xforms if p.name == name)
+        return self.evaluator.evaluate([time]).controls[path][0]
+
+    def deactivate(self, path: str) -> None:
+        self.stage.GetPrimAtPath(path).SetActive(False)
+        self.evaluator = Evaluator(self.stage, "<test>")
+
+
+def rest_positions(posed: Posed) -> dict[str, np.ndarray]:
+    return {n: posed.evaluator.rig.bind_world[i, 3, :3] for i, n in enumerate(posed.names)}
+
+

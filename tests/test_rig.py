@@ -1,0 +1,375 @@
+"""The control rig and the reference evaluator: geometry with tolerances."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pxr import Gf, Usd, UsdGeom
+
+from rigtools import M, Posed, rest_positions
+from usdrig.errors import UsdrigError
+from usdrig.solve import Evaluator, mathx
+
+
+@pytest.fixture
+def biped(default_rigs):
+    return Posed(default_rigs["biped"] / "rig.usda")
+
+
+@pytest.fixture
+def quadruped(default_rigs):
+    return Posed(default_rigs["quadruped"] / "rig.usda")
+
+
+@pytest.mark.parametrize("plan", ["biped", "quadruped"])
+def test_rest_pose_is_bind_pose(default_rigs, plan):
+    posed = Posed(default_rigs[plan] / "rig.usda")
+    world = posed.evaluator.evaluate([0.0]).world[0]
+    assert np.abs(world - posed.evaluator.rig.bind_world).max() < 1e-6
+
+
+def test_xform_ops_match_pxr(biped):
+    """The vectorised op composer agrees with UsdGeom for every op stack the rig uses."""
+    rng = np.random.default_rng(3)
+    for name in ("ctl_cog_C", "fk_forearm_L", "ik_foot_R", "ctl_world_C", "pole_arm_L"):
+        prim = biped.control(name)
+        for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
+            if op.IsInverseOp():
+                continue
+            value = op.Get()
+            if isinstance(value, Gf.Vec3f):
+                op.Set(Gf.Vec3f(*map(float, rng.uniform(-60, 60, 3))))
+            elif isinstance(value, Gf.Vec3d):
+                op.Set(Gf.Vec3d(*map(float, rng.uniform(-0.3, 0.3, 3))))
+    biped.control("ctl_world_C").GetAttribute("xformOp:scale").Set(Gf.Vec3f(1.2, 1.2, 1.2))
+    evaluation = biped.evaluator.evaluate([0.0])
+    for path, world in evaluation.controls.items():
+        prim = biped.stage.GetPrimAtPath(path)
+        expected = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(0), float)
+        if path not in biped.evaluator.rig.constraints and not any(
+                p in biped.evaluator.rig.constraints for p in path.GetPrefixes()):
+            assert np.allclose(world[0], expected, atol=1e-9), path
+
+
+# --------------------------------------------------------------------------- two-bone IK
+
+def arm_ik(posed: Posed, side="L", offset=(0.0, 0.0, 0.0), stretch=0.0, lock=0.0):
+    posed.set(f"settings_arm_{side}", "ikFk", 1.0)
+    posed.set(f"settings_arm_{side}", "stretch", stretch)
+    posed.set(f"settings_arm_{side}", "lock", lock)
+    posed.translate(f"ik_hand_{side}", offset)
+
+
+def test_ik_reaches_goal_with_elbow_in_pole_plane(biped):
+    rest = rest_positions(biped)
+    arm_ik(biped, offset=(-0.1, -0.05, 0.15))  # control space of the hand
+    p = biped.pos()
+    goal = biped.control_world("ik_hand_L")[3, :3]
+    pole = biped.control_world("pole_arm_L")[3, :3]
+    assert np.linalg.norm(p["hand_L"] - goal) < 1e-5
+    a = p["upperarm_L"]
+    normal = mathx.unit(np.cross(goal - a, pole - a))
+    assert abs(np.dot(p["forearm_L"] - a, normal)) < 1e-6
+    # bone lengths kept (no stretch)
+    for x, y in (("upperarm_L", "forearm_L"), ("forearm_L", "hand_L")):
+        assert np.linalg.norm(p[y] - p[x]) == pytest.approx(np.linalg.norm(rest[y] - rest[x]), abs=1e-9)
+    # the elbow bends toward the pole side
+    mid_line = a + np.dot(p["forearm_L"] - a, mathx.unit(goal - a)) * mathx.unit(goal - a)
+    assert np.dot(p["forearm_L"] - mid_line, pole - mid_line) > 0
+
+
+def test_ik_out_of_reach_is_straight_and_stretch_reaches(biped):
+    rest = rest_positions(biped)
+    l1 = np.linalg.norm(rest["forearm_L"] - rest["upperarm_L"])
+    l2 = np.linalg.norm(rest["hand_L"] - rest["forearm_L"])
+    arm_ik(biped, offset=(0.3, 0.0, 0.0))
+    p = biped.pos()
+    goal = biped.control_world("ik_hand_L")[3, :3]
+    a = p["upperarm_L"]
+    d = np.linalg.norm(goal - a)
+    assert d > l1 + l2
+    direction = mathx.unit(goal - a)
+    assert np.allclose(p["hand_L"], a + (l1 + l2) * direction, atol=1e-6)
+    assert np.linalg.norm(np.cross(p["forearm_L"] - a, direction)) < 1e-6  # straight
+    biped.set("settings_arm_L", "stretch", 1.0)
+    p = biped.pos()
+    world = biped.world()
+    assert np.linalg.norm(p["hand_L"] - goal) < 1e-5
+    k = d / (l1 + l2)
+    assert np.linalg.norm(p["forearm_L"] - p["upperarm_L"]) == pytest.approx(k * l1, rel=1e-9)
+    assert np.linalg.norm(p["hand_L"] - p["forearm_L"]) == pytest.approx(k * l2, rel=1e-9)
+    assert np.linalg.norm(world["upperarm_L"][0, :3]) == pytest.approx(k, rel=1e-9)  # segment scale
+
+
+def test_ik_elbow_lock_pins_elbow_to_pole(biped):
+    arm_ik(biped, offset=(-0.1, -0.05, 0.1), lock=1.0)
+    p = biped.pos()
+    assert np.allclose(p["forearm_L"], biped.control_world("pole_arm_L")[3, :3], atol=1e-6)
+    assert np.allclose(p["hand_L"], biped.control_world("ik_hand_L")[3, :3], atol=1e-6)
+
+
+def test_ikfk_blend(biped):
+    biped.rotate("fk_upperarm_L", (30, 10, -20))
+    biped.rotate("fk_forearm_L", (50, 0, 0))
+    fk = biped.evaluator.evaluate([0.0]).local[0].copy()
+    arm_ik(biped, offset=(-0.1, -0.05, 0.15))
+    biped.set("settings_arm_L", "ikFk", 0.0)
+    assert np.allclose(biped.evaluator.evaluate([0.0]).local[0], fk, atol=1e-12)
+    biped.set("settings_arm_L", "ikFk", 1.0)
+    ik = biped.evaluator.evaluate([0.0]).local[0].copy()
+    biped.set("settings_arm_L", "ikFk", 0.5)
+    half = biped.evaluator.evaluate([0.0]).local[0]
+    j = biped.names.index("forearm_L")
+    expected = mathx.blend_local(fk[None, j], ik[None, j], np.array([0.5]))[0]
+    assert np.allclose(half[j], expected, atol=1e-9)
+    assert not np.allclose(half[j], fk[j], atol=1e-4) and not np.allclose(half[j], ik[j], atol=1e-4)
+
+
+def test_fk_rotation_positive_bends_forward(biped):
+    rest = rest_positions(biped)
+    biped.rotate("fk_forearm_L", (40, 0, 0))
+    biped.rotate("fk_forearm_R", (40, 0, 0))
+    biped.rotate("fk_knee_L", (40, 0, 0))
+    biped.set("settings_leg_L", "ikFk", 0.0)
+    p = biped.pos()
+    for side in "LR":
+        assert p[f"hand_{side}"][2] > rest[f"hand_{side}"][2] + 0.05  # the hand comes forward
+    assert p["ankle_L"][2] < rest["ankle_L"][2] - 0.05  # the knee flexes, the foot goes back
+
+
+# --------------------------------------------------------------------------- spline IK
+
+def test_spline_chest_control_moves_last_joint(biped):
+    biped.translate("ctl_chest_C", (0.05, -0.03, 0.08))
+    p = biped.pos()
+    chest_ctl = biped.control_world("ctl_chest_C")
+    assert np.allclose(p["chest_C"], chest_ctl[3, :3], atol=1e-9)
+    assert np.allclose(p["spine_01_C"], rest_positions(biped)["spine_01_C"], atol=1e-9)  # hips unmoved
+
+
+def test_spline_stretch_scales_joints_by_arc_length(biped):
+    from usdrig.solve.operators import _curve_frames  # noqa: F401
+
+    biped.translate("ctl_chest_C", (0.0, 0.12, 0.0))
+    biped.set("settings_spine_C", "stretch", 1.0)
+    w = biped.world()
+    rest = rest_positions(biped)
+    names = ["spine_01_C", "spine_02_C", "spine_03_C", "chest_C"]
+    rest_len = sum(np.linalg.norm(rest[b] - rest[a]) for a, b in zip(names, names[1:]))
+    posed_len = sum(np.linalg.norm(w[b][3, :3] - w[a][3, :3]) for a, b in zip(names, names[1:]))
+    scale = np.linalg.norm(w["spine_02_C"][0, :3])
+    assert scale > 1.05
+    assert scale == pytest.approx(posed_len / rest_len, rel=2e-3)  # chord vs arc: the spine is near straight
+    assert np.linalg.norm(w["chest_C"][0, :3]) == pytest.approx(1.0)
+
+
+def test_spline_twist_is_distributed(biped):
+    biped.rotate("ctl_chest_C", (0, 60, 0))
+    w = biped.world()
+    bind = {n: biped.evaluator.rig.bind_world[i] for i, n in enumerate(biped.names)}
+    angles = []
+    for name in ("spine_01_C", "spine_02_C", "spine_03_C", "chest_C"):
+        x0, x = bind[name][0, :3], w[name][0, :3] / np.linalg.norm(w[name][0, :3])
+        angles.append(np.degrees(np.arccos(np.clip(np.dot(x0, x), -1, 1))))
+    assert angles[0] < 5.0 and angles[-1] == pytest.approx(60.0, abs=1.0)
+    assert all(a < b for a, b in zip(angles, angles[1:]))
+
+
+# --------------------------------------------------------------------------- foot roll
+
+def test_foot_roll_pivots(biped):
+    rest = rest_positions(biped)
+    heel = biped.control_world("piv_heel_L")[3, :3]
+    biped.set("ik_foot_L", "roll", 20.0)
+    p = biped.pos()
+    assert np.allclose(p["ball_L"], rest["ball_L"], atol=1e-6)  # about the ball
+    assert p["ankle_L"][1] > rest["ankle_L"][1] + 0.01  # heel up
+    biped.set("ik_foot_L", "roll", 80.0)
+    p = biped.pos()
+    assert np.allclose(p["toe_L"], rest["toe_L"], atol=1e-6)  # about the toe tip
+    assert p["ball_L"][1] > rest["ball_L"][1] + 0.01
+    biped.set("ik_foot_L", "roll", -20.0)
+    p = biped.pos()
+    assert p["toe_L"][1] > rest["toe_L"][1] + 0.02  # back on the heel, toes up
+    assert np.linalg.norm(p["ankle_L"] - heel) == pytest.approx(np.linalg.norm(rest["ankle_L"] - heel), abs=1e-9)
+
+
+def test_bank_tilts_about_outer_then_inner_pivot(biped):
+    rest = rest_positions(biped)
+    outer = biped.control_world("piv_bank_out_L")[3, :3]
+    inner = biped.control_world("piv_bank_in_L")[3, :3]
+    biped.set("ik_foot_L", "bank", 15.0)
+    p = biped.pos()
+    assert np.linalg.norm(p["ball_L"] - outer) == pytest.approx(np.linalg.norm(rest["ball_L"] - outer), abs=1e-9)
+    assert p["ball_L"][0] > rest["ball_L"][0]  # rolls outward (+X on the left)
+    biped.set("ik_foot_L", "bank", -15.0)
+    p = biped.pos()
+    assert np.linalg.norm(p["ball_L"] - inner) == pytest.approx(np.linalg.norm(rest["ball_L"] - inner), abs=1e-9)
+    assert p["ball_L"][0] < rest["ball_L"][0]
+
+
+def test_foot_roll_is_positive_forward_on_both_sides(biped):
+    rest = rest_positions(biped)
+    for side in "LR":
+        biped.set(f"ik_foot_{side}", "roll", 25.0)
+        biped.set(f"ik_foot_{side}", "toeLift", 30.0)
+    p = biped.pos()
+    for side in "LR":
+        assert p[f"ankle_{side}"][1] > rest[f"ankle_{side}"][1]
+    assert np.allclose(p["ankle_R"], M @ p["ankle_L"], atol=1e-9)
+    assert np.allclose(p["toe_R"], M @ p["toe_L"], atol=1e-9)
+    assert p["toe_L"][1] > rest["toe_L"][1]  # toe lift lifts
+
+
+# --------------------------------------------------------------------------- spaces
+
+def test_head_space_switch_world_keeps_orientation(biped):
+    def head_rotation():
+        return biped.world()["head_C"][:3, :3]
+
+    rest = head_rotation().copy()
+    biped.rotate("ctl_chest_C", (25, 0, 0))
+    following = head_rotation().copy()
+    assert not np.allclose(following, rest, atol=1e-3)
+    biped.set("ctl_head_C", "followNeck", 0.0)
+    biped.set("ctl_head_C", "followBody", 0.0)
+    assert np.allclose(head_rotation(), rest, atol=1e-9)  # world: orientation held
+    biped.set("ctl_head_C", "followNeck", 0.5)
+    half = head_rotation()
+    angle = lambda a, b: np.degrees(np.arccos(np.clip((np.trace(a @ b.T) - 1) / 2, -1, 1)))  # noqa: E731
+    assert angle(half, rest) == pytest.approx(angle(following, rest) / 2, abs=0.5)
+
+
+def test_ik_hand_space_follows_chest_when_asked(biped):
+    arm_ik(biped, offset=(0.0, -0.15, 0.0))  # toward the shoulder: well within reach
+    before = biped.pos()["hand_L"].copy()
+    biped.rotate("ctl_chest_C", (0, 10, 0))
+    assert np.allclose(biped.pos()["hand_L"], before, atol=1e-9)  # world space by default
+    biped.set("ik_hand_L", "followChest", 1.0)
+    assert not np.allclose(biped.pos()["hand_L"], before, atol=1e-3)
+
+
+# --------------------------------------------------------------------------- symmetry, isolation
+
+def test_equal_values_give_mirror_poses(biped):
+    for side in "LR":
+        biped.rotate(f"fk_upperarm_{side}", (20, 15, -30))
+        biped.rotate(f"fk_forearm_{side}", (45, -10, 5))
+        biped.rotate(f"ctl_clavicle_{side}", (5, 10, 15))
+        biped.translate(f"ik_foot_{side}", (0.05, 0.1, 0.1))
+        biped.rotate(f"ik_foot_{side}", (10, 20, 5))
+        biped.set(f"ik_foot_{side}", "bank", 10.0)
+        biped.translate(f"pole_leg_{side}", (0.1, 0.0, 0.0))
+    p = biped.pos()
+    pairs = [n for n in p if n.endswith("_L")]
+    for name in pairs:
+        assert np.allclose(p[name[:-2] + "_R"], M @ p[name], atol=1e-6), name
+
+
+@pytest.mark.parametrize("part", ["arm_L", "leg_R", "neck_C", "spine_C", "root_C", "jaw_C"])
+def test_deactivating_a_part_leaves_the_rest_working(default_rigs, part):
+    full = Posed(default_rigs["biped"] / "rig.usda")
+    cut = Posed(default_rigs["biped"] / "rig.usda")
+    for posed in (full, cut):
+        posed.rotate("fk_forearm_R", (30, 0, 0))
+        posed.set("settings_arm_R", "ikFk", 0.0)
+        posed.set("ik_foot_L", "roll", 20.0)
+        posed.rotate("ctl_jaw_C", (15, 0, 0))
+    cut.deactivate(f"/Biped/Rig/{part}")
+    p_full, p_cut = full.pos(), cut.pos()
+    assert all(np.all(np.isfinite(v)) for v in p_cut.values())
+    joints = full.evaluator.rig
+    owner = {}
+    stage = full.stage
+    for prim in stage.GetPrimAtPath("/Biped/Rig").GetChildren():
+        for t in prim.GetAttribute("usdrig:part:joints").Get():
+            owner[t.rsplit("/", 1)[-1]] = prim.GetName()
+    independent = {"arm_L": ["forearm_R", "ankle_L", "jaw_C"], "leg_R": ["forearm_R", "ankle_L", "jaw_C"],
+                   "neck_C": ["forearm_R", "ankle_L"], "jaw_C": ["forearm_R", "ankle_L", "head_C"],
+                   "spine_C": ["ankle_L"], "root_C": ["jaw_C"]}[part]
+    for name in independent:
+        assert np.allclose(p_cut[name], p_full[name], atol=1e-9), name
+    del joints
+
+
+# --------------------------------------------------------------------------- conventions
+
+def test_controls_zero_at_rest_and_purposes_unique(biped):
+    seen = {}
+    for name, prim in biped.controls.items():
+        for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
+            value = np.array(op.Get(), float)
+            expected = 1.0 if op.GetOpType() == UsdGeom.XformOp.TypeScale else 0.0
+            assert np.allclose(value, expected), (name, op.GetName())
+        parent = prim.GetParent()
+        assert parent.GetName() == f"{name}_offset" and parent.GetTypeName() == "Xform"
+        shape = prim.GetChild("shape")
+        assert shape.GetTypeName() == "BasisCurves"
+        colour = tuple(np.round(np.array(shape.GetAttribute("primvars:displayColor").Get()[0]), 3))
+        purpose = prim.GetAttribute("usdrig:control:role").Get()
+        key = (prim.GetAttribute("usdrig:control:shape").Get(), colour)
+        assert seen.setdefault(key, purpose) == purpose, (name, key)
+
+
+def test_no_redundant_drivers_and_attribute_ranges(biped):
+    slots = set()
+    for prim in biped.stage.Traverse():
+        if prim.GetTypeName() == "UsdrigFkDriver":
+            key = (prim.GetAttribute("usdrig:joint").Get(), prim.GetAttribute("usdrig:order").Get())
+            assert key not in slots, key
+            slots.add(key)
+    assert len(slots) > 20
+    blend = ("ikFk", "stretch", "lock", "follow", "neckStretch")
+    for name, prim in biped.controls.items():
+        for attr in prim.GetAttributes():
+            if not attr.GetName().startswith("usdrig:attr:"):
+                continue
+            short = attr.GetName().split(":")[-1]
+            limits = attr.GetHardLimits()
+            expected = (0.0, 1.0) if short.startswith(blend) else (-180.0, 180.0)
+            assert (limits.GetMinimum(), limits.GetMaximum()) == expected, (name, short)
+            assert attr.IsCustom()
+
+
+def test_right_offsets_mirror_left(biped):
+    for name, prim in biped.controls.items():
+        if not name.endswith("_L"):
+            continue
+        left = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(0))
+        right = np.array(UsdGeom.Xformable(biped.controls[name[:-2] + "_R"]).ComputeLocalToWorldTransform(0))
+        assert np.allclose(right, left @ np.diag([-1.0, 1, 1, 1]), atol=1e-9), name
+        assert prim.GetRelationship("usdrig:control:mirror").GetTargets()[0].name == name[:-2] + "_R"
+
+
+# --------------------------------------------------------------------------- batches, errors
+
+def test_batch_equals_single_frames(biped):
+    for t, angle in ((1.0, 0.0), (10.0, 40.0), (20.0, -30.0)):
+        biped.rotate("fk_upperarm_L", (angle, angle / 2, 0), time=t)
+        biped.set("ik_foot_R", "roll", angle, time=t)
+        biped.translate("ctl_chest_C", (0.0, angle / 400, 0.0), time=t)
+    times = np.array([1.0, 4.0, 10.0, 15.5, 20.0])
+    batch = biped.evaluator.evaluate(times).local
+    for i, t in enumerate(times):
+        assert np.allclose(batch[i], biped.evaluator.evaluate([t]).local[0], atol=1e-12)
+    assert not np.allclose(batch[0], batch[2])
+
+
+def test_constraint_cycle_is_rejected(default_rigs):
+    stage = Usd.Stage.Open(str(default_rigs["biped"] / "rig.usda"))
+    stage.SetEditTarget(stage.GetSessionLayer())
+    chest_space = stage.GetPrimAtPath("/Biped/Rig/spine_C/operators/spine_space_C_constraint")
+    head = [p for p in stage.Traverse() if p.GetName() == "ctl_head_C"][0]
+    chest_space.GetRelationship("usdrig:targets").SetTargets([head.GetPath()])
+    with pytest.raises(UsdrigError, match="dependency cycle"):
+        Evaluator(stage, "shot.usda")
+
+
+def test_eval_cli_json(default_rigs, cli):
+    import json
+
+    result = cli("eval", default_rigs["quadruped"] / "rig.usda", "--time", "3")
+    assert result.code == 0, result.err
+    data = json.loads(result.out)
+    assert data["root_C/pelvis_C"] == pytest.approx([0.0, 0.55, -0.25])
+    result = cli("eval", default_rigs["quadruped"] / "rig.usda", "--matrices")
+    assert len(json.loads(result.out)["root_C"]) == 4

@@ -1,0 +1,292 @@
+"""Build the control rig: controls layer and operators layer, one part at a time.
+
+Each part type's `rig(ctx)` hook asks a PartContext for controls, spaces and operators;
+the context authors them into the two layers under the part's group, keeping the rest
+world placement of everything it makes so offsets can be authored relative to parents.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom, Vt
+
+from . import controls, naming, schema
+from .controls import ControlSpec
+from .frames import aim_frame, mirrored_rest
+from .parts import REGISTRY
+from .skeleton import Joint, JointPlan, skeleton_path
+
+FK_ORDER = 100
+IK_ORDER = 200
+POST_IK_ORDER = 250
+TWIST_ORDER = 300
+
+
+class RigBuilder:
+    """Holds the two output stages and what every part has authored so far."""
+
+    def __init__(self, plan: JointPlan, character: str, scale: float, up: np.ndarray, forward: np.ndarray):
+        self.plan = plan
+        self.up, self.forward = up, forward
+        self.character = character
+        self.scale = scale  # stage units per metre of the default character
+        self.controls_layer = Sdf.Layer.CreateAnonymous("controls.usda")
+        self.controls = Usd.Stage.Open(self.controls_layer)
+        self.ops_layer = Sdf.Layer.CreateAnonymous("operators.usda")
+        self.ops = Usd.Stage.Open(self.ops_layer)
+        self.rest: dict[Sdf.Path, np.ndarray] = {}
+        self.names: dict[str, Sdf.Path] = {}
+        self.counts = {"controls": 0, "operators": 0}
+        self.rig_root = Sdf.Path(f"/{character}/Rig")
+        self.rest[self.rig_root] = np.eye(4)
+        for stage in (self.controls, self.ops):
+            stage.OverridePrim(self.rig_root)
+
+    def build(self) -> None:
+        first_joint = {}
+        for i, j in enumerate(self.plan.joints):
+            first_joint.setdefault(j.part, i)
+        for instance in sorted(self.plan.parts, key=lambda inst: first_joint.get(inst, 0)):
+            part_type, side = self.plan.parts[instance]
+            hook = REGISTRY[part_type].rig
+            if hook is not None:
+                hook(PartContext(self, instance, part_type, side))
+        self._link_mirrors()
+
+    def _link_mirrors(self) -> None:
+        for name, path in sorted(self.names.items()):
+            partner = self.names.get(naming.mirror_name(name))
+            if partner is not None and partner != path:
+                prim = self.controls.GetPrimAtPath(path)
+                prim.CreateRelationship(schema.CONTROL_MIRROR, custom=False).SetTargets([partner])
+
+
+@dataclass
+class PartContext:
+    builder: RigBuilder
+    instance: str
+    part_type: str
+    side: str
+
+    def __post_init__(self):
+        self._space_targets: dict[Sdf.Path, list[Sdf.Path | None]] = {}
+
+    # ------------------------------------------------------------------ lookups
+    @property
+    def group(self) -> Sdf.Path:
+        return self.builder.rig_root.AppendChild(self.instance)
+
+    @property
+    def controls_group(self) -> Sdf.Path:
+        path = self.group.AppendChild("controls")
+        if path not in self.builder.rest:
+            controls.author_group(self.builder.controls, path)
+            self.builder.rest[path] = np.eye(4)
+        return path
+
+    @property
+    def operators_group(self) -> Sdf.Path:
+        path = self.group.AppendChild("operators")
+        if not self.builder.ops.GetPrimAtPath(path):
+            UsdGeom.Scope.Define(self.builder.ops, path)
+        return path
+
+    @property
+    def scale(self) -> float:
+        return self.builder.scale
+
+    def joints(self) -> dict[str, Joint]:
+        return {j.role: j for j in self.builder.plan.joints if j.part == self.instance}
+
+    def joint(self, role: str) -> Joint:
+        return self.joints()[role]
+
+    def bind(self, role: str) -> np.ndarray:
+        j = self.joint(role)
+        m = np.eye(4)
+        m[:3, :3] = j.rotation
+        m[3, :3] = j.position
+        return m
+
+    def name(self, short: str) -> str:
+        prefix = self.instance[: -len(f"_{self.side}")]
+        prefix = "" if prefix == self.part_type else f"{prefix}_"
+        return naming.full_name(short, self.side, prefix)
+
+    def find(self, name: str) -> Sdf.Path | None:
+        """A control of any part by its full name, or None where that part is absent."""
+        return self.builder.names.get(name)
+
+    def rest_of(self, path: Sdf.Path) -> np.ndarray:
+        return self.builder.rest[path]
+
+    # ------------------------------------------------------------------ controls
+    def control(self, short: str, purpose: str, rest: np.ndarray, size: float,
+                channels=("rotate",), parent: Sdf.Path | None = None) -> Sdf.Path:
+        parent = parent or self.controls_group
+        rest = mirrored_rest(rest, self.side)
+        spec = ControlSpec(self.name(short), purpose, rest, size * self.scale, tuple(channels))
+        path = controls.author_control(self.builder.controls, parent, self.builder.rest[parent], spec,
+                                       self.instance, self.side)
+        self.builder.rest[path.GetParentPath()] = rest
+        self.builder.rest[path] = rest
+        self.builder.names[spec.name] = path
+        self.builder.counts["controls"] += 1
+        return path
+
+    def attr(self, control: Sdf.Path, name: str, default: float, lo: float = -180.0, hi: float = 180.0) -> Sdf.Path:
+        prim = self.builder.controls.GetPrimAtPath(control)
+        attr = controls.add_attribute(prim, name, default, lo, hi)
+        channels = list(prim.GetAttribute(schema.CONTROL_CHANNELS).Get())
+        prim.GetAttribute(schema.CONTROL_CHANNELS).Set(Vt.TokenArray(channels + [attr.GetName()]))
+        return attr.GetPath()
+
+    def pivot(self, short: str, rest: np.ndarray, parent: Sdf.Path) -> Sdf.Path:
+        rest = mirrored_rest(rest, self.side)
+        path = controls.author_pivot(self.builder.controls, parent, self.builder.rest[parent], self.name(short), rest)
+        self.builder.rest[path] = rest
+        return path
+
+    def space(self, short: str, targets: list[str], weights: list[float] | None = None, kind: str = "parent",
+              parent: Sdf.Path | None = None) -> Sdf.Path:
+        """A group whose transform follows targets (by control name) through a constraint."""
+        parent = parent or self.controls_group
+        path = controls.author_group(self.builder.controls, parent.AppendChild(self.name(short)))
+        self.builder.rest[path] = self.builder.rest[parent]
+        found = [(self.find(t), i) for i, t in enumerate(targets) if t is not None and self.find(t) is not None]
+        self._space_targets[path] = [self.find(t) for t in targets]
+        op = self._operator("UsdrigConstraint", f"{self.name(short)}_constraint")
+        op.CreateAttribute("usdrig:kind", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(kind)
+        op.CreateRelationship("usdrig:constrained", custom=False).SetTargets([path])
+        op.CreateRelationship("usdrig:targets", custom=False).SetTargets([p for p, _ in found])
+        w = weights or [1.0] * len(targets)
+        op.CreateAttribute("usdrig:weights", Sdf.ValueTypeNames.FloatArray).Set(Vt.FloatArray([w[i] for _, i in found]))
+        return path
+
+    # ------------------------------------------------------------------ operators
+    def _operator(self, type_name: str, name: str, order: int | None = None,
+                  influence_attr: Sdf.Path | None = None) -> Usd.Prim:
+        prim = self.builder.ops.DefinePrim(self.operators_group.AppendChild(name), type_name)
+        prim.CreateRelationship("usdrig:skeleton", custom=False).SetTargets([skeleton_path(self.builder.character)])
+        prim.CreateAttribute("usdrig:order", Sdf.ValueTypeNames.Int, variability=Sdf.VariabilityUniform).Set(
+            int(order if order is not None else 0))
+        prim.CreateAttribute("usdrig:influence", Sdf.ValueTypeNames.Float).Set(1.0)
+        if influence_attr is not None:
+            prim.CreateRelationship("usdrig:influenceAttr", custom=False).SetTargets([influence_attr])
+        self.builder.counts["operators"] += 1
+        return prim
+
+    def fk(self, role: str, control: Sdf.Path, channels: str = "rotate", order: int = FK_ORDER,
+           influence_attr: Sdf.Path | None = None, name: str | None = None) -> None:
+        j = self.joint(role)
+        op = self._operator("UsdrigFkDriver", name or f"fk_{j.name}", order, influence_attr)
+        op.CreateAttribute("usdrig:joint", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(j.token)
+        op.CreateRelationship("usdrig:control", custom=False).SetTargets([control])
+        op.CreateAttribute("usdrig:channels", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(channels)
+
+    def _float_input(self, op: Usd.Prim, name: str, attr: Sdf.Path | None, default: float = 0.0) -> None:
+        op.CreateAttribute(f"usdrig:{name}", Sdf.ValueTypeNames.Float).Set(float(default))
+        if attr is not None:
+            op.CreateRelationship(f"usdrig:{name}Attr", custom=False).SetTargets([attr])
+
+    def two_bone_ik(self, roles: tuple[str, str, str], goal: Sdf.Path, pole: Sdf.Path,
+                    influence_attr: Sdf.Path | None, stretch_attr: Sdf.Path | None = None,
+                    lock_attr: Sdf.Path | None = None, lock_target: Sdf.Path | None = None) -> None:
+        op = self._operator("UsdrigTwoBoneIk", f"ik_{self.instance}", IK_ORDER, influence_attr)
+        op.CreateAttribute("usdrig:joints", Sdf.ValueTypeNames.TokenArray, variability=Sdf.VariabilityUniform).Set(
+            Vt.TokenArray([self.joint(r).token for r in roles]))
+        op.CreateRelationship("usdrig:goal", custom=False).SetTargets([goal])
+        op.CreateRelationship("usdrig:pole", custom=False).SetTargets([pole])
+        self._float_input(op, "twist", None)
+        self._float_input(op, "stretch", stretch_attr)
+        self._float_input(op, "lock", lock_attr)
+        op.CreateRelationship("usdrig:lockTarget", custom=False).SetTargets([lock_target or pole])
+
+    def spline(self, roles: list[str], start: Sdf.Path, end: Sdf.Path, mid: Sdf.Path | None = None,
+               influence_attr: Sdf.Path | None = None, stretch_attr: Sdf.Path | None = None,
+               stretch: float = 0.0) -> None:
+        op = self._operator("UsdrigSplineIk", f"spline_{self.instance}", IK_ORDER, influence_attr)
+        op.CreateAttribute("usdrig:joints", Sdf.ValueTypeNames.TokenArray, variability=Sdf.VariabilityUniform).Set(
+            Vt.TokenArray([self.joint(r).token for r in roles]))
+        op.CreateRelationship("usdrig:startControl", custom=False).SetTargets([start])
+        op.CreateRelationship("usdrig:endControl", custom=False).SetTargets([end])
+        if mid is not None:
+            op.CreateRelationship("usdrig:midControl", custom=False).SetTargets([mid])
+        self._float_input(op, "stretch", stretch_attr, stretch)
+
+    def driven_key(self, name: str, driver: Sdf.Path, driven: Sdf.Path, channel: str,
+                   keys: list[tuple[float, float]]) -> None:
+        op = self._operator("UsdrigDrivenKey", f"dk_{self.name(name)}")
+        op.CreateRelationship("usdrig:driver", custom=False).SetTargets([driver])
+        op.CreateRelationship("usdrig:driven", custom=False).SetTargets([driven])
+        op.CreateAttribute("usdrig:drivenChannel", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(channel)
+        op.CreateAttribute("usdrig:driverValues", Sdf.ValueTypeNames.FloatArray).Set(Vt.FloatArray([k[0] for k in keys]))
+        op.CreateAttribute("usdrig:drivenValues", Sdf.ValueTypeNames.FloatArray).Set(Vt.FloatArray([k[1] for k in keys]))
+
+    def twist(self, bone_role: str, source_token: str, counter: bool) -> None:
+        """Distribute a source joint's twist over the bone's generated twist joints.
+
+        counter=False: the source is the bone's child (forearm <- hand): fractions grow
+        toward the child. counter=True: the source is the bone's parent (upper arm <-
+        clavicle): the joints nearest the parent take most, undoing the bone's own twist.
+        """
+        joints = [j for j in self.builder.plan.joints
+                  if j.part == self.instance and j.role.startswith(f"{bone_role}_twist_")]
+        if not joints:
+            return
+        n = len(joints)
+        fractions = [(n - k) / (n + 1) if counter else (k + 1) / (n + 1) for k in range(n)]
+        op = self._operator("UsdrigTwistDistribution", f"twist_{self.joint(bone_role).name}", TWIST_ORDER)
+        op.CreateAttribute("usdrig:joints", Sdf.ValueTypeNames.TokenArray, variability=Sdf.VariabilityUniform).Set(
+            Vt.TokenArray([j.token for j in joints]))
+        op.CreateAttribute("usdrig:fractions", Sdf.ValueTypeNames.FloatArray).Set(Vt.FloatArray(fractions))
+        op.CreateAttribute("usdrig:source", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(source_token)
+        op.CreateAttribute("usdrig:reference", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(
+            self.joint(bone_role).token)
+
+    # ------------------------------------------------------------------ geometry helpers
+    @property
+    def up(self) -> np.ndarray:
+        return self.builder.up
+
+    @property
+    def forward(self) -> np.ndarray:
+        return self.builder.forward
+
+    def upright(self, position) -> np.ndarray:
+        """A world-aligned placement (+Y up, +Z forward, +X the character's left)."""
+        return aim_frame(position, self.up, self.forward)
+
+    def position(self, role: str) -> np.ndarray:
+        """World position of a joint or pivot widget of this part."""
+        if role in self.builder.plan.pivots.get(self.instance, {}):
+            return self.builder.plan.pivots[self.instance][role]
+        return self.joint(role).position
+
+    def parent_token(self, role: str) -> str | None:
+        j = self.joint(role)
+        return self.builder.plan.joints[j.parent].token if j.parent is not None else None
+
+    def child_of(self, role: str) -> Joint | None:
+        """The joint the given joint aims at (its first child in the skeleton), if any."""
+        index = self.builder.plan.index(self.joint(role).name)
+        for j in self.builder.plan.joints:
+            if j.parent == index and j.widget is not None:
+                return j
+        return None
+
+    def bind_weights(self, space: Sdf.Path, attrs: list[Sdf.Path]) -> None:
+        """Drive a space's constraint weights by control attributes, one per target."""
+        op = self.builder.ops.GetPrimAtPath(self.operators_group.AppendChild(f"{space.name}_constraint"))
+        targets = op.GetRelationship("usdrig:targets").GetTargets()
+        by_target = dict(zip(self._space_targets[space], attrs))
+        op.CreateRelationship("usdrig:weightAttrs", custom=False).SetTargets([by_target[t] for t in targets])
+
+
+def position_offset(m: np.ndarray, offset) -> np.ndarray:
+    out = m.copy()
+    out[3, :3] = m[3, :3] + np.asarray(offset, float)
+    return out
+
+

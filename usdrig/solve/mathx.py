@@ -1,0 +1,115 @@
+"""Vectorised rotation maths over leading (time) axes; matrices are USD row-vector 4x4."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def axis_rotation(axis: int, degrees: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) row-vector rotations about X (0), Y (1) or Z (2)."""
+    a = np.radians(np.asarray(degrees, float))
+    c, s = np.cos(a), np.sin(a)
+    out = np.zeros(a.shape + (3, 3))
+    i, j = (axis + 1) % 3, (axis + 2) % 3
+    out[..., axis, axis] = 1.0
+    out[..., i, i] = c
+    out[..., i, j] = s
+    out[..., j, i] = -s
+    out[..., j, j] = c
+    return out
+
+
+def to4(rot: np.ndarray, translation: np.ndarray | None = None) -> np.ndarray:
+    out = np.zeros(rot.shape[:-2] + (4, 4))
+    out[..., :3, :3] = rot
+    out[..., 3, 3] = 1.0
+    if translation is not None:
+        out[..., 3, :3] = translation
+    return out
+
+
+def quat_from_rows(m: np.ndarray) -> np.ndarray:
+    """Quaternions (..., 4) as (x, y, z, w) of row-vector rotation matrices (..., 3, 3)."""
+    r = np.swapaxes(m, -1, -2)  # column-vector form
+    t = r[..., 0, 0] + r[..., 1, 1] + r[..., 2, 2]
+    q = np.empty(m.shape[:-2] + (4,))
+    w = np.sqrt(np.maximum(0.0, 1.0 + t)) / 2.0
+    x = np.sqrt(np.maximum(0.0, 1.0 + r[..., 0, 0] - r[..., 1, 1] - r[..., 2, 2])) / 2.0
+    y = np.sqrt(np.maximum(0.0, 1.0 - r[..., 0, 0] + r[..., 1, 1] - r[..., 2, 2])) / 2.0
+    z = np.sqrt(np.maximum(0.0, 1.0 - r[..., 0, 0] - r[..., 1, 1] + r[..., 2, 2])) / 2.0
+    q[..., 0] = np.copysign(x, r[..., 2, 1] - r[..., 1, 2])
+    q[..., 1] = np.copysign(y, r[..., 0, 2] - r[..., 2, 0])
+    q[..., 2] = np.copysign(z, r[..., 1, 0] - r[..., 0, 1])
+    q[..., 3] = w
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def rows_from_quat(q: np.ndarray) -> np.ndarray:
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    r = np.empty(q.shape[:-1] + (3, 3))
+    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    r[..., 0, 1] = 2 * (x * y - z * w)
+    r[..., 0, 2] = 2 * (x * z + y * w)
+    r[..., 1, 0] = 2 * (x * y + z * w)
+    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    r[..., 1, 2] = 2 * (y * z - x * w)
+    r[..., 2, 0] = 2 * (x * z - y * w)
+    r[..., 2, 1] = 2 * (y * z + x * w)
+    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return np.swapaxes(r, -1, -2)
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Spherical interpolation (..., 4) with t broadcast over the leading axes."""
+    t = np.asarray(t, float)[..., None]
+    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(dot < 0, -q1, q1)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin = np.sin(theta)
+    small = sin < 1e-9
+    a = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / np.where(small, 1.0, sin))
+    b = np.where(small, t, np.sin(t * theta) / np.where(small, 1.0, sin))
+    out = a * q0 + b * q1
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def decompose(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(uniform scale (...), rotation rows (..., 3, 3), translation (..., 3)) of rigid+scale matrices."""
+    rot = m[..., :3, :3]
+    scale = np.linalg.norm(rot[..., 0, :], axis=-1)
+    return scale, rot / scale[..., None, None], m[..., 3, :3]
+
+
+def blend_local(current: np.ndarray, target: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """Blend two transforms: translation and scale linearly, rotation by slerp."""
+    w = np.clip(np.asarray(weight, float), 0.0, 1.0)
+    if np.all(w >= 1.0):
+        return target
+    if np.all(w <= 0.0):
+        return current
+    s0, r0, t0 = decompose(current)
+    s1, r1, t1 = decompose(target)
+    q = slerp(quat_from_rows(r0), quat_from_rows(r1), w)
+    s = s0 + (s1 - s0) * w
+    t = t0 + (t1 - t0) * w[..., None]
+    return to4(rows_from_quat(q) * s[..., None, None], t)
+
+
+def unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(n < 1e-300, 1.0, n)
+
+
+def frame_rows(x: np.ndarray, y: np.ndarray, scale: np.ndarray | None = None) -> np.ndarray:
+    """Row-vector rotation with +Y = y, +X = x (made orthogonal), Z = X x Y, times a scale."""
+    y = unit(y)
+    x = unit(x - np.sum(x * y, axis=-1, keepdims=True) * y)
+    z = np.cross(x, y)
+    rows = np.stack([x, y, z], axis=-2)
+    if scale is not None:
+        rows = rows * np.asarray(scale)[..., None, None]
+    return rows
+
+
+def invert(m: np.ndarray) -> np.ndarray:
+    return np.linalg.inv(m)

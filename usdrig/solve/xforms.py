@@ -1,0 +1,105 @@
+"""Vectorised local transforms of Xformable prims from their xformOps (row vectors).
+
+Supports the op types usdrig writes and the common ones a DCC adds: translate (with
+suffixes such as 'pivot'), scale, rotateX/Y/Z, the six rotateABC orders, orient and
+transform, each possibly inverted ('!invert!'). USD composes xformOpOrder with the first
+op outermost, so in row-vector form the local matrix is op[n-1] * ... * op[0].
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pxr import Usd, UsdGeom
+
+from ..errors import UsdrigError
+from . import mathx
+from .values import sample
+
+_T = UsdGeom.XformOp
+ROTATE_ORDERS = {
+    _T.TypeRotateXYZ: (0, 1, 2), _T.TypeRotateXZY: (0, 2, 1), _T.TypeRotateYXZ: (1, 0, 2),
+    _T.TypeRotateYZX: (1, 2, 0), _T.TypeRotateZXY: (2, 0, 1), _T.TypeRotateZYX: (2, 1, 0),
+}
+SINGLE_AXIS = {_T.TypeRotateX: 0, _T.TypeRotateY: 1, _T.TypeRotateZ: 2}
+
+
+@dataclass
+class Op:
+    kind: object
+    attr: Usd.Attribute
+    inverse: bool
+    channel: bool  # an animatable channel: identity at rest
+    added: np.ndarray | None = field(default=None)  # driven-key offsets, per time
+
+    def value(self, times: np.ndarray) -> np.ndarray:
+        defaults = {_T.TypeScale: (1.0, 1.0, 1.0), _T.TypeTransform: np.eye(4), _T.TypeOrient: (0, 0, 0, 1.0)}
+        v = sample(self.attr, times, defaults.get(self.kind, 0.0 if self.kind in SINGLE_AXIS else (0.0, 0.0, 0.0)))
+        if self.added is not None:
+            v = v + self.added
+        return v
+
+
+def op_matrix(kind, value: np.ndarray) -> np.ndarray:
+    n = value.shape[0]
+    if kind == _T.TypeTranslate:
+        return mathx.to4(np.broadcast_to(np.eye(3), (n, 3, 3)), value)
+    if kind == _T.TypeScale:
+        m = np.zeros((n, 4, 4))
+        m[:, 0, 0], m[:, 1, 1], m[:, 2, 2], m[:, 3, 3] = value[:, 0], value[:, 1], value[:, 2], 1.0
+        return m
+    if kind in SINGLE_AXIS:
+        return mathx.to4(mathx.axis_rotation(SINGLE_AXIS[kind], value))
+    if kind in ROTATE_ORDERS:
+        rot = None
+        for axis in ROTATE_ORDERS[kind]:
+            r = mathx.axis_rotation(axis, value[:, axis])
+            rot = r if rot is None else rot @ r
+        return mathx.to4(rot)
+    if kind == _T.TypeOrient:
+        return mathx.to4(mathx.rows_from_quat(value))
+    if kind == _T.TypeTransform:
+        return value
+    raise UsdrigError(f"unsupported xformOp type {kind}")
+
+
+@dataclass
+class LocalXform:
+    """The ops of one prim, with which of them are channels (zero at rest)."""
+
+    path: object
+    ops: list[Op]
+    resets: bool
+
+    @staticmethod
+    def read(prim: Usd.Prim, channels: set[str]) -> "LocalXform":
+        xformable = UsdGeom.Xformable(prim)
+        ops = []
+        for op in xformable.GetOrderedXformOps():
+            name = op.GetName()
+            is_channel = name in channels or name.endswith(":driven")
+            ops.append(Op(op.GetOpType(), op.GetAttr(), op.IsInverseOp(), is_channel))
+        return LocalXform(prim.GetPath(), ops, xformable.GetResetXformStack())
+
+    def matrices(self, times: np.ndarray, rest: bool = False) -> np.ndarray:
+        n = len(times)
+        local = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
+        for op in self.ops:  # op[0] is outermost: local = op[k] * ... * op[0]
+            if rest and op.channel:
+                continue
+            m = op_matrix(op.kind, op.value(times))
+            if op.inverse:
+                m = np.linalg.inv(m)
+            local = m @ local
+        return local
+
+    def channel_op(self, kind_prefix: str) -> Op | None:
+        """The first translate op ('translate') or rotate op ('rotate') that is a channel."""
+        for op in self.ops:
+            if op.inverse:
+                continue
+            if kind_prefix == "translate" and op.kind == _T.TypeTranslate:
+                return op
+            if kind_prefix == "rotate" and (op.kind in ROTATE_ORDERS or op.kind in SINGLE_AXIS):
+                return op
+        return None
