@@ -135,7 +135,9 @@ def test_joint_counts(default_rigs):
 def test_layered_output_and_part_groups(default_rigs, plan):
     folder = default_rigs[plan]
     root = Sdf.Layer.FindOrOpen(str(folder / "rig.usda"))
-    assert list(root.subLayerPaths) == ["./rig.skeleton.usda"]
+    assert list(root.subLayerPaths) == ["./rig.operators.usda", "./rig.controls.usda", "./rig.skeleton.usda"]
+    for name in ("operators", "controls", "skeleton"):  # each layer opens on its own
+        assert Sdf.Layer.FindOrOpen(str(folder / f"rig.{name}.usda")) is not None
     assert root.defaultPrim == plan.capitalize()
     data = root.customLayerData["usdrig"]
     assert data["template"] == plan and len(data["inputHash"]) == 64
@@ -157,10 +159,14 @@ def test_build_is_deterministic(fresh, cli):
     folder = fresh("biped")
     run_ok(cli, "build", folder / "w.usda", "-o", folder / "a.usda")
     run_ok(cli, "build", folder / "w.usda", "-o", folder / "b.usda")
-    assert (folder / "a.skeleton.usda").read_bytes() == (folder / "b.skeleton.usda").read_bytes()
-    a = (folder / "a.usda").read_text().replace("a.skeleton", "X")
-    b = (folder / "b.usda").read_text().replace("b.skeleton", "X")
+    for layer in ("skeleton", "controls", "operators"):
+        assert (folder / f"a.{layer}.usda").read_bytes() == (folder / f"b.{layer}.usda").read_bytes()
+    a = (folder / "a.usda").read_text().replace("./a.", "./X.")
+    b = (folder / "b.usda").read_text().replace("./b.", "./X.")
     assert a == b
+    first = (folder / "a.controls.usda").read_bytes()
+    run_ok(cli, "build", folder / "w.usda", "-o", folder / "a.usda")
+    assert (folder / "a.controls.usda").read_bytes() == first
 
 
 def test_build_does_not_touch_inputs(fresh, cli):
