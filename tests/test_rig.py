@@ -147,7 +147,6 @@ def test_spline_chest_control_moves_last_joint(biped):
 
 
 def test_spline_stretch_scales_joints_by_arc_length(biped):
-    from usdrig.solve.operators import _curve_frames  # noqa: F401
 
     biped.translate("ctl_chest_C", (0.0, 0.12, 0.0))
     biped.set("settings_spine_C", "stretch", 1.0)

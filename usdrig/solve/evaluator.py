@@ -6,8 +6,10 @@ Order of work for a batch of times:
    first (the order is computed once when the rig is loaded; cycles are rejected there);
 3. joints start at their rest locals and each joint operator, in stack order, blends its
    result in by its influence.
-Worlds are relative to the character's SkelRoot, the space the skeleton's bind
-transforms are authored in.
+The rig's structure (prims, relationships, rest placements) is read once, when the
+Evaluator is made; values (channels, attributes, time samples) are read at every
+evaluate(), so a pipeline can change controls and evaluate again. Worlds are relative to
+the character's SkelRoot, the space the skeleton's bind transforms are authored in.
 """
 from __future__ import annotations
 
@@ -17,7 +19,8 @@ import numpy as np
 from pxr import Sdf, Usd
 
 from ..errors import UsdrigError
-from . import mathx, operators
+from . import mathx
+from .operators import JOINT_OPERATORS, Constraint, driven_key_curve
 from .rigdata import RigData, read, target_attr, target_prim
 from .values import sample
 from .xforms import SINGLE_AXIS
@@ -31,18 +34,32 @@ class Evaluation:
     controls: dict[Sdf.Path, np.ndarray]  # Xform path -> (T, 4, 4) world
 
 
+class Values:
+    """Attribute values for one evaluate() call, each attribute read once."""
+
+    def __init__(self):
+        self.times = None
+        self.cache: dict = {}
+
+    def reset(self, times: np.ndarray) -> None:
+        self.times, self.cache = times, {}
+
+    def scalar(self, attr: Usd.Attribute, times: np.ndarray) -> np.ndarray:
+        key = attr.GetPath()
+        if key not in self.cache:
+            self.cache[key] = sample(attr, times, 0.0).reshape(len(times))
+        return self.cache[key]
+
+
 class Pose:
     """Joint locals with lazily computed, cached worlds (invalidated below a change)."""
 
     def __init__(self, rig: RigData, count: int):
-        self.rig = rig
         self.parents = rig.parents
         self.local = np.broadcast_to(rig.rest_local, (count,) + rig.rest_local.shape).copy()
         self._world: list[np.ndarray | None] = [None] * len(rig.tokens)
-        self._children = [[] for _ in rig.tokens]
-        for i, p in enumerate(self.parents):
-            if p >= 0:
-                self._children[p].append(i)
+        self._children = rig.children
+        self._identity = np.broadcast_to(np.eye(4), (count, 4, 4))
 
     def world(self, j: int) -> np.ndarray:
         w = self._world[j]
@@ -66,18 +83,15 @@ class Pose:
 
     def parent_world(self, j: int) -> np.ndarray:
         p = self.parents[j]
-        if p < 0:
-            return np.broadcast_to(np.eye(4), self.local[:, j].shape)
-        return self.world(p)
+        return self._identity if p < 0 else self.world(p)
 
     def set_world(self, j: int, w: np.ndarray, influence: np.ndarray, rotate_only: bool = False) -> None:
-        target = w @ np.linalg.inv(self.parent_world(j))
-        current = self.local[:, j]
+        target = w @ mathx.similarity_inverse(self.parent_world(j))
         if rotate_only:
-            s, rot, _ = mathx.decompose(target)
-            cs, _, ct = mathx.decompose(current)
+            _, rot, _ = mathx.decompose(target)
+            cs, _, ct = mathx.decompose(self.local[:, j])
             target = mathx.to4(rot * cs[:, None, None], ct)
-        self.set_local(j, mathx.blend_local(current, target, influence))
+        self.set_local(j, mathx.blend_local(self.local[:, j], target, influence))
 
     def set_chain(self, joints: list[int], worlds: list[np.ndarray], influence: np.ndarray) -> None:
         """Blend a solved chain in: each target local is taken against the solved parent
@@ -87,11 +101,10 @@ class Pose:
             p = self.parents[j]
             parent = targets[p] if p in targets else self.parent_world(j)
             targets[j] = w
-            local = w @ np.linalg.inv(parent)
-            self.set_local(j, mathx.blend_local(self.local[:, j], local, influence))
+            self.set_local(j, mathx.blend_local(self.local[:, j], w @ mathx.similarity_inverse(parent), influence))
 
     def all_worlds(self) -> np.ndarray:
-        return np.stack([self.world(j) for j in range(len(self.rig.tokens))], axis=1)
+        return np.stack([self.world(j) for j in range(len(self.parents))], axis=1)
 
 
 class Evaluator:
@@ -100,30 +113,30 @@ class Evaluator:
     def __init__(self, stage: Usd.Stage, file: str = "<stage>"):
         self.stage = stage
         self.rig = read(stage, file)
-        self._rest: dict[Sdf.Path, np.ndarray] = {}
-        zero = np.zeros(1)
-        self._rest = self._control_worlds(zero, rest=True)
-        self._rest = {k: v[0] for k, v in self._rest.items()}
+        self.values = Values()
+        self._driven = self._resolve_driven_keys()
+        self._constraints = {path: Constraint(self, prim, path) for path, prim in self.rig.constraints.items()}
+        self._rest = {k: v[0] for k, v in self._control_worlds(np.zeros(1), rest=True).items()}
+        for c in self._constraints.values():
+            c.resolve_rest(self)
+        self._operators = []
+        for data in self.rig.operators:
+            op = JOINT_OPERATORS[data.type_name](self, data)
+            if op.active:
+                op.resolve_rest()
+                self._operators.append(op)
+        self._static = {p for p in self.rig.xform_order if self._is_static(p)}
+        self._static_world = {p: self._rest[p][None] for p in self._static}
 
-    # ------------------------------------------------------------------ values
-    def attr_value(self, attr: Usd.Attribute | None, times: np.ndarray, missing: float = 0.0) -> np.ndarray:
-        if attr is None:
-            return np.full(len(times), missing)
-        return sample(attr, times, missing).reshape(len(times))
+    def _is_static(self, path: Sdf.Path) -> bool:
+        xf = self.rig.xforms[path]
+        if path in self._constraints or any(op.channel or op.attr.GetNumTimeSamples() for op in xf.ops):
+            return False
+        parent = self.rig.xform_parent[path]
+        return parent is None or parent in getattr(self, "_static", set()) or self._is_static(parent)
 
-    def input_value(self, prim: Usd.Prim, name: str, times: np.ndarray, default: float = 0.0) -> np.ndarray:
-        """An operator input: its driving attribute when targeted (missing -> 0), else its own value."""
-        rel = prim.GetRelationship(f"usdrig:{name}Attr")
-        if rel and rel.GetTargets():
-            return self.attr_value(target_attr(self.stage, prim, f"usdrig:{name}Attr"), times, 0.0)
-        attr = prim.GetAttribute(f"usdrig:{name}")
-        return self.attr_value(attr if attr and attr.HasValue() else None, times, default)
-
-    # ------------------------------------------------------------------ controls
-    def _apply_driven_keys(self, times: np.ndarray) -> None:
-        for xf in self.rig.xforms.values():
-            for op in xf.ops:
-                op.added = None
+    def _resolve_driven_keys(self):
+        out = []
         for dk in self.rig.driven_keys:
             driven = target_prim(self.stage, dk, "usdrig:driven")
             driver = target_attr(self.stage, dk, "usdrig:driver")
@@ -132,49 +145,50 @@ class Evaluator:
             channel = str(dk.GetAttribute("usdrig:drivenChannel").Get())
             xs = np.array(dk.GetAttribute("usdrig:driverValues").Get() or [], float)
             ys = np.array(dk.GetAttribute("usdrig:drivenValues").Get() or [], float)
-            if len(xs) == 0 or len(xs) != len(ys):
-                raise UsdrigError(f"{self.rig.file}:{dk.GetPath()}: driverValues and drivenValues differ in length")
-            out = operators.driven_key_curve(xs, ys, self.attr_value(driver, times))
+            if len(xs) == 0 or len(xs) != len(ys) or np.any(np.diff(xs) <= 0):
+                raise UsdrigError(f"{self.rig.file}:{dk.GetPath()}: driverValues must increase and match drivenValues")
             op = self.rig.xforms[driven.GetPath()].channel_op(channel[:-1])
             if op is None:
                 raise UsdrigError(f"{self.rig.file}:{dk.GetPath()}: {driven.GetPath()} has no {channel[:-1]} op")
-            axis = "XYZ".index(channel[-1])
-            single = op.kind in SINGLE_AXIS
-            add = np.zeros((len(times),) if single else (len(times), 3))
-            if single:
-                add += out
-            else:
-                add[:, axis] = out
-            op.added = add if op.added is None else op.added + add
-
-    def _control_worlds(self, times: np.ndarray, rest: bool = False) -> dict[Sdf.Path, np.ndarray]:
-        if not rest:
-            self._apply_driven_keys(times)
-        worlds: dict[Sdf.Path, np.ndarray] = {}
-        for path in self.rig.xform_order:
-            local = self.rig.xforms[path].matrices(times, rest=rest)
-            parent = self.rig.xform_parent[path]
-            world = local if parent is None else local @ worlds[parent]
-            constraint = self.rig.constraints.get(path)
-            if constraint is not None and not rest:
-                world = operators.constraint(self, constraint, world, self._rest[path], worlds, times)
-            worlds[path] = world
-        return worlds
+            out.append((driver, xs, ys, op, "XYZ".index(channel[-1]), op.kind in SINGLE_AXIS))
+        return out
 
     def rest_world(self, path: Sdf.Path) -> np.ndarray:
         return self._rest[path]
 
-    # ------------------------------------------------------------------ joints
+    def _control_worlds(self, times: np.ndarray, rest: bool = False) -> dict[Sdf.Path, np.ndarray]:
+        if not rest:
+            for _, _, _, op, _, _ in self._driven:
+                op.added = None
+            for driver, xs, ys, op, axis, single in self._driven:
+                out = driven_key_curve(xs, ys, self.values.scalar(driver, times))
+                add = out if single else np.zeros((len(times), 3))
+                if not single:
+                    add[:, axis] = out
+                op.added = add if op.added is None else op.added + add
+        worlds: dict[Sdf.Path, np.ndarray] = {}
+        count = len(times)
+        for path in self.rig.xform_order:
+            if not rest and path in self._static:
+                worlds[path] = np.broadcast_to(self._static_world[path], (count, 4, 4))
+                continue
+            local = self.rig.xforms[path].matrices(times, rest=rest)
+            parent = self.rig.xform_parent[path]
+            world = local if parent is None else local @ worlds[parent]
+            if not rest and path in self._constraints:
+                world = self._constraints[path](self, world, worlds, times)
+            worlds[path] = world
+        return worlds
+
     def evaluate(self, times) -> Evaluation:
         times = np.atleast_1d(np.asarray(times, float))
+        self.values.reset(times)
         controls = self._control_worlds(times)
         pose = Pose(self.rig, len(times))
-        for op in self.rig.operators:
-            influence = self.input_value(op.prim, "influence", times, 1.0)
-            influence = np.clip(influence, 0.0, 1.0)
-            if not np.any(influence > 0.0):
-                continue
-            operators.JOINT_OPERATORS[op.type_name](self, op, pose, controls, times, influence)
+        for op in self._operators:
+            influence = np.clip(op.influence(times), 0.0, 1.0)
+            if np.any(influence > 0.0):
+                op(pose, controls, times, influence)
         return Evaluation(times, pose.local, pose.all_worlds(), controls)
 
 

@@ -113,3 +113,15 @@ def frame_rows(x: np.ndarray, y: np.ndarray, scale: np.ndarray | None = None) ->
 
 def invert(m: np.ndarray) -> np.ndarray:
     return np.linalg.inv(m)
+
+
+def similarity_inverse(m: np.ndarray) -> np.ndarray:
+    """Inverse of rotation-times-uniform-scale matrices (reflections included), cheaply."""
+    rot = m[..., :3, :3]
+    s2 = np.sum(rot[..., 0, :] ** 2, axis=-1)[..., None, None]
+    inv_rot = np.swapaxes(rot, -1, -2) / s2
+    out = np.zeros(m.shape)
+    out[..., :3, :3] = inv_rot
+    out[..., 3, :3] = -np.einsum("...i,...ij->...j", m[..., 3, :3], inv_rot)
+    out[..., 3, 3] = 1.0
+    return out

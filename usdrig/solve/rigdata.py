@@ -53,6 +53,10 @@ class RigData:
 
     def __post_init__(self):
         self._index = {t: i for i, t in enumerate(self.tokens)}
+        self.children = [[] for _ in self.tokens]
+        for i, p in enumerate(self.parents):
+            if p >= 0:
+                self.children[p].append(i)
 
 
 def _targets(prim: Usd.Prim, name: str) -> list[Sdf.Path]:

@@ -1,0 +1,83 @@
+"""Evaluator speed: one full-biped pose and 1,000 frames at once, against plain numpy FK.
+
+    python benchmarks/bench_eval.py [--runs 7]
+
+The baseline, measured in the same run, is forward kinematics of the same skeleton in
+plain numpy (each joint's local times its parent's world, batched over frames the same
+way). Targets: one pose under 1 ms; the 1,000-frame batch under 50 us per frame.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def median_seconds(fn, runs: int) -> float:
+    fn()
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def plain_fk(rest_local: np.ndarray, parents: np.ndarray, frames: int) -> np.ndarray:
+    local = np.broadcast_to(rest_local, (frames,) + rest_local.shape)
+    world = np.empty_like(local)
+    for j, p in enumerate(parents):
+        world[:, j] = local[:, j] if p < 0 else local[:, j] @ world[:, p]
+    return world
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--runs", type=int, default=7)
+    runs = parser.parse_args().runs
+    import usdrig  # noqa: F401
+    from pxr import Gf, Usd, UsdGeom
+    from usdrig.build import build
+    from usdrig.solve import Evaluator
+    from usdrig.widgets import init
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        init(folder / "w.usda", "biped")
+        build(folder / "w.usda", folder / "rig.usda")
+        stage = Usd.Stage.Open(str(folder / "rig.usda"))
+        stage.SetEditTarget(stage.GetSessionLayer())
+        frames = np.arange(1000, dtype=float)
+        animated = 0
+        for prim in stage.Traverse():  # animate every rotation channel of every control
+            if "UsdrigControlAPI" not in prim.GetAppliedSchemas():
+                continue
+            for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
+                if op.GetOpType().name.startswith("TypeRotate"):
+                    for t in (0.0, 250.0, 500.0, 999.0):
+                        op.Set(Gf.Vec3f(10 * np.sin(t), 5.0, -5.0), t)
+                    animated += 1
+        for name in ("settings_arm_L", "settings_arm_R"):
+            prim = next(p for p in stage.Traverse() if p.GetName() == name)
+            prim.GetAttribute("usdrig:attr:ikFk").Set(0.5)
+        evaluator = Evaluator(stage)
+        rig = evaluator.rig
+        pose = median_seconds(lambda: evaluator.evaluate([12.0]), runs)
+        batch = median_seconds(lambda: evaluator.evaluate(frames), max(3, runs // 2))
+        fk_one = median_seconds(lambda: plain_fk(rig.rest_local, rig.parents, 1), runs)
+        fk_batch = median_seconds(lambda: plain_fk(rig.rest_local, rig.parents, len(frames)), runs)
+    print(f"biped: {len(rig.tokens)} joints, {len(rig.operators)} joint operators, "
+          f"{len(rig.xforms)} control-rig xforms, {animated} animated rotation channels")
+    print(f"one pose:     {pose * 1e6:9.1f} us   baseline plain FK {fk_one * 1e6:8.1f} us   "
+          f"= {pose / fk_one:6.1f} x   (target < 1000 us)")
+    per_frame = batch / len(frames)
+    print(f"1000 frames:  {per_frame * 1e6:9.1f} us/frame   baseline plain FK {fk_batch / len(frames) * 1e6:6.2f} "
+          f"us/frame   = {batch / fk_batch:6.1f} x   (target < 50 us/frame)")
+
+
+if __name__ == "__main__":
+    main()
