@@ -22,7 +22,7 @@ from ..errors import UsdrigError
 from . import mathx
 from .operators import JOINT_OPERATORS, Constraint, driven_key_curve
 from .rigdata import RigData, read, target_attr, target_prim
-from .values import sample
+from .values import TrackCache
 from .xforms import SINGLE_AXIS
 
 
@@ -34,21 +34,11 @@ class Evaluation:
     controls: dict[Sdf.Path, np.ndarray]  # Xform path -> (T, 4, 4) world
 
 
-class Values:
-    """Attribute values for one evaluate() call, each attribute read once."""
-
-    def __init__(self):
-        self.times = None
-        self.cache: dict = {}
-
-    def reset(self, times: np.ndarray) -> None:
-        self.times, self.cache = times, {}
+class Values(TrackCache):
+    """Attribute values, each attribute's track read once and kept until USD changes it."""
 
     def scalar(self, attr: Usd.Attribute, times: np.ndarray) -> np.ndarray:
-        key = attr.GetPath()
-        if key not in self.cache:
-            self.cache[key] = sample(attr, times, 0.0).reshape(len(times))
-        return self.cache[key]
+        return self.track(attr, 0.0).at(times).reshape(len(times))
 
 
 class Pose:
@@ -113,7 +103,7 @@ class Evaluator:
     def __init__(self, stage: Usd.Stage, file: str = "<stage>"):
         self.stage = stage
         self.rig = read(stage, file)
-        self.values = Values()
+        self.values = Values(stage)
         self._driven = self._resolve_driven_keys()
         self._constraints = {path: Constraint(self, prim, path) for path, prim in self.rig.constraints.items()}
         self._rest = {k: v[0] for k, v in self._control_worlds(np.zeros(1), rest=True).items()}
@@ -125,15 +115,6 @@ class Evaluator:
             if op.active:
                 op.resolve_rest()
                 self._operators.append(op)
-        self._static = {p for p in self.rig.xform_order if self._is_static(p)}
-        self._static_world = {p: self._rest[p][None] for p in self._static}
-
-    def _is_static(self, path: Sdf.Path) -> bool:
-        xf = self.rig.xforms[path]
-        if path in self._constraints or any(op.channel or op.attr.GetNumTimeSamples() for op in xf.ops):
-            return False
-        parent = self.rig.xform_parent[path]
-        return parent is None or parent in getattr(self, "_static", set()) or self._is_static(parent)
 
     def _resolve_driven_keys(self):
         out = []
@@ -167,12 +148,8 @@ class Evaluator:
                     add[:, axis] = out
                 op.added = add if op.added is None else op.added + add
         worlds: dict[Sdf.Path, np.ndarray] = {}
-        count = len(times)
         for path in self.rig.xform_order:
-            if not rest and path in self._static:
-                worlds[path] = np.broadcast_to(self._static_world[path], (count, 4, 4))
-                continue
-            local = self.rig.xforms[path].matrices(times, rest=rest)
+            local = self.rig.xforms[path].matrices(times, self.values, rest=rest)
             parent = self.rig.xform_parent[path]
             world = local if parent is None else local @ worlds[parent]
             if not rest and path in self._constraints:
@@ -182,7 +159,6 @@ class Evaluator:
 
     def evaluate(self, times) -> Evaluation:
         times = np.atleast_1d(np.asarray(times, float))
-        self.values.reset(times)
         controls = self._control_worlds(times)
         pose = Pose(self.rig, len(times))
         for op in self._operators:

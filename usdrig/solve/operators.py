@@ -80,14 +80,16 @@ class Constraint:
         self.rest = ev.rest_world(self.constrained)
 
     def __call__(self, ev, hierarchy_world, worlds, times):
-        if not self.targets:
-            blended = np.broadcast_to(np.eye(4), hierarchy_world.shape)
+        weights = [np.clip(ev.values.scalar(a, times) if a is not None else np.full(len(times), w), 0.0, 1.0)
+                   for _, _, a, w in self.targets]
+        live = [(t, inv_rest, w) for (t, inv_rest, _, _), w in zip(self.targets, weights) if np.any(w > 0.0)]
+        if not live:  # every weight zero: world space, the rest placement
+            result = np.broadcast_to(self.rest, hierarchy_world.shape)
+        elif len(live) == 1 and np.all(live[0][2] >= 1.0):  # one full target: a plain parent
+            result = self.rest @ live[0][1] @ worlds[live[0][0]]
         else:
-            motions = np.stack([inv_rest @ worlds[t] for t, inv_rest, _, _ in self.targets])
-            weights = np.stack([ev.values.scalar(a, times) if a is not None else np.full(len(times), w)
-                                for _, _, a, w in self.targets])
-            blended = blend_motions(motions, np.clip(weights, 0.0, 1.0))
-        result = self.rest @ blended
+            motions = np.stack([inv_rest @ worlds[t] for t, inv_rest, _ in live])
+            result = self.rest @ blend_motions(motions, np.stack([w for _, _, w in live]))
         if self.kind == "parent":
             return result
         out = hierarchy_world.copy()

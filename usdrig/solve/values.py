@@ -1,13 +1,15 @@
-"""Reading attribute values over many times at once.
+"""Reading attribute values over many times at once, with a cache that USD keeps honest.
 
 An attribute's time samples are read once and interpolated with numpy (USD's linear
 interpolation, held before the first and after the last sample), so evaluating a
-thousand frames costs one read per sample, not one per frame.
+thousand frames costs one read per sample, not one per frame. Tracks stay cached until
+USD reports a change to that attribute (Usd.Notice.ObjectsChanged), so evaluating again
+after editing a control re-reads only what changed.
 """
 from __future__ import annotations
 
 import numpy as np
-from pxr import Gf, Usd
+from pxr import Gf, Sdf, Tf, Usd
 
 from ..errors import UsdrigError
 
@@ -23,29 +25,74 @@ def _as_array(value) -> np.ndarray:
     return np.array(value, float)
 
 
-def sample(attr: Usd.Attribute, times: np.ndarray, default=None) -> np.ndarray:
-    """Values of an attribute at times: array (len(times), ...)."""
-    samples = attr.GetTimeSamples() if attr else []
-    if not samples:
-        value = attr.Get() if attr else None
+class Track:
+    """One attribute's value over time: a constant, or samples to interpolate."""
+
+    def __init__(self, attr: Usd.Attribute | None, default=None):
+        self.times = None
+        samples = attr.GetTimeSamples() if attr else []
+        path = attr.GetPath() if attr else "<attribute>"
+        try:
+            if samples:
+                values = np.array([_as_array(attr.Get(t)) for t in samples])
+                self.times = np.array(samples, float)
+                self.values = values.reshape(len(samples), -1)
+                self.shape = values.shape[1:]
+                if not np.all(np.isfinite(values)):
+                    raise UsdrigError(f"{path}: time samples are not finite")
+                return
+            value = attr.Get() if attr else None
+        except (TypeError, ValueError):
+            raise UsdrigError(f"{path}: value is not numeric") from None
         if value is None:
             if default is None:
-                raise UsdrigError(f"{attr.GetPath() if attr else '<attribute>'}: has no value")
+                raise UsdrigError(f"{path}: has no value")
             value = default
         try:
-            arr = _as_array(value)
+            self.constant = _as_array(value)
         except (TypeError, ValueError):
-            raise UsdrigError(f"{attr.GetPath()}: value of type {type(value).__name__} is not numeric") from None
-        return np.broadcast_to(arr, (len(times),) + arr.shape).copy()
-    try:
-        values = np.array([_as_array(attr.Get(t)) for t in samples])
-    except (TypeError, ValueError):
-        raise UsdrigError(f"{attr.GetPath()}: time samples are not numeric") from None
-    if not np.all(np.isfinite(values)):
-        raise UsdrigError(f"{attr.GetPath()}: time samples are not finite")
-    st = np.array(samples, float)
-    flat = values.reshape(len(st), -1)
-    out = np.empty((len(times), flat.shape[1]))
-    for k in range(flat.shape[1]):
-        out[:, k] = np.interp(times, st, flat[:, k])
-    return out.reshape((len(times),) + values.shape[1:])
+            raise UsdrigError(f"{path}: value of type {type(value).__name__} is not numeric") from None
+        if not np.all(np.isfinite(self.constant)):
+            raise UsdrigError(f"{path}: value is not finite")
+
+    @property
+    def animated(self) -> bool:
+        return self.times is not None
+
+    def at(self, times: np.ndarray) -> np.ndarray:
+        if self.times is None:
+            return np.broadcast_to(self.constant, (len(times),) + self.constant.shape)
+        out = np.empty((len(times), self.values.shape[1]))
+        for k in range(self.values.shape[1]):
+            out[:, k] = np.interp(times, self.times, self.values[:, k])
+        return out.reshape((len(times),) + self.shape)
+
+
+def sample(attr: Usd.Attribute, times: np.ndarray, default=None) -> np.ndarray:
+    """Values of an attribute at times: array (len(times), ...), uncached."""
+    return np.array(Track(attr, default).at(times))
+
+
+class TrackCache:
+    """Tracks by attribute path, dropped when USD says the attribute (or its prim) changed."""
+
+    def __init__(self, stage: Usd.Stage):
+        self.tracks: dict[Sdf.Path, Track] = {}
+        self.version = 0
+        self._listener = Tf.Notice.Register(Usd.Notice.ObjectsChanged, self._changed, stage)
+
+    def _changed(self, notice, stage) -> None:
+        for path in list(notice.GetChangedInfoOnlyPaths()) + list(notice.GetResyncedPaths()):
+            if path.IsPropertyPath():
+                self.tracks.pop(path, None)
+            else:
+                for key in [k for k in self.tracks if k.HasPrefix(path)]:
+                    del self.tracks[key]
+        self.version += 1
+
+    def track(self, attr: Usd.Attribute, default=None) -> Track:
+        path = attr.GetPath()
+        found = self.tracks.get(path)
+        if found is None:
+            found = self.tracks[path] = Track(attr, default)
+        return found

@@ -14,7 +14,6 @@ from pxr import Usd, UsdGeom
 
 from ..errors import UsdrigError
 from . import mathx
-from .values import sample
 
 _T = UsdGeom.XformOp
 ROTATE_ORDERS = {
@@ -32,12 +31,13 @@ class Op:
     channel: bool  # an animatable channel: identity at rest
     added: np.ndarray | None = field(default=None)  # driven-key offsets, per time
 
-    def value(self, times: np.ndarray) -> np.ndarray:
+    def track(self, cache):
         defaults = {_T.TypeScale: (1.0, 1.0, 1.0), _T.TypeTransform: np.eye(4), _T.TypeOrient: (0, 0, 0, 1.0)}
-        v = sample(self.attr, times, defaults.get(self.kind, 0.0 if self.kind in SINGLE_AXIS else (0.0, 0.0, 0.0)))
-        if self.added is not None:
-            v = v + self.added
-        return v
+        return cache.track(self.attr, defaults.get(self.kind, 0.0 if self.kind in SINGLE_AXIS else (0.0, 0.0, 0.0)))
+
+    def value(self, times: np.ndarray, cache) -> np.ndarray:
+        v = self.track(cache).at(times)
+        return v if self.added is None else v + self.added
 
 
 def op_matrix(kind, value: np.ndarray) -> np.ndarray:
@@ -70,6 +70,7 @@ class LocalXform:
     path: object
     ops: list[Op]
     resets: bool
+    cached: tuple | None = None  # (cache version, local (1, 4, 4)) while nothing is animated
 
     @staticmethod
     def read(prim: Usd.Prim, channels: set[str]) -> "LocalXform":
@@ -81,17 +82,28 @@ class LocalXform:
             ops.append(Op(op.GetOpType(), op.GetAttr(), op.IsInverseOp(), is_channel))
         return LocalXform(prim.GetPath(), ops, xformable.GetResetXformStack())
 
-    def matrices(self, times: np.ndarray, rest: bool = False) -> np.ndarray:
+    def matrices(self, times: np.ndarray, cache, rest: bool = False) -> np.ndarray:
+        """Local transforms at times (rest: channels at identity), as (T, 4, 4)."""
         n = len(times)
-        local = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
+        constant = not any(op.added is not None or op.track(cache).animated for op in self.ops)
+        if constant and not rest and self.cached is not None and self.cached[0] == cache.version:
+            return np.broadcast_to(self.cached[1], (n, 4, 4))
+        count = 1 if constant else n
+        pick = times[:1] if constant else times
+        local = np.broadcast_to(np.eye(4), (count, 4, 4)).copy()
         for op in self.ops:  # op[0] is outermost: local = op[k] * ... * op[0]
             if rest and op.channel:
                 continue
-            m = op_matrix(op.kind, op.value(times))
+            value = op.value(pick, cache)
+            if op.kind != _T.TypeTransform and not np.any(value != (1.0 if op.kind == _T.TypeScale else 0.0)):
+                continue  # an identity op
+            m = op_matrix(op.kind, np.asarray(value, float).reshape((count,) + value.shape[1:]))
             if op.inverse:
                 m = np.linalg.inv(m)
             local = m @ local
-        return local
+        if constant and not rest:
+            self.cached = (cache.version, local)
+        return np.broadcast_to(local, (n, 4, 4)) if constant else local
 
     def channel_op(self, kind_prefix: str) -> Op | None:
         """The first translate op ('translate') or rotate op ('rotate') that is a channel."""
