@@ -301,7 +301,7 @@ def test_controls_zero_at_rest_and_purposes_unique(biped):
             assert np.allclose(value, expected), (name, op.GetName())
         parent = prim.GetParent()
         assert parent.GetName() == f"{name}_offset" and parent.GetTypeName() == "Xform"
-        shape = prim.GetChild("shape")
+        shape = prim.GetChild(f"{name}_shape")
         assert shape.GetTypeName() == "BasisCurves"
         colour = tuple(np.round(np.array(shape.GetAttribute("primvars:displayColor").Get()[0]), 3))
         purpose = prim.GetAttribute("usdrig:control:role").Get()
@@ -356,7 +356,7 @@ def test_batch_equals_single_frames(biped):
 def test_constraint_cycle_is_rejected(default_rigs):
     stage = Usd.Stage.Open(str(default_rigs["biped"] / "rig.usda"))
     stage.SetEditTarget(stage.GetSessionLayer())
-    chest_space = stage.GetPrimAtPath("/Biped/Rig/spine_C/operators/spine_space_C_constraint")
+    chest_space = stage.GetPrimAtPath("/Biped/Rig/spine_C/spine_C_operators/spine_space_C_constraint")
     head = [p for p in stage.Traverse() if p.GetName() == "ctl_head_C"][0]
     chest_space.GetRelationship("usdrig:targets").SetTargets([head.GetPath()])
     with pytest.raises(UsdrigError, match="dependency cycle"):

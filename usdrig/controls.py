@@ -175,7 +175,8 @@ def author_control(stage: Usd.Stage, parent: Sdf.Path, parent_world: np.ndarray,
         prim.CreateAttribute(name, vtype, variability=Sdf.VariabilityUniform).Set(value)
     prim.CreateAttribute(schema.CONTROL_CHANNELS, Sdf.ValueTypeNames.TokenArray,
                          variability=Sdf.VariabilityUniform).Set(Vt.TokenArray(channels))
-    author_shape(stage, ctrl.GetPath().AppendChild("shape"), shape, spec.size, colour(side, spec.purpose))
+    # Unique leaf names: Blender names objects by leaf name.
+    author_shape(stage, ctrl.GetPath().AppendChild(f"{spec.name}_shape"), shape, spec.size, colour(side, spec.purpose))
     return ctrl.GetPath()
 
 

@@ -79,7 +79,7 @@ class PartContext:
 
     @property
     def controls_group(self) -> Sdf.Path:
-        path = self.group.AppendChild("controls")
+        path = self.group.AppendChild(f"{self.instance}_controls")
         if path not in self.builder.rest:
             controls.author_group(self.builder.controls, path)
             self.builder.rest[path] = np.eye(4)
@@ -87,7 +87,7 @@ class PartContext:
 
     @property
     def operators_group(self) -> Sdf.Path:
-        path = self.group.AppendChild("operators")
+        path = self.group.AppendChild(f"{self.instance}_operators")
         if not self.builder.ops.GetPrimAtPath(path):
             UsdGeom.Scope.Define(self.builder.ops, path)
         return path
