@@ -300,6 +300,8 @@ def test_controls_zero_at_rest_and_purposes_unique(biped):
             expected = 1.0 if op.GetOpType() == UsdGeom.XformOp.TypeScale else 0.0
             assert np.allclose(value, expected), (name, op.GetName())
         parent = prim.GetParent()
+        if parent.GetName() == f"{name}_driven":  # an attribute layer between offset and control
+            parent = parent.GetParent()
         assert parent.GetName() == f"{name}_offset" and parent.GetTypeName() == "Xform"
         shape = prim.GetChild(f"{name}_shape")
         assert shape.GetTypeName() == "BasisCurves"

@@ -125,6 +125,7 @@ class ControlSpec:
     rest: np.ndarray  # world rest matrix (4x4, row vectors), possibly improper on the right
     size: float
     channels: tuple[str, ...] = ("rotate",)
+    driven: bool = False  # an attribute layer (driven-key group) between offset and control
 
 
 def add_attribute(prim: Usd.Prim, name: str, default: float, lo: float, hi: float) -> Usd.Attribute:
@@ -139,11 +140,15 @@ def add_attribute(prim: Usd.Prim, name: str, default: float, lo: float, hi: floa
 
 def author_control(stage: Usd.Stage, parent: Sdf.Path, parent_world: np.ndarray, spec: ControlSpec,
                    part: str, side: str) -> Sdf.Path:
-    """offset Xform (rest, relative to its parent) > control Xform (zeroed ops) > shape."""
+    """offset Xform (rest, relative to its parent) > [driven Xform] > control Xform (zeroed ops) > shape."""
     offset = UsdGeom.Xform.Define(stage, parent.AppendChild(f"{spec.name}_offset"))
     local = spec.rest @ np.linalg.inv(parent_world)
     offset.AddTransformOp().Set(matrix(local))
-    ctrl = UsdGeom.Xform.Define(stage, offset.GetPath().AppendChild(spec.name))
+    holder = offset
+    if spec.driven:
+        holder = UsdGeom.Xform.Define(stage, offset.GetPath().AppendChild(f"{spec.name}_driven"))
+        holder.AddRotateXYZOp(UsdGeom.XformOp.PrecisionFloat, "driven").Set(Gf.Vec3f(0, 0, 0))
+    ctrl = UsdGeom.Xform.Define(stage, holder.GetPath().AppendChild(spec.name))
     channels = []
     if "translate" in spec.channels:
         ctrl.AddTranslateOp().Set(Gf.Vec3d(0, 0, 0))

@@ -114,6 +114,16 @@ class PartContext:
         prefix = "" if prefix == self.part_type else f"{prefix}_"
         return naming.full_name(short, self.side, prefix)
 
+    def parent_part_name(self, short: str) -> str:
+        """The full name a control of the part this part hangs from would have
+        ('fk_hand' -> 'fk_hand_L' for the hand of arm_L, 'arm2_fk_hand_L' for arm2_L)."""
+        first = min((self.builder.plan.index(j.name) for j in self.joints().values()))
+        parent = self.builder.plan.joints[self.builder.plan.joints[first].parent]
+        instance = parent.part
+        part_type, side = self.builder.plan.parts[instance]
+        prefix = instance[: -len(f"_{side}")]
+        return naming.full_name(short, side, "" if prefix == part_type else f"{prefix}_")
+
     def find(self, name: str) -> Sdf.Path | None:
         """A control of any part by its full name, or None where that part is absent."""
         return self.builder.names.get(name)
@@ -123,13 +133,17 @@ class PartContext:
 
     # ------------------------------------------------------------------ controls
     def control(self, short: str, purpose: str, rest: np.ndarray, size: float,
-                channels=("rotate",), parent: Sdf.Path | None = None) -> Sdf.Path:
+                channels=("rotate",), parent: Sdf.Path | None = None, driven: bool = False) -> Sdf.Path:
+        """A control under an offset; driven=True puts a '<name>_driven' Xform between them
+        whose rotate op takes driven keys (an attribute layer under the animator's control)."""
         parent = parent or self.controls_group
         rest = mirrored_rest(rest, self.side)
-        spec = ControlSpec(self.name(short), purpose, rest, size * self.scale, tuple(channels))
+        spec = ControlSpec(self.name(short), purpose, rest, size * self.scale, tuple(channels), driven)
         path = controls.author_control(self.builder.controls, parent, self.builder.rest[parent], spec,
                                        self.instance, self.side)
-        self.builder.rest[path.GetParentPath()] = rest
+        for ancestor in (path.GetParentPath(), path.GetParentPath().GetParentPath()):
+            if ancestor != parent:
+                self.builder.rest[ancestor] = rest
         self.builder.rest[path] = rest
         self.builder.names[spec.name] = path
         self.builder.counts["controls"] += 1
@@ -178,12 +192,19 @@ class PartContext:
         return prim
 
     def fk(self, role: str, control: Sdf.Path, channels: str = "rotate", order: int = FK_ORDER,
-           influence_attr: Sdf.Path | None = None, name: str | None = None) -> None:
+           influence_attr: Sdf.Path | None = None, name: str | None = None,
+           control_space: Sdf.Path | None = None) -> None:
+        """An FK driver; with control_space the control's motion relative to that space is
+        applied relative to the joint's parent ('parent' space), so the joint stays attached."""
         j = self.joint(role)
         op = self._operator("UsdrigFkDriver", name or f"fk_{j.name}", order, influence_attr)
         op.CreateAttribute("usdrig:joint", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(j.token)
         op.CreateRelationship("usdrig:control", custom=False).SetTargets([control])
         op.CreateAttribute("usdrig:channels", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(channels)
+        op.CreateAttribute("usdrig:space", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(
+            "parent" if control_space is not None else "world")
+        if control_space is not None:
+            op.CreateRelationship("usdrig:controlSpace", custom=False).SetTargets([control_space])
 
     def _float_input(self, op: Usd.Prim, name: str, attr: Sdf.Path | None, default: float = 0.0) -> None:
         op.CreateAttribute(f"usdrig:{name}", Sdf.ValueTypeNames.Float).Set(float(default))
@@ -276,12 +297,18 @@ class PartContext:
                 return j
         return None
 
-    def bind_weights(self, space: Sdf.Path, attrs: list[Sdf.Path]) -> None:
-        """Drive a space's constraint weights by control attributes, one per target."""
+    def bind_weights(self, space: Sdf.Path, attrs: list[Sdf.Path], invert: list[bool] | None = None) -> None:
+        """Drive a space's constraint weights by control attributes, one per target
+        (inverted ones use 1 - value)."""
         op = self.builder.ops.GetPrimAtPath(self.operators_group.AppendChild(f"{space.name}_constraint"))
         targets = op.GetRelationship("usdrig:targets").GetTargets()
-        by_target = dict(zip(self._space_targets[space], attrs))
+        wanted = self._space_targets[space]
+        by_target = dict(zip(wanted, attrs))
         op.CreateRelationship("usdrig:weightAttrs", custom=False).SetTargets([by_target[t] for t in targets])
+        if invert is not None:
+            flags = dict(zip(wanted, invert))
+            op.CreateAttribute("usdrig:invertWeights", Sdf.ValueTypeNames.BoolArray).Set(
+                Vt.BoolArray([bool(flags[t]) for t in targets]))
 
 
 def position_offset(m: np.ndarray, offset) -> np.ndarray:

@@ -16,7 +16,7 @@ _BIPED = (
 def _rig(ctx) -> None:
     """Clavicle (orient switch spine/body), FK chain, two-bone IK with pole, IK hand space
     switch (world/body/chest), one settings control (ikFk, stretch, lock), twist joints."""
-    import numpy as np
+    from .limbs import fk_chain, settings, two_bone
 
     space = ctx.space("arm_space", ["ctl_chest_C"])
     clav_space = ctx.space("clavicle_space", ["ctl_chest_C", "ctl_cog_C"], kind="orient", parent=space)
@@ -24,27 +24,15 @@ def _rig(ctx) -> None:
     ctx.bind_weights(clav_space, [ctx.attr(clav, "followSpine", 1.0, 0.0, 1.0),
                                   ctx.attr(clav, "followBody", 0.0, 0.0, 1.0)])
     ctx.fk("clavicle", clav)
-    parent = clav
-    for role, size in (("upperarm", 0.07), ("forearm", 0.06), ("hand", 0.05)):
-        parent = ctx.control(f"fk_{role}", "fk", ctx.bind(role), size, ("rotate",), parent)
-        ctx.fk(role, parent)
+    fk_chain(ctx, (("upperarm", 0.07), ("forearm", 0.06), ("hand", 0.05)), clav)
     ik_space = ctx.space("arm_ik_space", ["ctl_cog_C", "ctl_chest_C"])
     ik_hand = ctx.control("ik_hand", "ik_goal", ctx.bind("hand"), 0.05, ("translate", "rotate"), ik_space)
     ctx.bind_weights(ik_space, [ctx.attr(ik_hand, "followBody", 0.0, 0.0, 1.0),
                                 ctx.attr(ik_hand, "followChest", 0.0, 0.0, 1.0)])
-    a, m, e = (ctx.position(r) for r in ("upperarm", "forearm", "hand"))
-    along = np.dot(m - a, e - a) / np.dot(e - a, e - a)
-    out = m - (a + along * (e - a))
-    pole_at = m + out / np.linalg.norm(out) * np.linalg.norm(m - a)
-    pole = ctx.control("pole_arm", "pole", ctx.upright(pole_at), 0.03, ("translate",), ik_space)
-    settings = ctx.control("settings_arm", "settings", ctx.upright(e + ctx.up * 0.08 * ctx.scale), 0.025, (), space)
-    ikfk = ctx.attr(settings, "ikFk", 0.0, 0.0, 1.0)
-    stretch = ctx.attr(settings, "stretch", 0.0, 0.0, 1.0)
-    lock = ctx.attr(settings, "lock", 0.0, 0.0, 1.0)
-    ctx.two_bone_ik(("upperarm", "forearm", "hand"), ik_hand, pole, ikfk, stretch, lock)
+    switches = settings(ctx, "settings_arm", ctx.position("hand") + ctx.up * 0.08 * ctx.scale, space, 0.0)
+    two_bone(ctx, ("upperarm", "forearm", "hand"), ik_hand, "pole_arm", 0.03, ik_space, switches)
     ctx.twist("forearm", ctx.joint("hand").token, counter=False)
     ctx.twist("upperarm", ctx.joint("clavicle").token, counter=True)
-
 
 
 PART = PartType(

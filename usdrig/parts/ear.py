@@ -1,6 +1,16 @@
 """An ear: two joints and an end; a positive bend folds it back."""
 from .base import BACKWARD, PartType, WidgetSpec
 
+def _rig(ctx) -> None:
+    """An FK chain following the head; a positive bend folds the ear back."""
+    joints = sorted(ctx.joints().values(), key=lambda j: ctx.builder.plan.index(j.name))
+    parent = ctx.space("ear_space", ["ctl_head_C"])
+    for j in joints:
+        if j.deform:
+            parent = ctx.control(f"fk_{j.role}", "fk", ctx.bind(j.role), 0.025, ("rotate",), parent)
+            ctx.fk(j.role, parent)
+
+
 PART = PartType(
     type_name="ear",
     sided=True,
@@ -14,4 +24,5 @@ PART = PartType(
     attach={"quadruped": "head", "biped": "head"},
     display_radius=0.008,
     description="ear chain (two joints and an end)",
+    rig=_rig,
 )

@@ -18,6 +18,27 @@ _QUADRUPED = (
     WidgetSpec("front_bank_out", (0.11, 0.0, 0.245), parent="carpus", kind="pivot"),
 )
 
+def _rig(ctx) -> None:
+    """Scapula control (slides and rotates on the ribcage), FK chain, IK paw with roll
+    pivots, two-bone IK (upper arm, forearm, carpus) with an elbow pole, paw space switch
+    (world/body), one settings control (ikFk, stretch, elbow lock)."""
+    from .limbs import fk_chain, ik_foot, settings, two_bone
+
+    space = ctx.space("front_leg_space", ["ctl_chest_C"])
+    scapula = ctx.control("ctl_scapula", "clavicle", ctx.bind("scapula"), 0.06, ("translate", "rotate"), space)
+    ctx.fk("scapula", scapula, "transform")
+    fk_chain(ctx, (("upperarm", 0.05), ("forearm", 0.045), ("carpus", 0.035), ("metacarpus", 0.03),
+                   ("front_toe", 0.025)), scapula)
+    ik_space = ctx.space("front_leg_ik_space", ["ctl_cog_C"])
+    paw, carpus_goal, toe_goal, _ = ik_foot(ctx, "ik_front_paw", "carpus", "metacarpus", "front_toe_end",
+                                            "front_heel", "front_bank_in", "front_bank_out", ik_space, 0.05,
+                                            toe_role="metacarpus")
+    ctx.bind_weights(ik_space, [ctx.attr(paw, "followBody", 0.0, 0.0, 1.0)])
+    switches = settings(ctx, "settings_front_leg", ctx.position("carpus") + ctx.up * 0.1 * ctx.scale, space, 1.0)
+    two_bone(ctx, ("upperarm", "forearm", "carpus"), carpus_goal, "pole_front_leg", 0.025, ik_space, switches,
+             "metacarpus", toe_goal)
+
+
 PART = PartType(
     type_name="front_leg",
     sided=True,
@@ -26,4 +47,5 @@ PART = PartType(
     planes=(("upperarm", "forearm", "carpus"),),
     display_radius=0.01,
     description="scapula, upper arm, forearm, carpus, metacarpus and toe with paw pivots",
+    rig=_rig,
 )

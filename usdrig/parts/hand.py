@@ -53,6 +53,67 @@ _THUMB = (
 
 _BIPED = _THUMB + tuple(spec for finger in _FINGERS for spec in _finger(*finger))
 
+# Driven keys of the hand attributes at 100 (degrees about each joint's axis; X bends
+# toward the palm, Z fans toward the thumb side, Y rolls about the finger).
+_FINGER_NAMES = ("index", "middle", "ring", "pinky")
+_CURL = {"01": 80.0, "02": 95.0, "03": 70.0}
+_SCRUNCH = {"01": -30.0, "02": 70.0, "03": 60.0}
+_RELAX = {"index": 10.0, "middle": 20.0, "ring": 30.0, "pinky": 40.0}
+_CUP = {"index": 0.0, "middle": 4.0, "ring": 10.0, "pinky": 20.0}
+_SPREAD = {"index": 15.0, "middle": 0.0, "ring": -15.0, "pinky": -30.0}
+_MID_SPREAD = {"index": 8.0, "middle": 0.0, "ring": -8.0, "pinky": -16.0}
+
+
+def hand_poses() -> dict[str, list[tuple[str, str, float]]]:
+    """attribute -> [(joint role, channel, degrees at 100)]: the hand's driven keys."""
+    poses: dict[str, list[tuple[str, str, float]]] = {name: [] for name in (
+        "curl", "thumbCurl", "scrunch", "thumbScrunch", "relax", "cup", "spread", "midSpread",
+        "thumbSpread", "twist", "lean")}
+    for f in _FINGER_NAMES:
+        for k in ("01", "02", "03"):
+            poses["curl"].append((f"{f}_{k}", "rotateX", _CURL[k]))
+            poses["scrunch"].append((f"{f}_{k}", "rotateX", _SCRUNCH[k]))
+            poses["relax"].append((f"{f}_{k}", "rotateX", _RELAX[f]))
+        poses["cup"].append((f"{f}_meta", "rotateX", _CUP[f]))
+        poses["spread"].append((f"{f}_01", "rotateZ", _SPREAD[f]))
+        poses["midSpread"].append((f"{f}_meta", "rotateZ", _MID_SPREAD[f]))
+        poses["twist"].append((f"{f}_01", "rotateY", 20.0))
+        poses["lean"].append((f"{f}_01", "rotateZ", 20.0))
+    poses["thumbCurl"] += [("thumb_02", "rotateX", 50.0), ("thumb_03", "rotateX", 70.0)]
+    poses["thumbScrunch"] += [("thumb_02", "rotateX", -25.0), ("thumb_03", "rotateX", 60.0)]
+    poses["thumbSpread"].append(("thumb_01", "rotateZ", -30.0))
+    poses["cup"].append(("thumb_01", "rotateX", 20.0))
+    return poses
+
+
+def _rig(ctx) -> None:
+    """FK controls per phalanx (base to tip) over an attribute layer, and one attribute
+    holder whose attributes (0 rest, 100 full) drive that layer through driven keys. The
+    finger joints follow their controls relative to the hand joint, so they never leave
+    the hand, whichever of the arm's FK or IK moves it."""
+    joints = ctx.joints()
+    space = ctx.space("hand_space", [ctx.parent_part_name("fk_hand"), ctx.parent_part_name("ik_hand")])
+    holder = ctx.control("settings_hand", "settings", ctx.bind("middle_meta"), 0.012, (), space)
+    attrs = {name: ctx.attr(holder, name, 0.0) for name in hand_poses()}
+    ikfk = ctx.find(ctx.parent_part_name("settings_arm"))
+    if ikfk is not None:
+        ikfk_attr = ikfk.AppendProperty("usdrig:attr:ikFk")
+        ctx.bind_weights(space, [ikfk_attr, ikfk_attr], invert=[True, False])
+    driven: dict[str, object] = {}
+    for chain in ("thumb",) + _FINGER_NAMES:
+        parent = space
+        roles = [r for r in (f"{chain}_meta", f"{chain}_01", f"{chain}_02", f"{chain}_03") if r in joints]
+        for role in roles:
+            ctl = ctx.control(f"fk_{role}", "fk_finger", ctx.bind(role), 0.008, ("rotate",), parent, driven=True)
+            driven[role] = ctl.GetParentPath()
+            ctx.fk(role, ctl, control_space=parent)
+            parent = ctl
+    for name, keys in hand_poses().items():
+        for role, channel, degrees in keys:
+            if role in driven and degrees != 0.0:
+                ctx.driven_key(f"{name}_{role}", attrs[name], driven[role], channel, [(0.0, 0.0), (100.0, degrees)])
+
+
 PART = PartType(
     type_name="hand",
     sided=True,
@@ -61,4 +122,5 @@ PART = PartType(
     continues_parent=("middle_meta",),
     display_radius=0.004,
     description="thumb (3 joints) and four fingers (metacarpal + 3 joints), with tips",
+    rig=_rig,
 )

@@ -10,6 +10,34 @@ _QUADRUPED = tuple(
     for i, (name, point) in enumerate(zip(_NAMES, _POINTS))
 )
 
+def _rig(ctx) -> None:
+    """FK controls (with curl and wave as an attribute layer under them) and a spline IK
+    through base, middle and tip controls, blended by the settings control's ikFk."""
+    joints = sorted(ctx.joints().values(), key=lambda j: ctx.builder.plan.index(j.name))
+    roles = [j.role for j in joints if j.deform]
+    space = ctx.space("tail_space", ["ctl_hips_C"])
+    settings = ctx.control("settings_tail", "settings", ctx.upright(ctx.position(roles[0]) + ctx.up * 0.08 * ctx.scale),
+                           0.02, (), space)
+    ikfk = ctx.attr(settings, "ikFk", 0.0, 0.0, 1.0)
+    stretch = ctx.attr(settings, "stretch", 0.0, 0.0, 1.0)
+    curl, wave = ctx.attr(settings, "curl", 0.0), ctx.attr(settings, "wave", 0.0)
+    parent, previous = space, space
+    for i, role in enumerate(roles):
+        parent = ctx.control(f"fk_{role}", "fk_tail", ctx.bind(role), 0.04, ("rotate",), parent, driven=True)
+        driven = parent.GetParentPath()
+        ctx.driven_key(f"curl_{role}", curl, driven, "rotateX", [(0, 0), (100, 25)])
+        ctx.driven_key(f"wave_{role}", wave, driven, "rotateZ", [(0, 0), (100, 20 if i % 2 else -20)])
+        ctx.fk(role, parent, control_space=previous)
+        previous = parent
+    base = ctx.control("ctl_tail_base", "spline", ctx.upright(ctx.position(roles[0])), 0.06,
+                       ("translate", "rotate"), space)
+    tip = ctx.control("ctl_tail_tip", "spline", ctx.upright(ctx.position(joints[-1].role)), 0.05,
+                      ("translate", "rotate"), base)
+    mid = ctx.control("ctl_tail_mid", "spline_mid", ctx.upright(ctx.position(roles[len(roles) // 2])), 0.04,
+                      ("translate",), base)
+    ctx.spline([j.role for j in joints], base, tip, mid, influence_attr=ikfk, stretch_attr=stretch)
+
+
 PART = PartType(
     type_name="tail",
     sided=False,
@@ -17,4 +45,5 @@ PART = PartType(
     attach={"quadruped": "pelvis", "biped": "hips"},
     display_radius=0.01,
     description="tail chain (five joints and an end)",
+    rig=_rig,
 )

@@ -61,7 +61,9 @@ class Constraint:
         fixed = list(prim.GetAttribute("usdrig:weights").Get() or [])
         rel = prim.GetRelationship("usdrig:weightAttrs")
         weight_paths = list(rel.GetTargets()) if rel else []
-        self.targets = []  # (path, inverse rest, weight attr or None, fixed weight)
+        invert = list(prim.GetAttribute("usdrig:invertWeights").Get() or []) \
+            if prim.GetAttribute("usdrig:invertWeights") else []
+        self.targets = []  # (path, inverse rest, weight attr or None, fixed weight, inverted)
         for i, target in enumerate(targets):
             if target not in ev.rig.xforms:
                 continue  # a deleted or deactivated part: that target is gone
@@ -72,17 +74,20 @@ class Constraint:
                     owner = ev.stage.GetPrimAtPath(weight_paths[i].GetPrimPath())
                     found = owner.GetAttribute(weight_paths[i].name) if owner and owner.IsActive() else None
                     attr = found if found else None
-            self.targets.append((target, None, attr, weight))
+            self.targets.append((target, None, attr, weight, bool(invert[i]) if i < len(invert) else False))
         self.constrained = constrained
 
     def resolve_rest(self, ev) -> None:
-        self.targets = [(t, np.linalg.inv(ev.rest_world(t)), a, w) for t, _, a, w in self.targets]
+        self.targets = [(t, np.linalg.inv(ev.rest_world(t)), a, w, inv) for t, _, a, w, inv in self.targets]
         self.rest = ev.rest_world(self.constrained)
 
+    def _weight(self, ev, attr, fixed, inverted, times):
+        value = ev.values.scalar(attr, times) if attr is not None else np.full(len(times), fixed)
+        return np.clip(1.0 - value if inverted else value, 0.0, 1.0)
+
     def __call__(self, ev, hierarchy_world, worlds, times):
-        weights = [np.clip(ev.values.scalar(a, times) if a is not None else np.full(len(times), w), 0.0, 1.0)
-                   for _, _, a, w in self.targets]
-        live = [(t, inv_rest, w) for (t, inv_rest, _, _), w in zip(self.targets, weights) if np.any(w > 0.0)]
+        weights = [self._weight(ev, a, w, inv, times) for _, _, a, w, inv in self.targets]
+        live = [(t, inv_rest, w) for (t, inv_rest, _, _, _), w in zip(self.targets, weights) if np.any(w > 0.0)]
         if not live:  # every weight zero: world space, the rest placement
             result = np.broadcast_to(self.rest, hierarchy_world.shape)
         elif len(live) == 1 and np.all(live[0][2] >= 1.0):  # one full target: a plain parent
@@ -140,14 +145,34 @@ class FkDriver(JointOperator):
         super().__init__(ev, data)
         self.control = self.xform("usdrig:control")
         self.rotate_only = str(self.prim.GetAttribute("usdrig:channels").Get() or "rotate") == "rotate"
+        space = self.prim.GetAttribute("usdrig:space")
+        self.parent_space = bool(space) and str(space.Get() or "world") == "parent"
+        self.control_space = None
+        if self.parent_space:
+            found = target_prim(ev.stage, self.prim, "usdrig:controlSpace")
+            self.control_space = found.GetPath() if found is not None and found.GetPath() in ev.rig.xforms else None
 
     def resolve_rest(self):
-        if self.active:
-            j = self.joints[0]
-            self.offset = self.ev.rig.bind_world[j] @ np.linalg.inv(self.ev.rest_world(self.control))
+        if not self.active:
+            return
+        j = self.joints[0]
+        bind = self.ev.rig.bind_world
+        self.offset = bind[j] @ np.linalg.inv(self.ev.rest_world(self.control))
+        if self.parent_space:
+            parent = self.ev.rig.parents[j]
+            parent_rest = bind[parent] if parent >= 0 else np.eye(4)
+            space_rest = self.ev.rest_world(self.control_space) if self.control_space is not None else np.eye(4)
+            self.after = space_rest @ np.linalg.inv(parent_rest)
 
     def __call__(self, pose, controls, times, influence):
-        pose.set_world(self.joints[0], self.offset @ controls[self.control], influence, self.rotate_only)
+        j = self.joints[0]
+        control = controls[self.control]
+        if not self.parent_space:
+            pose.set_world(j, self.offset @ control, influence, self.rotate_only)
+            return
+        if self.control_space is not None:
+            control = control @ mathx.similarity_inverse(controls[self.control_space])
+        pose.set_world(j, self.offset @ control @ self.after @ pose.parent_world(j), influence, self.rotate_only)
 
 
 class TwoBoneIk(JointOperator):

@@ -1,0 +1,86 @@
+"""Shared build stages of limbs (biped legs, quadruped front and hind legs).
+
+A limb part calls these from its own rig hook: an FK chain, an IK foot or paw with roll
+pivots, and a two-bone IK with pole and settings. Each part still says in its own module
+which joints and pivots it has.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..frames import aim_frame
+from ..rig import IK_ORDER
+
+
+def fk_chain(ctx, roles_and_sizes, parent):
+    """FK controls nested down the chain, each driving its joint; returns the controls."""
+    out = []
+    for role, size in roles_and_sizes:
+        parent = ctx.control(f"fk_{role}", "fk", ctx.bind(role), size, ("rotate",), parent)
+        ctx.fk(role, parent)
+        out.append(parent)
+    return out
+
+
+def pole_position(ctx, root: str, mid: str, end: str) -> np.ndarray:
+    """In the limb plane, out from the mid joint by the upper segment's length."""
+    a, m, e = (ctx.position(r) for r in (root, mid, end))
+    along = np.dot(m - a, e - a) / np.dot(e - a, e - a)
+    out = m - (a + along * (e - a))
+    return m + out / np.linalg.norm(out) * np.linalg.norm(m - a)
+
+
+def settings(ctx, name: str, at, space, ik_default: float):
+    """The limb's one switch control: ikFk, stretch and lock."""
+    ctl = ctx.control(name, "settings", ctx.upright(at), 0.025, (), space)
+    return (ctx.attr(ctl, "ikFk", ik_default, 0.0, 1.0), ctx.attr(ctl, "stretch", 0.0, 0.0, 1.0),
+            ctx.attr(ctl, "lock", 0.0, 0.0, 1.0))
+
+
+def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, bank_in: str, bank_out: str,
+            space, size: float, toe_role: str | None = None):
+    """IK foot or paw control with roll pivots and the driven keys of foot roll.
+
+    Pivot chain (outer to inner): heel > toe tip > outer bank > inner bank > ball > ankle >
+    ankle goal; the toe-lift pivot sits at the ball under the inner bank and carries the
+    ball joint's IK goal. Returns (control, ankle goal, ball goal, attributes).
+    """
+    a_pos, t_pos = ctx.position(ankle), ctx.position(toe)
+    ahead = (t_pos - a_pos) - np.dot(t_pos - a_pos, ctx.up) * ctx.up
+
+    def frame(role):
+        return aim_frame(ctx.position(role), ctx.up, ahead)
+
+    control = ctx.control(goal_name, "ik_goal", frame(ankle), size, ("translate", "rotate"), space)
+    attrs = {name: ctx.attr(control, name, 0.0) for name in ("roll", "ankleRoll", "toeLift", "ballLift", "bank")}
+    heel_p = ctx.pivot("piv_heel", frame(heel), control)
+    toe_p = ctx.pivot("piv_toe", frame(toe), heel_p)
+    out_p = ctx.pivot("piv_bank_out", frame(bank_out), toe_p)
+    in_p = ctx.pivot("piv_bank_in", frame(bank_in), out_p)
+    ball_p = ctx.pivot("piv_ball", frame(ball), in_p)
+    ankle_p = ctx.pivot("piv_ankle", frame(ankle), ball_p)
+    ankle_goal = ctx.pivot("goal_ankle", ctx.bind(ankle), ankle_p)
+    lift_p = ctx.pivot("piv_toe_lift", frame(ball), in_p)
+    ball_goal = ctx.pivot("goal_ball", ctx.bind(toe_role or ball), lift_p)
+    # Roll: back on the heel below 0, onto the ball up to 30, then onto the toe tip.
+    ctx.driven_key("roll_heel", attrs["roll"], heel_p, "rotateX", [(-90, -90), (0, 0), (90, 0)])
+    ctx.driven_key("roll_ball", attrs["roll"], ball_p, "rotateX", [(-90, 0), (0, 0), (30, 30), (60, 0), (90, 0)])
+    ctx.driven_key("roll_toe", attrs["roll"], toe_p, "rotateX", [(-90, 0), (30, 0), (90, 60)])
+    ctx.driven_key("ball_lift", attrs["ballLift"], ball_p, "rotateX", [(0, 0), (90, 90)])
+    ctx.driven_key("ankle_roll", attrs["ankleRoll"], ankle_p, "rotateX", [(0, 0), (90, 90)])
+    ctx.driven_key("toe_lift", attrs["toeLift"], lift_p, "rotateX", [(0, 0), (90, -90)])
+    ctx.driven_key("bank_out", attrs["bank"], out_p, "rotateZ", [(-90, 0), (0, 0), (90, -90)])
+    ctx.driven_key("bank_in", attrs["bank"], in_p, "rotateZ", [(-90, 90), (0, 0), (90, 0)])
+    return control, ankle_goal, ball_goal, attrs
+
+
+def two_bone(ctx, roles, goal, pole_name: str, pole_size: float, ik_space, switches, ball_role=None,
+             ball_goal=None):
+    """Pole control, the two-bone IK operator and, for feet, the ball joint's IK orientation."""
+    pole = ctx.control(pole_name, "pole", ctx.upright(pole_position(ctx, *roles)), pole_size, ("translate",),
+                       ik_space)
+    ikfk, stretch, lock = switches
+    ctx.two_bone_ik(roles, goal, pole, ikfk, stretch, lock)
+    if ball_role is not None:
+        ctx.fk(ball_role, ball_goal, order=IK_ORDER, influence_attr=ikfk, name=f"ik_{ctx.joint(ball_role).name}")
+    return pole
