@@ -187,3 +187,15 @@ def test_usdc_output(fresh, cli):
 def test_vt_types_are_explicit(default_rigs):
     _, skel = skeleton_of(default_rigs["biped"] / "rig.usda")
     assert isinstance(skel.GetBindTransformsAttr().Get(), Vt.Matrix4dArray)
+
+
+@pytest.mark.parametrize("plan", PLANS)
+def test_rig_prim_leaf_names_are_unique(default_rigs, plan):
+    """Blender names objects by leaf name: a repeated name silently renames and misparents."""
+    from pxr import UsdGeom
+
+    stage = Usd.Stage.Open(str(default_rigs[plan] / "rig.usda"))
+    names = [p.GetName() for p in stage.Traverse() if p.IsA(UsdGeom.Imageable)]
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    assert duplicates == []
+    assert all(p.GetTypeName() for p in stage.Traverse())  # no typeless defs

@@ -177,7 +177,7 @@ def test_spline_twist_is_distributed(biped):
 
 def test_foot_roll_pivots(biped):
     rest = rest_positions(biped)
-    heel = biped.control_world("piv_heel_L")[3, :3]
+    heel = biped.control_world("piv_foot_heel_L")[3, :3]
     biped.set("ik_foot_L", "roll", 20.0)
     p = biped.pos()
     assert np.allclose(p["ball_L"], rest["ball_L"], atol=1e-6)  # about the ball
@@ -194,8 +194,8 @@ def test_foot_roll_pivots(biped):
 
 def test_bank_tilts_about_outer_then_inner_pivot(biped):
     rest = rest_positions(biped)
-    outer = biped.control_world("piv_bank_out_L")[3, :3]
-    inner = biped.control_world("piv_bank_in_L")[3, :3]
+    outer = biped.control_world("piv_foot_bank_out_L")[3, :3]
+    inner = biped.control_world("piv_foot_bank_in_L")[3, :3]
     biped.set("ik_foot_L", "bank", 15.0)
     p = biped.pos()
     assert np.linalg.norm(p["ball_L"] - outer) == pytest.approx(np.linalg.norm(rest["ball_L"] - outer), abs=1e-9)

@@ -29,8 +29,8 @@ def _rig(ctx) -> None:
     paw, paw_goal, toe_goal, _ = ik_foot(ctx, "ik_hind_paw", "hind_toe", "hind_toe", "hind_toe_end",
                                          "hind_heel", "hind_bank_in", "hind_bank_out", ik_space, 0.05)
     ctx.bind_weights(ik_space, [ctx.attr(paw, "followBody", 0.0, 0.0, 1.0)])
-    hock = ctx.pivot("piv_hock", ctx.bind("hind_toe"), paw_goal.GetParentPath())
-    hock_goal = ctx.pivot("goal_hock", ctx.bind("metatarsus"), hock)
+    hock = ctx.pivot("piv_hind_paw_hock", ctx.bind("hind_toe"), paw_goal.GetParentPath())
+    hock_goal = ctx.pivot("goal_hind_paw_hock", ctx.bind("metatarsus"), hock)
     ctx.driven_key("hock_angle", ctx.attr(paw, "hockAngle", 0.0), hock, "rotateX", [(0, 0), (90, 90)])
     switches = settings(ctx, "settings_hind_leg", ctx.position("metatarsus") + ctx.up * 0.1 * ctx.scale,
                         space, 1.0)

@@ -53,24 +53,32 @@ def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, ban
 
     control = ctx.control(goal_name, "ik_goal", frame(ankle), size, ("translate", "rotate"), space)
     attrs = {name: ctx.attr(control, name, 0.0) for name in ("roll", "ankleRoll", "toeLift", "ballLift", "bank")}
-    heel_p = ctx.pivot("piv_heel", frame(heel), control)
-    toe_p = ctx.pivot("piv_toe", frame(toe), heel_p)
-    out_p = ctx.pivot("piv_bank_out", frame(bank_out), toe_p)
-    in_p = ctx.pivot("piv_bank_in", frame(bank_in), out_p)
-    ball_p = ctx.pivot("piv_ball", frame(ball), in_p)
-    ankle_p = ctx.pivot("piv_ankle", frame(ankle), ball_p)
-    ankle_goal = ctx.pivot("goal_ankle", ctx.bind(ankle), ankle_p)
-    lift_p = ctx.pivot("piv_toe_lift", frame(ball), in_p)
-    ball_goal = ctx.pivot("goal_ball", ctx.bind(toe_role or ball), lift_p)
+    tag = goal_name.removeprefix("ik_")  # pivot names stay unique per limb: piv_foot_heel_L
+
+    def pivot(kind, rest, parent):
+        return ctx.pivot(f"piv_{tag}_{kind}", rest, parent)
+
+    heel_p = pivot("heel", frame(heel), control)
+    toe_p = pivot("toe", frame(toe), heel_p)
+    out_p = pivot("bank_out", frame(bank_out), toe_p)
+    in_p = pivot("bank_in", frame(bank_in), out_p)
+    ball_p = pivot("ball", frame(ball), in_p)
+    ankle_p = pivot("ankle", frame(ankle), ball_p)
+    ankle_goal = ctx.pivot(f"goal_{tag}_ankle", ctx.bind(ankle), ankle_p)
+    lift_p = pivot("toe_lift", frame(ball), in_p)
+    ball_goal = ctx.pivot(f"goal_{tag}_ball", ctx.bind(toe_role or ball), lift_p)
     # Roll: back on the heel below 0, onto the ball up to 30, then onto the toe tip.
-    ctx.driven_key("roll_heel", attrs["roll"], heel_p, "rotateX", [(-90, -90), (0, 0), (90, 0)])
-    ctx.driven_key("roll_ball", attrs["roll"], ball_p, "rotateX", [(-90, 0), (0, 0), (30, 30), (60, 0), (90, 0)])
-    ctx.driven_key("roll_toe", attrs["roll"], toe_p, "rotateX", [(-90, 0), (30, 0), (90, 60)])
-    ctx.driven_key("ball_lift", attrs["ballLift"], ball_p, "rotateX", [(0, 0), (90, 90)])
-    ctx.driven_key("ankle_roll", attrs["ankleRoll"], ankle_p, "rotateX", [(0, 0), (90, 90)])
-    ctx.driven_key("toe_lift", attrs["toeLift"], lift_p, "rotateX", [(0, 0), (90, -90)])
-    ctx.driven_key("bank_out", attrs["bank"], out_p, "rotateZ", [(-90, 0), (0, 0), (90, -90)])
-    ctx.driven_key("bank_in", attrs["bank"], in_p, "rotateZ", [(-90, 90), (0, 0), (90, 0)])
+    for name, attr, target, channel, keys in (
+        ("roll_heel", "roll", heel_p, "rotateX", [(-90, -90), (0, 0), (90, 0)]),
+        ("roll_ball", "roll", ball_p, "rotateX", [(-90, 0), (0, 0), (30, 30), (60, 0), (90, 0)]),
+        ("roll_toe", "roll", toe_p, "rotateX", [(-90, 0), (30, 0), (90, 60)]),
+        ("ball_lift", "ballLift", ball_p, "rotateX", [(0, 0), (90, 90)]),
+        ("ankle_roll", "ankleRoll", ankle_p, "rotateX", [(0, 0), (90, 90)]),
+        ("toe_lift", "toeLift", lift_p, "rotateX", [(0, 0), (90, -90)]),
+        ("bank_out", "bank", out_p, "rotateZ", [(-90, 0), (0, 0), (90, -90)]),
+        ("bank_in", "bank", in_p, "rotateZ", [(-90, 90), (0, 0), (90, 0)]),
+    ):
+        ctx.driven_key(f"{tag}_{name}", attrs[attr], target, channel, keys)
     return control, ankle_goal, ball_goal, attrs
 
 
