@@ -192,3 +192,61 @@ def test_each_quadruped_part_can_be_removed(default_rigs, part):
             "neck_C": ["carpus_L"], "jaw_C": ["carpus_L", "ear_02_R"], "spine_C": []}[part]
     for name in keep:
         assert np.allclose(p_cut[name], p_full[name], atol=1e-9), name
+
+
+def validation_errors(stage) -> list[str]:
+    from pxr import UsdValidation
+
+    registry = UsdValidation.ValidationRegistry()
+    validators = [registry.GetOrLoadValidatorByName(m.name) for m in registry.GetAllValidatorMetadata()]
+    return [str(e.GetMessage()) for e in UsdValidation.ValidationContext(validators).Validate(stage)]
+
+
+@pytest.mark.parametrize("part", ["tail_C", "front_leg_L", "hind_leg_R", "ear_R"])
+def test_quadruped_without_a_part_still_validates(default_rigs, part):
+    cut = Posed(default_rigs["quadruped"] / "rig.usda")
+    cut.deactivate(f"/Quadruped/Rig/{part}")
+    assert validation_errors(cut.stage) == []
+    world = cut.evaluator.evaluate([0.0]).world[0]
+    assert np.abs(world - cut.evaluator.rig.bind_world).max() < 1e-6
+
+
+def test_unorthodox_biped_with_tail_and_four_arms(fresh, cli):
+    from conftest import run_ok
+
+    folder = fresh("biped")
+    run_ok(cli, "widgets", "add", folder / "w.usda", "tail", "--parent", "hips_C")
+    run_ok(cli, "widgets", "add", folder / "w.usda", "arm", "--side", "L", "--parent", "chest_C")
+    run_ok(cli, "widgets", "set", folder / "w.usda", "arm2_clavicle_L", 0.02, 1.36, 0.03)
+    run_ok(cli, "widgets", "add", folder / "w.usda", "hand", "--side", "L", "--parent", "arm2_hand_L")
+    run_ok(cli, "build", folder / "w.usda", "-o", folder / "rig.usda")
+    posed = Posed(folder / "rig.usda")
+    assert {"arm2_fk_upperarm_L", "arm2_ik_hand_R", "arm2_settings_arm_L", "fk_tail_03_C",
+            "hand2_settings_hand_L"} <= set(posed.controls)
+    world = posed.evaluator.evaluate([0.0]).world[0]
+    assert np.abs(world - posed.evaluator.rig.bind_world).max() < 1e-6
+    rest = rest_positions(posed)
+    for side in "LR":
+        posed.set(f"arm2_settings_arm_{side}", "ikFk", 1.0)
+        posed.translate(f"arm2_ik_hand_{side}", (0.0, -0.1, 0.0))
+        posed.set(f"hand2_settings_hand_{side}", "curl", 100.0)
+    posed.set("settings_tail_C", "curl", 100.0)
+    p = posed.pos()
+    assert np.linalg.norm(p["arm2_hand_L"] - posed.control_world("arm2_ik_hand_L")[3, :3]) < 1e-5
+    assert np.allclose(p["arm2_hand_R"], M @ p["arm2_hand_L"], atol=1e-6)
+    assert np.allclose(p["hand_L"], rest["hand_L"], atol=1e-9)  # the first arms are untouched
+    assert p["tail_end_C"][1] > rest["tail_end_C"][1]
+    assert np.linalg.norm(p["hand2_index_end_L"] - p["arm2_hand_L"]) < \
+        np.linalg.norm(rest["hand2_index_end_L"] - rest["arm2_hand_L"])
+    assert validation_errors(posed.stage) == []
+
+
+def test_biped_without_legs_rigs(tmp_path, cli):
+    from conftest import run_ok
+
+    run_ok(cli, "init", "--biped", "--parts", "root,spine,neck,jaw,arm,hand", "-o", tmp_path / "w.usda")
+    run_ok(cli, "build", tmp_path / "w.usda", "-o", tmp_path / "rig.usda")
+    posed = Posed(tmp_path / "rig.usda")
+    assert "ik_foot_L" not in posed.controls and "settings_hand_R" in posed.controls
+    posed.rotate("ctl_chest_C", (20, 0, 0))
+    assert all(np.all(np.isfinite(v)) for v in posed.pos().values())
