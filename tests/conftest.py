@@ -71,6 +71,21 @@ def fresh(tmp_path, default_rigs):
     return copy
 
 
+@pytest.fixture
+def biped(default_rigs):
+    """The default biped rig, posed on its session layer by the test."""
+    from rigtools import Posed
+
+    return Posed(default_rigs["biped"] / "rig.usda")
+
+
+@pytest.fixture
+def quadruped(default_rigs):
+    from rigtools import Posed
+
+    return Posed(default_rigs["quadruped"] / "rig.usda")
+
+
 def skeleton_of(path: Path):
     stage = Usd.Stage.Open(str(path))
     skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))

@@ -9,16 +9,6 @@ from usdrig.parts.hand import hand_poses
 from usdrig.solve import mathx
 
 
-@pytest.fixture
-def biped(default_rigs):
-    return Posed(default_rigs["biped"] / "rig.usda")
-
-
-@pytest.fixture
-def quadruped(default_rigs):
-    return Posed(default_rigs["quadruped"] / "rig.usda")
-
-
 def local_delta(posed: Posed, name: str) -> np.ndarray:
     """Rotation (row form) of a joint's local transform relative to its rest local."""
     j = posed.names.index(name)

@@ -10,16 +10,6 @@ from usdrig.errors import UsdrigError
 from usdrig.solve import Evaluator, mathx
 
 
-@pytest.fixture
-def biped(default_rigs):
-    return Posed(default_rigs["biped"] / "rig.usda")
-
-
-@pytest.fixture
-def quadruped(default_rigs):
-    return Posed(default_rigs["quadruped"] / "rig.usda")
-
-
 @pytest.mark.parametrize("plan", ["biped", "quadruped"])
 def test_rest_pose_is_bind_pose(default_rigs, plan):
     posed = Posed(default_rigs[plan] / "rig.usda")
