@@ -25,7 +25,7 @@ def test_committed_templates_are_current(tmp_path):
 
     for written in regenerate(tmp_path):
         committed = REPO / "templates" / Path(written).name
-        assert Path(written).read_text() == committed.read_text(), f"run python -m usdrig.template"
+        assert Path(written).read_text() == committed.read_text(), "run python -m usdrig.template"
 
 
 def test_user_layer_is_sparse_and_self_contained(default_rigs):
