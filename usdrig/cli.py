@@ -15,6 +15,8 @@ app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="USD-native procedural auto-rigger for bipeds and quadrupeds.")
 widgets_app = typer.Typer(no_args_is_help=True, help="Read and edit a widget layer without a DCC.")
 app.add_typer(widgets_app, name="widgets")
+pose_app = typer.Typer(no_args_is_help=True, help="The pose library: save, apply (transfer), mirror.")
+app.add_typer(pose_app, name="pose")
 
 
 def _parts_list(text: Optional[str]) -> Optional[list[str]]:
@@ -80,6 +82,84 @@ def eval_command(
         return
     for token, value in result.items():
         typer.echo(f"{token}: {value}")
+
+
+@app.command()
+def bake(
+    shot: Path = typer.Argument(..., help="A shot layer over a rig (or the rig)."),
+    out: Path = typer.Option(..., "-o", "--output", help="The animation layer to write."),
+    start: Optional[float] = typer.Option(None, "--start", help="First frame (default: the stage's start)."),
+    end: Optional[float] = typer.Option(None, "--end", help="Last frame (default: the stage's end)."),
+    step: float = typer.Option(1.0, "--step", help="Frame step."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    no_sublayer: bool = typer.Option(False, "--no-sublayer", help="Write only the animation (no sublayer to the shot)."),
+):
+    """Evaluate the rig over a frame range and write a UsdSkel SkelAnimation."""
+    from .bake import bake as run_bake
+
+    result = run_bake(shot, out, start, end, step, quiet, sublayer=not no_sublayer)
+    if not quiet:
+        typer.echo(f"wrote {result.file} ({result.frames} frames; evaluate {result.evaluate_seconds:.3f} s, "
+                   f"write {result.write_seconds:.3f} s)")
+
+
+@pose_app.command("save")
+def pose_save(
+    shot: Path = typer.Argument(...),
+    time: float = typer.Option(0.0, "--time"),
+    out: Path = typer.Option(..., "-o", "--output"),
+):
+    """Save the control values at a time (only those off rest) as a pose layer."""
+    from . import pose
+
+    count = pose.save(shot, time, out)
+    typer.echo(f"wrote {out} ({count} channels)")
+
+
+@pose_app.command("apply")
+def pose_apply(
+    pose_file: Path = typer.Argument(...),
+    to: Path = typer.Option(..., "--to", help="The shot (or rig) to pose."),
+    time: float = typer.Option(0.0, "--time"),
+    out: Path = typer.Option(..., "-o", "--output"),
+):
+    """Write a pose onto a rig's controls at a time (another character: translations scale)."""
+    from . import pose
+
+    missing = pose.apply(pose_file, to, time, out)
+    for name in missing:
+        typer.echo(f"usdrig: warning: {to}: no control channel {name}; skipped", err=True)
+    typer.echo(f"wrote {out}")
+
+
+@pose_app.command("mirror")
+def pose_mirror(
+    pose_file: Path = typer.Argument(...),
+    out: Optional[Path] = typer.Option(None, "-o", "--output"),
+    flip: bool = typer.Option(False, "--flip", help="Mirror the pose file in place."),
+):
+    """Mirror a pose: L and R swap, the centre reflects; twice gives the pose back."""
+    from . import pose
+
+    if (out is None) == (not flip):
+        raise UsdrigError("give -o OUTPUT, or --flip to mirror the pose file in place")
+    pose.mirror(pose_file, out or pose_file)
+    typer.echo(f"wrote {out or pose_file}")
+
+
+@app.command()
+def match(
+    shot: Path = typer.Argument(...),
+    part: str = typer.Option(..., "--part", help="Body part instance, e.g. arm_L, leg_R, hind_leg_L."),
+    to: str = typer.Option(..., "--to", help="fk or ik."),
+    time: float = typer.Option(0.0, "--time"),
+    out: Path = typer.Option(..., "-o", "--output"),
+):
+    """Match FK to IK (or IK to FK) so the limb does not move when the switch flips."""
+    from .match import match as run_match
+
+    run_match(shot, part, to, time, out)
+    typer.echo(f"wrote {out}")
 
 
 @app.command("schema-path")

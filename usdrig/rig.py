@@ -149,9 +149,14 @@ class PartContext:
         self.builder.counts["controls"] += 1
         return path
 
-    def attr(self, control: Sdf.Path, name: str, default: float, lo: float = -180.0, hi: float = 180.0) -> Sdf.Path:
+    def attr(self, control: Sdf.Path, name: str, default: float, lo: float = -180.0, hi: float = 180.0,
+             mirror_sign: float = 1.0) -> Sdf.Path:
+        """A custom attribute; mirror_sign -1 marks centre attributes whose meaning flips
+        in a mirrored pose (a sideways wave)."""
         prim = self.builder.controls.GetPrimAtPath(control)
         attr = controls.add_attribute(prim, name, default, lo, hi)
+        if mirror_sign != 1.0:
+            attr.SetCustomDataByKey("usdrig:mirrorSign", float(mirror_sign))
         channels = list(prim.GetAttribute(schema.CONTROL_CHANNELS).Get())
         prim.GetAttribute(schema.CONTROL_CHANNELS).Set(Vt.TokenArray(channels + [attr.GetName()]))
         return attr.GetPath()

@@ -20,7 +20,7 @@ def _rig(ctx) -> None:
                            0.02, (), space)
     ikfk = ctx.attr(settings, "ikFk", 0.0, 0.0, 1.0)
     stretch = ctx.attr(settings, "stretch", 0.0, 0.0, 1.0)
-    curl, wave = ctx.attr(settings, "curl", 0.0), ctx.attr(settings, "wave", 0.0)
+    curl, wave = ctx.attr(settings, "curl", 0.0), ctx.attr(settings, "wave", 0.0, mirror_sign=-1.0)
     parent, previous = space, space
     for i, role in enumerate(roles):
         parent = ctx.control(f"fk_{role}", "fk_tail", ctx.bind(role), 0.04, ("rotate",), parent, driven=True)

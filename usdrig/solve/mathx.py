@@ -28,18 +28,33 @@ def to4(rot: np.ndarray, translation: np.ndarray | None = None) -> np.ndarray:
 
 
 def quat_from_rows(m: np.ndarray) -> np.ndarray:
-    """Quaternions (..., 4) as (x, y, z, w) of row-vector rotation matrices (..., 3, 3)."""
+    """Quaternions (..., 4) as (x, y, z, w) of row-vector rotation matrices (..., 3, 3).
+
+    Shepperd's method: each quaternion is computed from its largest component, so
+    rotations near 180 degrees (where w is near 0) keep their components' signs.
+    """
     r = np.swapaxes(m, -1, -2)  # column-vector form
-    t = r[..., 0, 0] + r[..., 1, 1] + r[..., 2, 2]
+    r00, r11, r22 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
+    candidates = np.stack([1.0 + r00 - r11 - r22, 1.0 - r00 + r11 - r22, 1.0 - r00 - r11 + r22,
+                           1.0 + r00 + r11 + r22], axis=-1)
+    best = np.argmax(candidates, axis=-1)
     q = np.empty(m.shape[:-2] + (4,))
-    w = np.sqrt(np.maximum(0.0, 1.0 + t)) / 2.0
-    x = np.sqrt(np.maximum(0.0, 1.0 + r[..., 0, 0] - r[..., 1, 1] - r[..., 2, 2])) / 2.0
-    y = np.sqrt(np.maximum(0.0, 1.0 - r[..., 0, 0] + r[..., 1, 1] - r[..., 2, 2])) / 2.0
-    z = np.sqrt(np.maximum(0.0, 1.0 - r[..., 0, 0] - r[..., 1, 1] + r[..., 2, 2])) / 2.0
-    q[..., 0] = np.copysign(x, r[..., 2, 1] - r[..., 1, 2])
-    q[..., 1] = np.copysign(y, r[..., 0, 2] - r[..., 2, 0])
-    q[..., 2] = np.copysign(z, r[..., 1, 0] - r[..., 0, 1])
-    q[..., 3] = w
+    for k in range(4):
+        sel = best == k
+        if not np.any(sel):
+            continue
+        rs = r[sel]
+        t = np.sqrt(np.maximum(candidates[sel][:, k], 1e-300)) * 2.0  # 4 * |component|
+        if k == 0:
+            qk = [t / 4, (rs[:, 0, 1] + rs[:, 1, 0]) / t, (rs[:, 0, 2] + rs[:, 2, 0]) / t, (rs[:, 2, 1] - rs[:, 1, 2]) / t]
+        elif k == 1:
+            qk = [(rs[:, 0, 1] + rs[:, 1, 0]) / t, t / 4, (rs[:, 1, 2] + rs[:, 2, 1]) / t, (rs[:, 0, 2] - rs[:, 2, 0]) / t]
+        elif k == 2:
+            qk = [(rs[:, 0, 2] + rs[:, 2, 0]) / t, (rs[:, 1, 2] + rs[:, 2, 1]) / t, t / 4, (rs[:, 1, 0] - rs[:, 0, 1]) / t]
+        else:
+            qk = [(rs[:, 2, 1] - rs[:, 1, 2]) / t, (rs[:, 0, 2] - rs[:, 2, 0]) / t, (rs[:, 1, 0] - rs[:, 0, 1]) / t, t / 4]
+        q[sel] = np.stack(qk, axis=-1)
+    q = np.where(q[..., 3:4] < 0, -q, q)  # w >= 0
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 

@@ -1,0 +1,125 @@
+"""`usdrig bake`: evaluate a shot and write a UsdSkel SkelAnimation any DCC can play.
+
+The animation layer holds a SkelAnimation (joints in skeleton order; translations,
+rotations as quatf and scales as half3, all three authored with one sample per baked
+frame) under the character's SkelRoot, and binds it to the Skeleton with
+skel:animationSource. By default it also sublayers the shot, so it opens and plays on its
+own; with sublayer=False it holds only the animation, to sublayer over a rig yourself.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time as clock
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pxr import Sdf, Usd, UsdSkel, Vt
+
+from .errors import UsdrigError
+from .layers import AtomicWriter, open_stage
+from .shot import relative_asset
+from .solve import Evaluator, mathx
+
+CHUNK = 250  # frames evaluated per step (progress granularity; memory stays small)
+
+
+@dataclass
+class BakeResult:
+    file: Path
+    frames: int
+    evaluate_seconds: float
+    write_seconds: float
+
+
+def frame_range(stage: Usd.Stage, file: str, start, end, step) -> np.ndarray:
+    if start is None:
+        start = stage.GetStartTimeCode() if stage.HasAuthoredTimeCodeRange() else None
+    if end is None:
+        end = stage.GetEndTimeCode() if stage.HasAuthoredTimeCodeRange() else None
+    if start is None or end is None:
+        raise UsdrigError(f"{file}: no time range (author startTimeCode/endTimeCode or give --start/--end)")
+    if not (np.isfinite(start) and np.isfinite(end)) or end < start:
+        raise UsdrigError(f"{file}: bad time range {start}..{end}")
+    if not (step and step > 0):
+        raise UsdrigError(f"--step must be positive, not {step}")
+    count = int(np.floor((end - start) / step + 1e-9)) + 1
+    return start + step * np.arange(count)
+
+
+def _progress(total: int, quiet: bool):
+    if quiet or not sys.stderr.isatty():
+        return None
+    from rich.progress import Progress
+
+    progress = Progress(transient=True)
+    progress.start()
+    task = progress.add_task("baking", total=total)
+    return progress, task
+
+
+def bake(shot_file: str | os.PathLike, out: str | os.PathLike, start=None, end=None, step: float = 1.0,
+         quiet: bool = True, sublayer: bool = True) -> BakeResult:
+    out = Path(out)
+    stage = open_stage(shot_file)
+    times = frame_range(stage, str(shot_file), start, end, step)
+    t0 = clock.perf_counter()
+    evaluator = Evaluator(stage, str(shot_file))
+    bar = _progress(len(times), quiet)
+    local = np.empty((len(times), len(evaluator.rig.tokens), 4, 4))
+    for i in range(0, len(times), CHUNK):
+        local[i:i + CHUNK] = evaluator.evaluate(times[i:i + CHUNK]).local
+        if bar:
+            bar[0].update(bar[1], advance=len(times[i:i + CHUNK]))
+    if bar:
+        bar[0].stop()
+    t1 = clock.perf_counter()
+    layer = anim_layer(stage, evaluator, times, local, out, shot_file if sublayer else None)
+    inputs = [l.realPath for l in stage.GetLayerStack(includeSessionLayers=False) if l.realPath]
+    with AtomicWriter(protected=inputs) as writer:
+        writer.add_layer(out, layer)
+    return BakeResult(out, len(times), t1 - t0, clock.perf_counter() - t1)
+
+
+def decompose_locals(local: np.ndarray):
+    """(T, n, 4, 4) similarity transforms -> translations, (x, y, z, w) quats, uniform scales."""
+    scale, rot, translation = mathx.decompose(local)
+    quat = mathx.quat_from_rows(rot)
+    return translation, quat, scale
+
+
+def anim_layer(stage: Usd.Stage, evaluator: Evaluator, times, local, out: Path, shot_file) -> Sdf.Layer:
+    skel = evaluator.rig.skeleton
+    skel_path = skel.GetPath()
+    anim_path = skel_path.GetParentPath().AppendChild("Animation")
+    layer = Sdf.Layer.CreateAnonymous(out.name)
+    for key in ("upAxis", "metersPerUnit", "timeCodesPerSecond", "framesPerSecond"):
+        if key in ("upAxis", "metersPerUnit") or stage.GetRootLayer().pseudoRoot.HasInfo(key):
+            layer.pseudoRoot.SetInfo(key, stage.GetMetadata(key))
+    layer.startTimeCode, layer.endTimeCode = float(times[0]), float(times[-1])
+    if stage.GetDefaultPrim():
+        layer.defaultPrim = stage.GetDefaultPrim().GetName()
+    translation, quat, scale = decompose_locals(local)
+    with Sdf.ChangeBlock():
+        anim = Sdf.CreatePrimInLayer(layer, anim_path)
+        anim.specifier = Sdf.SpecifierDef
+        anim.typeName = "SkelAnimation"
+        joints = Sdf.AttributeSpec(anim, "joints", Sdf.ValueTypeNames.TokenArray, Sdf.VariabilityUniform)
+        joints.default = Vt.TokenArray(evaluator.rig.tokens)
+        specs = {name: Sdf.AttributeSpec(anim, name, vtype) for name, vtype in (
+            ("translations", Sdf.ValueTypeNames.Float3Array), ("rotations", Sdf.ValueTypeNames.QuatfArray),
+            ("scales", Sdf.ValueTypeNames.Half3Array))}
+        scales3 = np.repeat(scale[..., None], 3, axis=-1)
+        for i, t in enumerate(times):
+            layer.SetTimeSample(specs["translations"].path, float(t),
+                                Vt.Vec3fArray.FromNumpy(translation[i].astype(np.float32)))
+            layer.SetTimeSample(specs["rotations"].path, float(t), Vt.QuatfArray.FromNumpy(quat[i].astype(np.float32)))
+            layer.SetTimeSample(specs["scales"].path, float(t), Vt.Vec3hArray.FromNumpy(scales3[i].astype(np.float16)))
+        skel_spec = Sdf.CreatePrimInLayer(layer, skel_path)
+        skel_spec.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkelBindingAPI"]))
+        rel = Sdf.RelationshipSpec(skel_spec, UsdSkel.Tokens.skelAnimationSource, custom=False)
+        rel.targetPathList.explicitItems = [anim_path]
+    if shot_file is not None:
+        layer.subLayerPaths.append(relative_asset(str(Path(shot_file).resolve()), out))
+    return layer

@@ -1,0 +1,208 @@
+"""The pose library: save, apply (and transfer between characters), mirror.
+
+A pose is a sparse layer of control values: overs on control prims with default values,
+only where a channel is off its rest value. Its customLayerData records the template, the
+source time, and each part's size (the sum of its bone lengths), which `apply` uses to
+scale translations when the pose goes to a character of other proportions. Controls are
+matched by identity (their unique control name, with its part and purpose checked).
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pxr import Sdf, Usd
+
+from . import naming, schema
+from .errors import UsdrigError
+from .layers import AtomicWriter, open_stage
+from .shot import ShotCopy, channels, controls, value_at
+from .solve.rigdata import find_skeleton
+
+REST_TOLERANCE = 1e-9
+
+
+def part_sizes(stage: Usd.Stage, file: str) -> dict[str, float]:
+    """Each part's size: the summed length of the bones that start at its joints."""
+    skel = find_skeleton(stage, file)
+    tokens = [str(t) for t in skel.GetJointsAttr().Get()]
+    bind = np.array([np.array(m) for m in skel.GetBindTransformsAttr().Get()])
+    index = {t: i for i, t in enumerate(tokens)}
+    sizes = {}
+    rig = stage.GetPrimAtPath(skel.GetPath().GetParentPath().AppendChild("Rig"))
+    for part in (rig.GetChildren() if rig else []):
+        joints = part.GetAttribute(schema.PART_JOINTS)
+        total = 0.0
+        for t in (joints.Get() if joints else []) or []:
+            t = str(t)
+            parent = t.rsplit("/", 1)[0] if "/" in t else None
+            if parent in index:
+                total += float(np.linalg.norm(bind[index[t], 3, :3] - bind[index[parent], 3, :3]))
+        sizes[part.GetName()] = total
+    return sizes
+
+
+def save(shot_file: str | os.PathLike, time: float, out: str | os.PathLike) -> int:
+    """Write the non-rest control values at a time; returns how many channels."""
+    stage = open_stage(shot_file)
+    layer = Sdf.Layer.CreateAnonymous(Path(out).name)
+    count = 0
+    for name, prim in sorted(controls(stage).items()):
+        for ch in channels(prim):
+            attr = prim.GetAttribute(ch.attr)
+            value = value_at(attr, time)
+            if not value or np.allclose(value, ch.rest, atol=REST_TOLERANCE, rtol=0):
+                continue
+            spec = Sdf.CreatePrimInLayer(layer, prim.GetPath())
+            attr_spec = Sdf.AttributeSpec(spec, ch.attr, attr.GetTypeName(),
+                                          Sdf.VariabilityVarying, declaresCustom=attr.IsCustom())
+            attr_spec.default = attr.Get(time)
+            sign = attr.GetCustomDataByKey("usdrig:mirrorSign")
+            if sign is not None:
+                attr_spec.customData = {"usdrig:mirrorSign": float(sign)}
+            count += 1
+    data = {"role": "pose", "time": float(time), "sizes": part_sizes(stage, str(shot_file))}
+    template = _template(stage)
+    if template:
+        data["template"] = template
+    layer.customLayerData = {"usdrig": data}
+    with AtomicWriter(protected=[l.realPath for l in stage.GetLayerStack(False) if l.realPath]) as writer:
+        writer.add_layer(out, layer)
+    return count
+
+
+def _template(stage: Usd.Stage) -> str | None:
+    for layer in stage.GetLayerStack(includeSessionLayers=False):
+        data = layer.customLayerData.get("usdrig", {})
+        if "template" in data:
+            return str(data["template"])
+    return None
+
+
+@dataclass
+class PoseValue:
+    control: str
+    part: str
+    attr: str
+    value: tuple
+
+
+@dataclass
+class Pose:
+    file: str
+    values: list[PoseValue]
+    sizes: dict[str, float] = field(default_factory=dict)
+    template: str | None = None
+
+
+def read(pose_file: str | os.PathLike) -> Pose:
+    from .layers import check_input_file
+
+    path = check_input_file(pose_file)
+    layer = Sdf.Layer.FindOrOpen(str(path))
+    data = dict(layer.customLayerData.get("usdrig", {})) if layer else {}
+    if layer is None or data.get("role") != "pose":
+        raise UsdrigError(f"{pose_file}: not a usdrig pose (written by `usdrig pose save`)")
+    values = []
+
+    def visit(spec):
+        for prop in spec.properties:
+            if isinstance(prop, Sdf.AttributeSpec) and prop.HasDefaultValue():
+                v = prop.default
+                values.append(PoseValue(spec.name, _part_of(spec.path), prop.name,
+                                        (float(v),) if isinstance(v, (int, float)) else tuple(map(float, v))))
+        for child in spec.nameChildren:
+            visit(child)
+
+    for root in layer.rootPrims:
+        visit(root)
+    return Pose(str(pose_file), values, {k: float(v) for k, v in dict(data.get("sizes", {})).items()},
+                data.get("template"))
+
+
+def _part_of(path: Sdf.Path) -> str:
+    elements = path.pathString.split("/")
+    return elements[3] if len(elements) > 3 and elements[2] == "Rig" else ""
+
+
+def apply(pose_file: str | os.PathLike, shot_file: str | os.PathLike, time: float,
+          out: str | os.PathLike) -> list[str]:
+    """Write a pose onto a rig at a time (translations scaled by part size); returns what was missing."""
+    pose = read(pose_file)
+    copy = ShotCopy(shot_file, out)
+    if pose.template and _template(copy.stage) and pose.template != _template(copy.stage):
+        raise UsdrigError(f"{pose_file}: a {pose.template} pose cannot go on a {_template(copy.stage)} rig "
+                          f"({shot_file})")
+    sizes = part_sizes(copy.stage, str(shot_file))
+    missing = []
+    for pv in pose.values:
+        prim = copy.controls.get(pv.control)
+        if prim is None or not prim.GetAttribute(pv.attr):
+            missing.append(f"{pv.control}.{pv.attr}")
+            continue
+        value = pv.value
+        if pv.attr.startswith("xformOp:translate"):
+            value = tuple(np.array(value) * _ratio(pose.sizes, sizes, pv.part))
+        copy.set(pv.control, pv.attr, value, time)
+    copy.save()
+    return missing
+
+
+def _ratio(source: dict[str, float], target: dict[str, float], part: str) -> float:
+    if source.get(part, 0.0) > 0.0 and target.get(part, 0.0) > 0.0:
+        return target[part] / source[part]
+    total_s, total_t = sum(source.values()), sum(target.values())
+    return total_t / total_s if total_s > 0 and total_t > 0 else 1.0
+
+
+def mirror_value(attr: str, value: tuple, side: str, sign: float) -> tuple:
+    """Centre controls reflect (translate x, rotate y and z change sign); L/R values carry
+    over unchanged, because right-side controls are reflections of the left ones."""
+    if side != "C":
+        return value
+    if attr.startswith("xformOp:translate"):
+        return (-value[0], value[1], value[2])
+    if attr.startswith("xformOp:rotate"):
+        return (value[0], -value[1], -value[2])
+    return tuple(sign * v for v in value)
+
+
+def mirror(pose_file: str | os.PathLike, out: str | os.PathLike) -> int:
+    """Swap L and R and reflect the centre; mirroring twice gives the pose back."""
+    pose_path = Path(pose_file)
+    pose = read(pose_file)
+    source = Sdf.Layer.FindOrOpen(str(pose_path))
+    layer = Sdf.Layer.CreateAnonymous(Path(out).name)
+    layer.customLayerData = source.customLayerData
+    for pv in pose.values:
+        path = _control_path(source, pv)
+        side = pv.control.rsplit("_", 1)[-1] if pv.control[-2:] in ("_L", "_R", "_C") else "C"
+        target_path = Sdf.Path("/" + "/".join(naming.mirror_name(e) for e in path.pathString.strip("/").split("/")))
+        spec = Sdf.CreatePrimInLayer(layer, target_path)
+        original = source.GetAttributeAtPath(path.AppendProperty(pv.attr))
+        attr = Sdf.AttributeSpec(spec, pv.attr, original.typeName, original.variability,
+                                 declaresCustom=original.custom)
+        sign = float(original.customData.get("usdrig:mirrorSign", 1.0)) if original.customData else 1.0
+        value = mirror_value(pv.attr, pv.value, side, sign)
+        attr.default = type(original.default)(*value) if not isinstance(original.default, (int, float)) \
+            else float(value[0])
+    protected = [] if pose_path.resolve() == Path(out).resolve() else [str(pose_path)]
+    with AtomicWriter(protected=protected) as writer:
+        writer.add_layer(out, layer)
+    return len(pose.values)
+
+
+def _control_path(layer: Sdf.Layer, pv: PoseValue) -> Sdf.Path:
+    found = []
+
+    def visit(spec):
+        if spec.name == pv.control:
+            found.append(spec.path)
+        for child in spec.nameChildren:
+            visit(child)
+
+    for root in layer.rootPrims:
+        visit(root)
+    return found[0]

@@ -1,0 +1,115 @@
+"""Shots: the animator's layer over a rig. Reading control channels, writing values back.
+
+A shot is a layer that sublayers rig.usda (directly or through other layers) and holds
+opinions on control prims: time samples on their xformOps and custom attributes. Commands
+that change control values (pose apply, match) write a copy of the shot's root layer with
+the new samples merged in, so the shot's other animation is kept, and never touch the input.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from pxr import Gf, Sdf, Usd, UsdGeom
+
+from . import schema
+from .errors import UsdrigError
+from .layers import AtomicWriter, open_stage
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One animatable value of a control: an xformOp attribute or a custom attribute."""
+
+    control: str  # control prim name (unique in a rig)
+    attr: str  # attribute name
+    rest: tuple  # the value at rest (zero, or one for scale, or the attribute's rig default)
+
+
+def controls(stage: Usd.Stage) -> dict[str, Usd.Prim]:
+    """Control prims by name (control names are unique in a rig)."""
+    return {p.GetName(): p for p in stage.Traverse() if schema.has_api(p, schema.CONTROL_API)}
+
+
+def channels(prim: Usd.Prim) -> list[Channel]:
+    out = []
+    for name in prim.GetAttribute(schema.CONTROL_CHANNELS).Get() or []:
+        attr = prim.GetAttribute(str(name))
+        if not attr:
+            continue
+        if str(name).startswith("xformOp:scale"):
+            rest = (1.0, 1.0, 1.0)
+        elif str(name).startswith("xformOp:"):
+            rest = (0.0, 0.0, 0.0)
+        else:
+            rest = (_rig_default(attr),)
+        out.append(Channel(prim.GetName(), str(name), rest))
+    return out
+
+
+def _rig_default(attr: Usd.Attribute) -> float:
+    """An attribute's rest value: the weakest default (the rig's), not the shot's."""
+    stack = attr.GetPropertyStack(Usd.TimeCode.Default())
+    for spec in reversed(stack):
+        if spec.HasDefaultValue():
+            return float(spec.default)
+    return 0.0
+
+
+def value_at(attr: Usd.Attribute, time: float) -> tuple:
+    v = attr.Get(time)
+    if v is None:
+        return ()
+    if isinstance(v, (int, float)):
+        return (float(v),)
+    return tuple(float(c) for c in v)
+
+
+def typed_value(attr: Usd.Attribute, values) -> object:
+    """A Python tuple -> the attribute's own value type."""
+    tn = attr.GetTypeName()
+    if tn == Sdf.ValueTypeNames.Float or tn == Sdf.ValueTypeNames.Double:
+        return float(values[0])
+    cls = {Sdf.ValueTypeNames.Float3: Gf.Vec3f, Sdf.ValueTypeNames.Double3: Gf.Vec3d}.get(tn)
+    if cls is None:
+        raise UsdrigError(f"{attr.GetPath()}: cannot write a value of type {tn}")
+    return cls(*map(float, values))
+
+
+class ShotCopy:
+    """A copy of a shot's root layer, opened as a stage, to write values into."""
+
+    def __init__(self, shot_file: str | os.PathLike, out_file: str | os.PathLike):
+        self.shot_file, self.out = Path(shot_file), Path(out_file)
+        source = open_stage(shot_file)
+        self.inputs = [l.realPath for l in source.GetLayerStack(includeSessionLayers=False) if l.realPath]
+        root = source.GetRootLayer()
+        self.layer = Sdf.Layer.CreateAnonymous(self.out.name)
+        self.layer.TransferContent(root)
+        self.layer.subLayerPaths = [root.ComputeAbsolutePath(p) for p in root.subLayerPaths]
+        self.stage = Usd.Stage.Open(self.layer)
+        self.controls = controls(self.stage)
+
+    def set(self, control: str, attr: str, value, time: float) -> None:
+        a = self.controls[control].GetAttribute(attr)
+        a.Set(typed_value(a, value), Usd.TimeCode(time))
+
+    def save(self) -> None:
+        self.layer.subLayerPaths = [relative_asset(p, self.out) for p in self.layer.subLayerPaths]
+        with AtomicWriter(protected=self.inputs) as writer:
+            writer.add_layer(self.out, self.layer)
+
+
+def relative_asset(path: str, out: Path) -> str:
+    """An asset path to `path` from the folder of the layer `out`: './x.usda', '../a/x.usda'."""
+    rel = Path(os.path.relpath(path, out.resolve().parent)).as_posix()
+    return rel if rel.startswith("..") else f"./{rel}"
+
+
+def rotate_op(prim: Usd.Prim) -> UsdGeom.XformOp | None:
+    for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
+        if op.GetOpType().name.startswith("TypeRotate") and not op.IsInverseOp():
+            return op
+    return None
+
