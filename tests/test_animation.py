@@ -69,6 +69,7 @@ print(json.dumps({"types": sorted({p.GetTypeName() for p in stage.Traverse()}), 
 def test_bake_plays_the_same_in_plain_pxr(shot, cli, tmp_path):
     run_ok(cli, "bake", shot, "-o", tmp_path / "shot.anim.usda", "--quiet")
     layer = Sdf.Layer.FindOrOpen(str(tmp_path / "shot.anim.usda"))
+    assert layer.defaultPrim == "Biped"
     anim = layer.GetPrimAtPath("/Biped/Animation")
     assert anim.typeName == "SkelAnimation"
     n_joints = len(anim.attributes["joints"].default)
@@ -232,3 +233,35 @@ def test_match_quadruped_leg(default_rigs, tmp_path, cli):
     joints = Evaluator(Usd.Stage.Open(str(shot))).rig.tokens
     leg = [i for i, t in enumerate(joints) if t.endswith(("upperarm_L", "forearm_L", "carpus_L"))]
     assert np.abs(after[leg] - before[leg]).max() < 1e-5
+
+
+def test_pose_apply_reports_missing_controls(default_rigs, fresh, cli, tmp_path):
+    folder = fresh("biped")
+    run_ok(cli, "widgets", "add", folder / "w.usda", "tail", "--parent", "hips_C")
+    run_ok(cli, "build", folder / "w.usda", "-o", folder / "rig.usda")
+    shot = write_shot(folder)
+    stage = Usd.Stage.Open(str(shot))
+    tail = next(p for p in stage.Traverse() if p.GetName() == "settings_tail_C")
+    tail.GetAttribute("usdrig:attr:curl").Set(40.0, 1)
+    knee = next(p for p in stage.Traverse() if p.GetName() == "ik_foot_L")
+    knee.GetAttribute("usdrig:attr:roll").Set(15.0, 1)
+    stage.GetRootLayer().Save()
+    run_ok(cli, "pose", "save", shot, "--time", "1", "-o", tmp_path / "p.usda")
+    target = write_shot(tmp_path, rig=str(default_rigs["biped"] / "rig.usda"))
+    result = run_ok(cli, "pose", "apply", tmp_path / "p.usda", "--to", target, "--time", "3", "-o", tmp_path / "o.usda")
+    assert "settings_tail_C.usdrig:attr:curl" in result.err
+    posed = Usd.Stage.Open(str(tmp_path / "o.usda"))
+    foot = next(p for p in posed.Traverse() if p.GetName() == "ik_foot_L")
+    assert foot.GetAttribute("usdrig:attr:roll").Get(3) == pytest.approx(15.0)
+
+
+def test_pose_for_another_template_is_refused(default_rigs, tmp_path, cli):
+    shot = write_shot(tmp_path, rig=str(default_rigs["quadruped"] / "rig.usda"))
+    stage = Usd.Stage.Open(str(shot))
+    next(p for p in stage.Traverse() if p.GetName() == "fk_ear_01_L").GetAttribute(
+        "xformOp:rotateYZX").Set(Gf.Vec3f(10, 0, 0), 1)
+    stage.GetRootLayer().Save()
+    run_ok(cli, "pose", "save", shot, "--time", "1", "-o", tmp_path / "p.usda")
+    target = write_shot(tmp_path, rig=str(default_rigs["biped"] / "rig.usda"), name="b.usda")
+    result = cli("pose", "apply", tmp_path / "p.usda", "--to", target, "-o", tmp_path / "o.usda")
+    assert result.code == 2 and "quadruped pose" in result.err and not (tmp_path / "o.usda").exists()

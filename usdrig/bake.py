@@ -98,8 +98,7 @@ def anim_layer(stage: Usd.Stage, evaluator: Evaluator, times, local, out: Path, 
         if key in ("upAxis", "metersPerUnit") or stage.GetRootLayer().pseudoRoot.HasInfo(key):
             layer.pseudoRoot.SetInfo(key, stage.GetMetadata(key))
     layer.startTimeCode, layer.endTimeCode = float(times[0]), float(times[-1])
-    if stage.GetDefaultPrim():
-        layer.defaultPrim = stage.GetDefaultPrim().GetName()
+    layer.defaultPrim = skel_path.pathString.strip("/").split("/")[0]  # the character's SkelRoot
     translation, quat, scale = decompose_locals(local)
     with Sdf.ChangeBlock():
         anim = Sdf.CreatePrimInLayer(layer, anim_path)

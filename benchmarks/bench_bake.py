@@ -1,0 +1,71 @@
+"""Bake speed: 1,000 frames of the full biped, split into evaluation and writing.
+
+    python benchmarks/bench_bake.py [--runs 3]
+
+The baseline, in the same run, is the evaluator alone on the same 1,000 frames. Targets:
+the whole bake under 1 s, and writing no more than 3x the evaluation.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--runs", type=int, default=3)
+    runs = parser.parse_args().runs
+    import usdrig  # noqa: F401
+    from pxr import Gf, Sdf, Usd, UsdGeom
+    from usdrig.bake import bake
+    from usdrig.build import build
+    from usdrig.solve import Evaluator
+    from usdrig.widgets import init
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        init(folder / "w.usda", "biped")
+        build(folder / "w.usda", folder / "rig.usda")
+        shot = Sdf.Layer.CreateNew(str(folder / "shot.usda"))
+        shot.subLayerPaths.append("./rig.usda")
+        shot.startTimeCode, shot.endTimeCode = 1, 1000
+        shot.Save()
+        stage = Usd.Stage.Open(str(folder / "shot.usda"))
+        for prim in stage.Traverse():  # every rotation channel keyed every 50 frames
+            if "UsdrigControlAPI" in prim.GetAppliedSchemas():
+                for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
+                    if op.GetOpType().name.startswith("TypeRotate"):
+                        for t in range(1, 1001, 50):
+                            op.Set(Gf.Vec3f(15 * np.sin(t / 80.0), 5 * np.cos(t / 50.0), 0.0), t)
+        stage.GetRootLayer().Save()
+        frames = np.arange(1, 1001, dtype=float)
+        evaluator = Evaluator(Usd.Stage.Open(str(folder / "shot.usda")))
+        evaluator.evaluate(frames[:10])
+        baseline = []
+        for _ in range(runs):
+            start = time.perf_counter()
+            evaluator.evaluate(frames)
+            baseline.append(time.perf_counter() - start)
+        totals, evals, writes = [], [], []
+        for i in range(runs):
+            start = time.perf_counter()
+            result = bake(folder / "shot.usda", folder / f"anim{i}.usda", quiet=True)
+            totals.append(time.perf_counter() - start)
+            evals.append(result.evaluate_seconds)
+            writes.append(result.write_seconds)
+    base, total = statistics.median(baseline), statistics.median(totals)
+    ev, wr = statistics.median(evals), statistics.median(writes)
+    print(f"baseline: evaluator alone, 1000 frames   {base * 1e3:8.1f} ms")
+    print(f"bake 1000 frames (median of {runs})          {total * 1e3:8.1f} ms  = {total / base:5.2f} x baseline"
+          f"   (target < 1000 ms)")
+    print(f"  evaluation (load + solve)              {ev * 1e3:8.1f} ms")
+    print(f"  writing the SkelAnimation layer        {wr * 1e3:8.1f} ms  = {wr / ev:5.2f} x evaluation (target <= 3)")
+
+
+if __name__ == "__main__":
+    main()
