@@ -162,6 +162,37 @@ def match(
     typer.echo(f"wrote {out}")
 
 
+@app.command()
+def validate(
+    file: Optional[Path] = typer.Argument(None, help="A rig (or shot) to check."),
+    format: str = typer.Option("text", "--format", help="text or json."),
+    strict: bool = typer.Option(False, "--strict", help="Warnings fail too."),
+    rules: Optional[str] = typer.Option(None, "--rules", help="Comma-separated rule ids to run (default: all)."),
+    list_rules: bool = typer.Option(False, "--list-rules", help="Print the rules and exit."),
+):
+    """Check a rig for CI: USD compliance, schema integrity, rig criteria. Exit 1 on errors."""
+    from . import validate as checks
+
+    if format not in ("text", "json"):
+        raise UsdrigError(f"--format must be text or json, not '{format}'")
+    if list_rules:
+        for rule, (severity, text) in checks.RULES.items():
+            typer.echo(f"{rule:24} {severity:8} {text}")
+        return
+    if file is None:
+        raise UsdrigError("give a file to validate (or --list-rules)")
+    report = checks.validate(file, _parts_list(rules))
+    data = report.as_dict()
+    if format == "json":
+        typer.echo(json.dumps(data, indent=2))
+    else:
+        for f in data["findings"]:
+            typer.echo(f"{f['severity']:7} {f['rule']:22} {f['prim']}: {f['message']}")
+        typer.echo(f"{file}: {data['counts']['error']} error(s), {data['counts']['warning']} warning(s)")
+    failed = data["counts"]["error"] > 0 or (strict and data["counts"]["warning"] > 0)
+    raise typer.Exit(1 if failed else 0)
+
+
 @app.command("schema-path")
 def schema_path():
     """Print the schema plugin folder (for PXR_PLUGINPATH_NAME in DCCs)."""
