@@ -202,7 +202,7 @@ class PartContext:
         """An FK driver; with control_space the control's motion relative to that space is
         applied relative to the joint's parent ('parent' space), so the joint stays attached."""
         j = self.joint(role)
-        op = self._operator("UsdrigFkDriver", name or f"fk_{j.name}", order, influence_attr)
+        op = self._operator("UsdrigFkDriver", name or f"drive_{j.name}", order, influence_attr)
         op.CreateAttribute("usdrig:joint", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(j.token)
         op.CreateRelationship("usdrig:control", custom=False).SetTargets([control])
         op.CreateAttribute("usdrig:channels", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(channels)

@@ -182,7 +182,7 @@ def _control_rules(stage, controls, report) -> None:
         colour = shape.GetAttribute("primvars:displayColor").Get() if shape else None
         if parent.GetName() != f"{name}_offset" or not parent.IsA(UsdGeom.Xform):
             report.add("control.structure", path, "has no offset Xform parent")
-        if not shape or not shape.IsA(UsdGeom.BasisCurves) or not colour:
+        if not shape or not shape.IsActive() or not shape.IsA(UsdGeom.BasisCurves) or not colour:
             report.add("control.structure", path, "has no BasisCurves shape with a displayColor")
         purpose = prim.GetAttribute(schema.CONTROL_ROLE).Get()
         if colour and purpose:
@@ -341,8 +341,25 @@ def _mirror(controls, evaluator, report) -> None:
             report.add("mirror.partners", prim.GetPath(), f"{partner} is not placed as its mirror image")
 
 
+REQUIRED_TARGETS = ("usdrig:control", "usdrig:controlSpace", "usdrig:goal", "usdrig:pole", "usdrig:lockTarget",
+                    "usdrig:startControl", "usdrig:midControl", "usdrig:endControl")
+
+
 def _isolation(stage, report) -> None:
     parts = [p for p in stage.Traverse() if schema.has_api(p, schema.PART_API)]
+    # A joint operator that needs a prim of another part stops working when that part goes
+    # (space constraints may target other parts: a missing target just means world space).
+    for op in stage.Traverse():
+        if op.GetTypeName() not in ("UsdrigFkDriver", "UsdrigTwoBoneIk", "UsdrigSplineIk"):
+            continue
+        home = next((p for p in parts if op.GetPath().HasPrefix(p.GetPath())), None)
+        for name in REQUIRED_TARGETS:
+            rel = op.GetRelationship(name)
+            for target in (rel.GetTargets() if rel else []):
+                owner = next((p for p in parts if target.HasPrefix(p.GetPath())), None)
+                if owner is not None and owner != home:
+                    report.add("rig.isolation", op.GetPath(), f"{name} needs {target} of part {owner.GetName()}: "
+                               f"removing that part would silently disable this operator")
     session = stage.GetSessionLayer()
     inner_rules = {"usd.validation", "schema.targets", "schema.cycle", "rig.rest"}
     for part in parts:

@@ -90,5 +90,5 @@ def two_bone(ctx, roles, goal, pole_name: str, pole_size: float, ik_space, switc
     ikfk, stretch, lock = switches
     ctx.two_bone_ik(roles, goal, pole, ikfk, stretch, lock)
     if ball_role is not None:
-        ctx.fk(ball_role, ball_goal, order=IK_ORDER, influence_attr=ikfk, name=f"ik_{ctx.joint(ball_role).name}")
+        ctx.fk(ball_role, ball_goal, order=IK_ORDER, influence_attr=ikfk, name=f"drive_ik_{ctx.joint(ball_role).name}")
     return pole
