@@ -63,6 +63,7 @@ def fresh(tmp_path, default_rigs):
 
     def copy(plan: str) -> Path:
         target = tmp_path / plan
+        shutil.rmtree(target, ignore_errors=True)  # property tests call it once per example
         shutil.copytree(default_rigs[plan], target)
         for rig in target.glob("rig*.usda"):
             rig.unlink()

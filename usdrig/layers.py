@@ -61,6 +61,24 @@ def check_input_file(path: str | os.PathLike) -> Path:
     return p
 
 
+def open_layer(path: str | os.PathLike) -> Sdf.Layer:
+    """Open one USD layer (no composition); unreadable or malformed files raise UsdrigError."""
+    p = check_input_file(path)
+    lines: list[str] = []
+    error: Exception | None = None
+    layer = None
+    with captured_stderr(lines):
+        try:
+            layer = Sdf.Layer.FindOrOpen(str(p))
+            if layer is not None:
+                layer.Reload()
+        except Tf.ErrorException as exc:
+            error = exc
+    if layer is None:
+        raise UsdrigError(f"{p}: not a readable USD layer ({_first_reason(lines, error)})")
+    return layer
+
+
 def open_stage(path: str | os.PathLike) -> Usd.Stage:
     """Open a USD stage; unreadable, malformed or badly composed files raise UsdrigError."""
     p = check_input_file(path)
@@ -72,6 +90,9 @@ def open_stage(path: str | os.PathLike) -> Usd.Stage:
             layer = Sdf.Layer.FindOrOpen(str(p))
             if layer is not None:
                 stage = Usd.Stage.Open(layer, Usd.Stage.LoadAll)
+                # Layers stay cached in this process while anything holds them: read the
+                # files as they are on disk now, not as an earlier call saw them.
+                stage.Reload()
         except Tf.ErrorException as exc:
             error = exc
     if stage is None:
@@ -185,6 +206,8 @@ class AtomicWriter:
     def _temp_for(self, target: Path) -> Path:
         if os.path.realpath(target) in self._protected:
             raise UsdrigError(f"{target}: output would overwrite an input file")
+        if target.is_dir():
+            raise UsdrigError(f"{target}: output path is a directory")
         folder = target.parent if str(target.parent) else Path(".")
         if not folder.is_dir():
             raise UsdrigError(f"{target}: output folder does not exist")
@@ -195,8 +218,12 @@ class AtomicWriter:
         return Path(name)
 
     def commit(self) -> None:
-        for tmp, target in self._pending:
-            os.replace(tmp, target)
+        try:
+            for tmp, target in self._pending:
+                os.replace(tmp, target)
+        except OSError as exc:
+            self.abort()
+            raise UsdrigError(f"{exc.filename2 or exc.filename}: cannot write ({exc.strerror})") from None
         self._pending.clear()
 
     def abort(self) -> None:

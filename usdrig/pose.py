@@ -98,10 +98,9 @@ class Pose:
 
 
 def read(pose_file: str | os.PathLike) -> Pose:
-    from .layers import check_input_file
+    from .layers import open_layer
 
-    path = check_input_file(pose_file)
-    layer = Sdf.Layer.FindOrOpen(str(path))
+    layer = open_layer(pose_file)
     data = dict(layer.customLayerData.get("usdrig", {})) if layer else {}
     if layer is None or data.get("role") != "pose":
         raise UsdrigError(f"{pose_file}: not a usdrig pose (written by `usdrig pose save`)")
@@ -173,7 +172,7 @@ def mirror(pose_file: str | os.PathLike, out: str | os.PathLike) -> int:
     """Swap L and R and reflect the centre; mirroring twice gives the pose back."""
     pose_path = Path(pose_file)
     pose = read(pose_file)
-    source = Sdf.Layer.FindOrOpen(str(pose_path))
+    source = Sdf.Layer.FindOrOpen(str(pose_path))  # read() above opened it safely
     layer = Sdf.Layer.CreateAnonymous(Path(out).name)
     layer.customLayerData = source.customLayerData
     for pv in pose.values:

@@ -23,6 +23,7 @@ from .template import (MIRROR, WIDGETS_ROOT, Placement, author_part_widgets, def
                        template_layer)
 
 DEFAULT = Usd.TimeCode.Default()
+MAX_COORDINATE = 1e7  # stage units: beyond this a widget is a typo, not a character
 
 
 @dataclass
@@ -168,6 +169,9 @@ def _read_widget(file: str, prim: Usd.Prim, cache: UsdGeom.XformCache, template:
     position = np.array(matrix.ExtractTranslation(), float)
     if not np.all(np.isfinite(np.array(matrix, float))):
         raise UsdrigError(f"{file}:{path}: widget position is not finite ({tuple(position)})")
+    if np.abs(position).max() > MAX_COORDINATE:
+        raise UsdrigError(f"{file}:{path}: widget position {tuple(position)} is too large "
+                          f"(over {MAX_COORDINATE:g} stage units)")
     side = str(value(schema.WIDGET_SIDE))
     if side not in naming.SIDES:
         raise UsdrigError(f"{file}:{path}: widget side must be L, R or C, not '{side}'")
