@@ -193,6 +193,31 @@ def validate(
     raise typer.Exit(1 if failed else 0)
 
 
+@app.command()
+def render(
+    file: Path = typer.Argument(..., help="A widget layer, a rig or a shot."),
+    out: Path = typer.Option(..., "-o", "--output", help="PNG to write."),
+    view: str = typer.Option("front", "--view", help="front, side, top, three-quarter or all."),
+    time: float = typer.Option(0.0, "--time", help="Time to pose a shot at."),
+    size: str = typer.Option("1600x1200", "--size", help="WIDTHxHEIGHT in pixels."),
+    mesh: Optional[Path] = typer.Option(None, "--mesh", help="A mesh to draw as a silhouette."),
+    labels: bool = typer.Option(False, "--labels", help="Name widgets and joints."),
+    frames: Optional[str] = typer.Option(None, "--frames", help="START:END:STEP, a strip of frames."),
+):
+    """Draw widgets, a rig (bones and control shapes) or a posed frame to a PNG."""
+    from .render import render as run_render
+
+    strip = None
+    if frames is not None:
+        try:
+            strip = tuple(float(v) for v in frames.split(":"))
+            assert len(strip) == 3 and strip[2] > 0
+        except (ValueError, AssertionError):
+            raise UsdrigError(f"--frames must be START:END:STEP with STEP > 0, not '{frames}'") from None
+    run_render(file, out, view=view, time=time, size=size, mesh=mesh, labels=labels, frames=strip)
+    typer.echo(f"wrote {out}")
+
+
 @app.command("schema-path")
 def schema_path():
     """Print the schema plugin folder (for PXR_PLUGINPATH_NAME in DCCs)."""
