@@ -87,6 +87,15 @@ def quadruped(default_rigs):
     return Posed(default_rigs["quadruped"] / "rig.usda")
 
 
+def shared_data(name: str) -> Path:
+    """A file of the shared test data (../shared/data beside the checkout)."""
+    here = Path(__file__).resolve().parents[1]
+    for folder in (here.parent / "shared" / "data", Path("/work/shared/data")):
+        if (folder / name).is_file():
+            return folder / name
+    pytest.skip(f"shared test data {name} is not beside this checkout")
+
+
 def skeleton_of(path: Path):
     stage = Usd.Stage.Open(str(path))
     skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
