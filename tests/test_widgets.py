@@ -235,3 +235,12 @@ def test_schema_is_registered():
     assert schema.is_registered()
     definition = Usd.SchemaRegistry().FindAppliedAPIPrimDefinition("UsdrigPartAPI")
     assert "usdrig:part:joints" in definition.GetPropertyNames()
+
+
+def test_every_package_is_installed():
+    """pyproject lists packages explicitly (templates and schemas are mapped in): keep it whole."""
+    import tomllib
+
+    listed = set(tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(REPO).parts) for p in (REPO / "usdrig").rglob("__init__.py")}
+    assert found <= listed, sorted(found - listed)

@@ -218,6 +218,24 @@ def render(
     typer.echo(f"wrote {out}")
 
 
+@app.command()
+def bind(
+    rig: Path = typer.Argument(..., help="The rig to bind to."),
+    mesh: Path = typer.Option(..., "--mesh", help="The character mesh (never modified)."),
+    out: Path = typer.Option(..., "-o", "--output", help="The character layer to write (.usda)."),
+    max_influences: int = typer.Option(4, "--max-influences", help="Influences per vertex (1..8)."),
+    method: str = typer.Option("heat", "--method", help="heat (bone heat diffusion) or nearest."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+):
+    """Compute automatic skin weights and bind a mesh to the rig's skeleton."""
+    from .bind import bind as run_bind
+
+    result = run_bind(rig, mesh, out, max_influences, method, quiet)
+    typer.echo(f"wrote {', '.join(str(f) for f in result.files)} ({result.vertices} points, "
+               f"{result.influences} influences; solver {result.solver}; visibility {result.visibility}; "
+               f"{result.seconds:.2f} s)")
+
+
 @app.command("schema-path")
 def schema_path():
     """Print the schema plugin folder (for PXR_PLUGINPATH_NAME in DCCs)."""

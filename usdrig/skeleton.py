@@ -22,6 +22,7 @@ from .errors import UsdrigError
 from .parts import REGISTRY
 from .widgets import WidgetStage, part_instances, resolved_bends, resolved_positions
 
+DEFORM_ATTR = "usdrig:deform"
 COLINEAR_SINE = 1e-3  # limbs straighter than ~0.06 degrees have no bend plane
 ZERO_LENGTH = 1e-6  # relative to the character's size
 
@@ -224,6 +225,10 @@ def author_skeleton(stage: Usd.Stage, plan: JointPlan, character: str) -> UsdSke
     skel.CreateJointNamesAttr(Vt.TokenArray([j.name for j in plan.joints]))
     skel.CreateBindTransformsAttr(Vt.Matrix4dArray([_matrix(m) for m in plan.bind_matrices()]))
     skel.CreateRestTransformsAttr(Vt.Matrix4dArray([_matrix(m) for m in plan.rest_matrices()]))
+    # Which joints take skin weight: not the root, not tips and ends (bind reads this).
+    deform = skel.GetPrim().CreateAttribute(DEFORM_ATTR, Sdf.ValueTypeNames.BoolArray, custom=True,
+                                            variability=Sdf.VariabilityUniform)
+    deform.Set(Vt.BoolArray([bool(j.deform and j.parent is not None) for j in plan.joints]))
     pts = np.array([j.position for j in plan.joints])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     skel.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))

@@ -1,0 +1,152 @@
+"""The bind command: mesh + rig -> character.usda (+ its binding layer).
+
+character.usda sublayers the binding layer and the rig, and references the mesh file
+under the SkelRoot (the mesh file is never modified). The binding layer applies
+UsdSkelBindingAPI to the referenced mesh: skel:skeleton, primvars:skel:jointIndices and
+jointWeights (vertex interpolation, elementSize = influences, normalised) and
+primvars:skel:geomBindTransform.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time as clock
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+
+from ..errors import UsdrigError
+from ..layers import AtomicWriter, Conventions, apply_conventions, open_stage
+from ..shot import relative_asset
+from ..solve.rigdata import find_skeleton
+from .bones import deforming, segments
+from .mesh import read_mesh
+from .weights import heat_weights, limit, nearest_bones
+
+BODY = "Body"
+
+
+@dataclass
+class BindResult:
+    files: list[Path]
+    vertices: int
+    influences: int
+    solver: str
+    visibility: str
+    seconds: float
+    joint_indices: np.ndarray  # (n, k) per original point
+    joint_weights: np.ndarray  # (n, k)
+    bone_joints: np.ndarray  # skeleton joint index of each bone
+    nearest_bone: np.ndarray  # (n,) per original point
+
+
+def bind(rig_file: str | os.PathLike, mesh_file: str | os.PathLike, out: str | os.PathLike,
+         max_influences: int = 4, method: str = "heat", quiet: bool = True) -> BindResult:
+    start = clock.perf_counter()
+    out = Path(out)
+    if out.suffix.lower() != ".usda":
+        raise UsdrigError(f"{out}: the character layer must be a .usda file")
+    if not 1 <= max_influences <= 8:
+        raise UsdrigError(f"--max-influences must be 1..8, not {max_influences}")
+    if method not in ("heat", "nearest"):
+        raise UsdrigError(f"--method must be heat or nearest, not '{method}'")
+    rig = open_stage(rig_file)
+    mesh_stage = open_stage(mesh_file)
+    skel = find_skeleton(rig, str(rig_file))
+    tokens = [str(t) for t in skel.GetJointsAttr().Get()]
+    parents = np.array([UsdSkel.Topology(tokens).GetParent(i) for i in range(len(tokens))])
+    bind_world = np.array([np.array(m) for m in skel.GetBindTransformsAttr().Get()], float)
+    conv = Conventions.of_stage(rig)
+    mesh = read_mesh(mesh_stage, str(mesh_file), conv)
+    bone_joints, segs = segments(bind_world, parents, deforming(skel, len(tokens), parents))
+    if len(bone_joints) == 0:
+        raise UsdrigError(f"{rig_file}:{skel.GetPath()}: no deforming joints to bind to")
+    progress = _progress(quiet, len(segs))
+    if method == "heat":
+        result = heat_weights(mesh.merged, mesh.faces, segs, progress)
+        weights, nearest, solver, visibility = result.weights, result.nearest, result.solver, result.visibility
+    else:
+        nearest, _, _, visibility = nearest_bones(mesh.merged, segs, mesh.faces, float(np.ptp(mesh.merged, 0).max()))
+        weights = np.zeros((len(mesh.merged), len(segs)))
+        weights[np.arange(len(nearest)), nearest] = 1.0
+        solver = "none (nearest visible bone)"
+    if progress is not None:
+        progress(None, None)
+    order, values = limit(weights, nearest, max_influences)
+    indices = bone_joints[order][mesh.inverse]
+    values = values[mesh.inverse]
+    if not np.all(np.isfinite(values)):
+        raise UsdrigError(f"{mesh_file}:{mesh.prim_path}: the weight solve produced non-finite values")
+    files = _write(rig, rig_file, mesh_file, mesh, skel, indices, values, out)
+    return BindResult(files, len(mesh.points), indices.shape[1], solver, visibility, clock.perf_counter() - start,
+                      indices, values, bone_joints, bone_joints[nearest][mesh.inverse])
+
+
+def _progress(quiet: bool, total: int):
+    if quiet or not sys.stderr.isatty():
+        return None
+    from rich.progress import Progress
+
+    bar = Progress(transient=True)
+    bar.start()
+    task = bar.add_task("binding", total=total)
+
+    def update(done, _total):
+        if done is None:
+            bar.stop()
+        else:
+            bar.update(task, completed=done)
+
+    return update
+
+
+def _write(rig: Usd.Stage, rig_file, mesh_file, mesh, skel, indices, values, out: Path) -> list[Path]:
+    character = rig.GetDefaultPrim().GetName() if rig.GetDefaultPrim() else skel.GetPath().pathString.split("/")[1]
+    binding_file = out.with_name(f"{out.stem}.binding{out.suffix}")
+    mesh_stage = open_stage(mesh_file)
+    mesh_default = mesh_stage.GetDefaultPrim()
+    body = Sdf.Path(f"/{character}/{BODY}")
+    inner = Sdf.Path(mesh.prim_path)
+    if mesh_default and inner.HasPrefix(mesh_default.GetPath()):
+        mesh_path = body.AppendPath(inner.MakeRelativePath(mesh_default.GetPath())) \
+            if inner != mesh_default.GetPath() else body
+        reference = Sdf.Reference(relative_asset(str(Path(mesh_file).resolve()), out))
+    else:
+        mesh_path = body.AppendChild(inner.name)
+        reference = Sdf.Reference(relative_asset(str(Path(mesh_file).resolve()), out), inner.GetParentPath()
+                                  if inner.GetParentPath() != Sdf.Path.absoluteRootPath else Sdf.Path())
+
+    # The character layer: metadata, the referenced mesh under the SkelRoot, unit conversion.
+    root = Sdf.Layer.CreateAnonymous(out.name)
+    apply_conventions(root, Conventions.of_stage(rig))
+    root.defaultPrim = character
+    stage = Usd.Stage.Open(root)
+    stage.OverridePrim(f"/{character}")
+    body_prim = UsdGeom.Xform.Define(stage, body)
+    body_prim.GetPrim().GetReferences().AddReference(reference)
+    if not np.allclose(mesh.conversion, np.eye(4), atol=1e-12):  # other units or up axis
+        body_prim.AddTransformOp().Set(Gf.Matrix4d(*mesh.conversion.reshape(-1).tolist()))
+    del stage
+
+    # The binding layer: UsdSkelBindingAPI on the mesh.
+    binding = Sdf.Layer.CreateAnonymous(binding_file.name)
+    bstage = Usd.Stage.Open(binding)
+    prim = bstage.OverridePrim(mesh_path)
+    api = UsdSkel.BindingAPI.Apply(prim)
+    api.CreateSkeletonRel().SetTargets([skel.GetPath()])
+    k = indices.shape[1]
+    api.CreateJointIndicesPrimvar(False, k).Set(Vt.IntArray.FromNumpy(indices.reshape(-1).astype(np.int32)))
+    api.CreateJointWeightsPrimvar(False, k).Set(Vt.FloatArray.FromNumpy(values.reshape(-1).astype(np.float32)))
+    api.CreateGeomBindTransformAttr(Gf.Matrix4d(*mesh.bind_matrix.reshape(-1).tolist()))
+    # skel:skeleton on the mesh only: bound on the SkelRoot it would reach the control shapes too.
+    del bstage
+
+    root.subLayerPaths.append(f"./{binding_file.name}")
+    root.subLayerPaths.append(relative_asset(str(Path(rig_file).resolve()), out))
+    inputs = [l.realPath for l in rig.GetLayerStack(False) if l.realPath] + [str(Path(mesh_file).resolve())]
+    with AtomicWriter(protected=inputs) as writer:
+        writer.add_layer(binding_file, binding)
+        writer.add_layer(out, root)
+    return [out, binding_file]
