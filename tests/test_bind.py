@@ -97,8 +97,8 @@ def test_rest_skinning_equals_input_and_bake_deforms(characters, name, tmp_path)
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_posing_knee_and_elbow_90_keeps_the_mesh_smooth(characters, name):
-    """Quality: 90 degree bends leave every vertex within 25 % of the bone of a rigid placement;
-    the dominant joint is the nearest visible bone for at least 95 % of vertices."""
+    """Quality: after 90 degree bends no vertex a bone length away drifts more than 20 % of the
+    bone from its side's rigid motion; the dominant joint is the nearest visible bone for >= 95 %."""
     folder, result = characters[name]
     posed = Posed(folder / "rig.usda")
     bind_world = posed.evaluator.rig.bind_world
@@ -117,9 +117,13 @@ def test_posing_knee_and_elbow_90_keeps_the_mesh_smooth(characters, name):
         j, c = posed.names.index(joint), posed.names.index(child)
         bone = np.linalg.norm(bind_world[c, 3, :3] - bind_world[j, 3, :3])
         moved = skin(rest, result.joint_indices, result.joint_weights, bind_world, world)
-        jump = vertex_jump(rest, moved, bind_world, world, j, posed.evaluator.rig.parents[j], bone)
+        jump = vertex_jump(rest, moved, bind_world, world, j, posed.evaluator.rig.parents[j], bone,
+                           result.nearest_bone, posed.evaluator.rig.parents)
         report[joint] = {"vertex_jump": round(jump, 4), "edge_stretch": round(edge_jump(rest, moved, edge_list, bone), 4)}
-        assert jump < 0.25, (joint, jump)
+        report[joint]["vertex_jump_half_bone"] = round(vertex_jump(
+            rest, moved, bind_world, world, j, posed.evaluator.rig.parents[j], bone, result.nearest_bone,
+            posed.evaluator.rig.parents, reach=0.5), 4)
+        assert jump < 0.2, (joint, jump)
         assert np.abs(moved - rest).max() > 0.2 * bone  # it did bend
         posed.rotate(control, (0, 0, 0))
     fraction = dominant_is_nearest(result.joint_indices, result.joint_weights, result.nearest_bone)

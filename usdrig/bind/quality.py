@@ -1,10 +1,11 @@
 """Binding quality measures (used by the tests and the benchmark; documented in docs/bind.md).
 
-- vertex jump: bend one joint, skin by linear blending, and measure for every vertex how far
-  it lands from the segment between its two rigid placements (carried by the bent joint, or
-  left with its parent), as a fraction of the bent bone's length; the worst vertex is the
-  figure. Blending the two bones keeps a vertex on that segment; a vertex that jumps (bound
-  to a far or wrong bone) lands away from it.
+- vertex jump: bend one joint by 90 degrees, skin by linear blending, and for every vertex
+  farther than one bone length (`reach`) from that joint measure how far it lands from where its
+  own side would carry it rigidly (the bent joint's side if its nearest bone is in the joint's
+  subtree, else the parent's), as a fraction of the bone length; the worst vertex is the
+  figure. Local, smooth weights keep it small; weights leaking along the limb, or a vertex
+  bound to the wrong side, make it jump.
 - edge stretch: the largest lengthening of a mesh edge over the bone length (reported; on a
   low-poly mesh, long edges across a bent joint stretch by nature).
 - dominant joint: the fraction of vertices whose strongest influence is the bone they are
@@ -28,20 +29,28 @@ def skin(points: np.ndarray, indices: np.ndarray, weights: np.ndarray, bind: np.
 
 
 def vertex_jump(rest: np.ndarray, posed: np.ndarray, bind: np.ndarray, world: np.ndarray, joint: int,
-                parent: int, bone_length: float) -> float:
-    """Worst distance from a skinned vertex to the blends of its two rigid placements, / bone.
+                parent: int, bone_length: float, nearest_joint: np.ndarray, parents: np.ndarray,
+                reach: float = 1.0) -> float:
+    """Worst drift of a vertex far from the bent joint from its own side's rigid motion, / bone.
 
-    Bending `joint`, a vertex carried rigidly by the joint lands at A, one left with the parent
-    at B; every linear blend of the two lies on the segment AB. Smooth, right weights keep the
-    skinned vertex on (or near) it; a vertex that jumps lands away from it.
+    Bending `joint`, a vertex more than `reach` bone lengths from it should move rigidly: with
+    the joint if its nearest bone is in the joint's subtree, else with the parent. Smooth but
+    local weights keep that drift small; weights that leak along the limb (or a vertex bound
+    to the wrong side) make it jump.
     """
+    subtree = np.zeros(len(parents), bool)
+    subtree[joint] = True
+    for i, p in enumerate(parents):  # parents come before children
+        if p >= 0 and subtree[p]:
+            subtree[i] = True
     homog = np.concatenate([rest, np.ones((len(rest), 1))], axis=1)
     a = (homog @ (np.linalg.inv(bind[joint]) @ world[joint]))[:, :3]
     b = (homog @ (np.linalg.inv(bind[parent]) @ world[parent]))[:, :3]
-    ab = b - a
-    t = np.clip(np.sum((posed - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-300), 0.0, 1.0)
-    gap = np.linalg.norm(posed - (a + t[:, None] * ab), axis=1)
-    return float(gap.max() / bone_length)
+    expected = np.where(subtree[nearest_joint][:, None], a, b)
+    far = np.linalg.norm(rest - bind[joint, 3, :3], axis=1) > reach * bone_length
+    if not np.any(far):
+        return 0.0
+    return float(np.linalg.norm(posed - expected, axis=1)[far].max() / bone_length)
 
 
 def edges(faces: np.ndarray) -> np.ndarray:

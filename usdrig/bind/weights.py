@@ -18,7 +18,7 @@ import numpy as np
 from .bones import closest_points
 
 CANDIDATES = 4  # nearest bones tried for visibility, per vertex
-HEAT = 2.0  # c in H = c / d^2: Baran & Popovic use 1; larger keeps weights nearer their bone
+HEAT = 4.0  # c in H = c / d^2: Baran & Popovic use 1; larger keeps weights nearer their bone
 CHUNK = 20000
 
 
