@@ -265,3 +265,20 @@ def test_pose_for_another_template_is_refused(default_rigs, tmp_path, cli):
     target = write_shot(tmp_path, rig=str(default_rigs["biped"] / "rig.usda"), name="b.usda")
     result = cli("pose", "apply", tmp_path / "p.usda", "--to", target, "-o", tmp_path / "o.usda")
     assert result.code == 2 and "quadruped pose" in result.err and not (tmp_path / "o.usda").exists()
+
+
+def test_match_quadruped_hind_leg(default_rigs, tmp_path, cli):
+    shot = write_shot(tmp_path, rig=str(default_rigs["quadruped"] / "rig.usda"))
+    stage = Usd.Stage.Open(str(shot))
+    ctl = {p.GetName(): p for p in stage.Traverse() if "UsdrigControlAPI" in p.GetAppliedSchemas()}
+    ctl["settings_hind_leg_R"].GetAttribute("usdrig:attr:ikFk").Set(0.0, 2)
+    for name, rot in (("fk_thigh_R", (15, 0, 0)), ("fk_shin_R", (20, 0, 0)), ("fk_metatarsus_R", (-10, 0, 0))):
+        op = next(o for o in UsdGeom.Xformable(ctl[name]).GetOrderedXformOps() if "rotate" in o.GetName())
+        op.Set(Gf.Vec3f(*rot), 2)
+    stage.GetRootLayer().Save()
+    before = Evaluator(Usd.Stage.Open(str(shot))).evaluate([2.0]).world[0, :, 3, :3]
+    run_ok(cli, "match", shot, "--part", "hind_leg_R", "--to", "ik", "--time", "2", "-o", tmp_path / "ik.usda")
+    after = Evaluator(Usd.Stage.Open(str(tmp_path / "ik.usda"))).evaluate([2.0]).world[0, :, 3, :3]
+    tokens = Evaluator(Usd.Stage.Open(str(shot))).rig.tokens
+    leg = [i for i, t in enumerate(tokens) if t.endswith(("thigh_R", "shin_R", "metatarsus_R"))]
+    assert np.abs(after[leg] - before[leg]).max() < 1e-5

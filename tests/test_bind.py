@@ -185,3 +185,34 @@ def test_bind_bad_inputs(default_rigs, tmp_path, cli):
     result = cli("bind", rig, "--mesh", shared_data("fox_body.usda"), "-o", tmp_path / "c.usda", "--max-influences", "9")
     assert result.code == 2 and "max-influences" in result.err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.usda"]
+
+
+def test_baked_animation_deforms_the_bound_mesh(characters, tmp_path):
+    """UsdSkel.BakeSkinning of a baked knee bend moves the mesh (a copy), rest stays put."""
+    from pxr import Gf, Sdf
+
+    from usdrig.bake import bake
+
+    folder, _ = characters["cesiumman"]
+    shot = Sdf.Layer.CreateNew(str(folder / "bend.usda"))
+    shot.subLayerPaths.append("./character.usda")
+    shot.startTimeCode, shot.endTimeCode = 1, 2
+    shot.Save()
+    stage = Usd.Stage.Open(str(folder / "bend.usda"))
+    ctl = {p.GetName(): p for p in stage.Traverse() if "UsdrigControlAPI" in p.GetAppliedSchemas()}
+    ctl["settings_leg_L"].GetAttribute("usdrig:attr:ikFk").Set(0.0)
+    knee = next(o for o in UsdGeom.Xformable(ctl["fk_knee_L"]).GetOrderedXformOps() if "rotate" in o.GetName())
+    knee.Set(Gf.Vec3f(0, 0, 0), 1)
+    knee.Set(Gf.Vec3f(90, 0, 0), 2)
+    stage.GetRootLayer().Save()
+    bake(folder / "bend.usda", folder / "bend.anim.usda")
+    flat = Usd.Stage.Open(str(folder / "bend.anim.usda")).Flatten()
+    flat.Export(str(tmp_path / "flat.usda"))
+    copy = Usd.Stage.Open(str(tmp_path / "flat.usda"))
+    assert UsdSkel.BakeSkinning(copy.Traverse(), Gf.Interval(1, 2))
+    mesh = UsdGeom.Mesh(next(p for p in copy.Traverse() if p.IsA(UsdGeom.Mesh)))
+    rest, bent = (np.array(mesh.GetPointsAttr().Get(t)) for t in (1.0, 2.0))
+    moved = np.linalg.norm(bent - rest, axis=1)
+    assert moved.max() > 0.2  # the lower left leg swung back
+    left_shin = (rest[:, 0] > 0.03) & (rest[:, 1] < 0.35)
+    assert moved[left_shin].mean() > 0.1 and moved[rest[:, 1] > 1.2].max() < 1e-6  # the head stays
