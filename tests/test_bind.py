@@ -2,14 +2,13 @@
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 from pxr import Usd, UsdGeom, UsdSkel, UsdValidation
 
-from conftest import run_ok, shared_data
+from conftest import shared_data
 from rigtools import Posed
 from usdrig.bind import bind
 from usdrig.bind.quality import dominant_is_nearest, edge_jump, edges, skin, vertex_jump

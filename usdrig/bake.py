@@ -9,7 +9,6 @@ own; with sublayer=False it holds only the animation, to sublayer over a rig you
 from __future__ import annotations
 
 import os
-import sys
 import time as clock
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +18,7 @@ from pxr import Sdf, Usd, UsdSkel, Vt
 
 from .errors import UsdrigError
 from .layers import AtomicWriter, open_stage
+from .progress import Progress
 from .shot import relative_asset
 from .solve import Evaluator, mathx
 
@@ -48,17 +48,6 @@ def frame_range(stage: Usd.Stage, file: str, start, end, step) -> np.ndarray:
     return start + step * np.arange(count)
 
 
-def _progress(total: int, quiet: bool):
-    if quiet or not sys.stderr.isatty():
-        return None
-    from rich.progress import Progress
-
-    progress = Progress(transient=True)
-    progress.start()
-    task = progress.add_task("baking", total=total)
-    return progress, task
-
-
 def bake(shot_file: str | os.PathLike, out: str | os.PathLike, start=None, end=None, step: float = 1.0,
          quiet: bool = True, sublayer: bool = True) -> BakeResult:
     out = Path(out)
@@ -66,14 +55,12 @@ def bake(shot_file: str | os.PathLike, out: str | os.PathLike, start=None, end=N
     times = frame_range(stage, str(shot_file), start, end, step)
     t0 = clock.perf_counter()
     evaluator = Evaluator(stage, str(shot_file))
-    bar = _progress(len(times), quiet)
+    bar = Progress("baking", len(times), quiet)
     local = np.empty((len(times), len(evaluator.rig.tokens), 4, 4))
     for i in range(0, len(times), CHUNK):
         local[i:i + CHUNK] = evaluator.evaluate(times[i:i + CHUNK]).local
-        if bar:
-            bar[0].update(bar[1], advance=len(times[i:i + CHUNK]))
-    if bar:
-        bar[0].stop()
+        bar.advance(min(i + CHUNK, len(times)))
+    bar.close()
     t1 = clock.perf_counter()
     layer = anim_layer(stage, evaluator, times, local, out, shot_file if sublayer else None)
     inputs = [l.realPath for l in stage.GetLayerStack(includeSessionLayers=False) if l.realPath]

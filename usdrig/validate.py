@@ -13,7 +13,6 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, UsdValidation
 
 from . import schema
-from .controls import PURPOSES
 from .errors import UsdrigError
 from .layers import open_stage
 

@@ -9,7 +9,6 @@ primvars:skel:geomBindTransform.
 from __future__ import annotations
 
 import os
-import sys
 import time as clock
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +18,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from ..errors import UsdrigError
 from ..layers import AtomicWriter, Conventions, apply_conventions, open_stage
+from ..progress import Progress
 from ..shot import relative_asset
 from ..solve.rigdata import find_skeleton
 from .bones import deforming, segments
@@ -63,7 +63,8 @@ def bind(rig_file: str | os.PathLike, mesh_file: str | os.PathLike, out: str | o
     bone_joints, segs = segments(bind_world, parents, deforming(skel, len(tokens), parents))
     if len(bone_joints) == 0:
         raise UsdrigError(f"{rig_file}:{skel.GetPath()}: no deforming joints to bind to")
-    progress = _progress(quiet, len(segs))
+    bar = Progress("binding", len(segs), quiet)
+    progress = (lambda done, total: bar.advance(done))
     if method == "heat":
         result = heat_weights(mesh.merged, mesh.faces, segs, progress)
         weights, nearest, solver, visibility = result.weights, result.nearest, result.solver, result.visibility
@@ -72,8 +73,7 @@ def bind(rig_file: str | os.PathLike, mesh_file: str | os.PathLike, out: str | o
         weights = np.zeros((len(mesh.merged), len(segs)))
         weights[np.arange(len(nearest)), nearest] = 1.0
         solver = "none (nearest visible bone)"
-    if progress is not None:
-        progress(None, None)
+    bar.close()
     order, values = limit(weights, nearest, max_influences)
     indices = bone_joints[order][mesh.inverse]
     values = values[mesh.inverse]
@@ -82,24 +82,6 @@ def bind(rig_file: str | os.PathLike, mesh_file: str | os.PathLike, out: str | o
     files = _write(rig, rig_file, mesh_file, mesh, skel, indices, values, out)
     return BindResult(files, len(mesh.points), indices.shape[1], solver, visibility, clock.perf_counter() - start,
                       indices, values, bone_joints, bone_joints[nearest][mesh.inverse])
-
-
-def _progress(quiet: bool, total: int):
-    if quiet or not sys.stderr.isatty():
-        return None
-    from rich.progress import Progress
-
-    bar = Progress(transient=True)
-    bar.start()
-    task = bar.add_task("binding", total=total)
-
-    def update(done, _total):
-        if done is None:
-            bar.stop()
-        else:
-            bar.update(task, completed=done)
-
-    return update
 
 
 def _write(rig: Usd.Stage, rig_file, mesh_file, mesh, skel, indices, values, out: Path) -> list[Path]:
