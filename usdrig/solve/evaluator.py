@@ -104,6 +104,7 @@ class Evaluator:
         self.stage = stage
         self.rig = read(stage, file)
         self.values = Values(stage)
+        self._driven_key = None
         self._driven = self._resolve_driven_keys()
         self._constraints = {path: Constraint(self, prim, path) for path, prim in self.rig.constraints.items()}
         self._rest = {k: v[0] for k, v in self._control_worlds(np.zeros(1), rest=True).items()}
@@ -137,25 +138,42 @@ class Evaluator:
     def rest_world(self, path: Sdf.Path) -> np.ndarray:
         return self._rest[path]
 
+    def _driven_additions(self, times: np.ndarray) -> None:
+        """Driven-key outputs onto their ops: (1, ...) when every driver is constant, and only
+        recomputed when the stage changed, the times changed, or a driver is animated."""
+        animated = any(self.values.track(driver, 0.0).animated for driver, *_ in self._driven)
+        key = (self.values.version, times.tobytes() if animated else None)
+        if key == self._driven_key:
+            return
+        self._driven_key = key
+        pick = times if animated else times[:1]
+        for _, _, _, op, _, _ in self._driven:
+            op.added = None
+        touched = set()
+        for driver, xs, ys, op, axis, single in self._driven:
+            out = driven_key_curve(xs, ys, self.values.scalar(driver, pick))
+            add = out if single else np.zeros((len(pick), 3))
+            if not single:
+                add[:, axis] = out
+            op.added = add if op.added is None else op.added + add
+            touched.add(id(op))
+        for xf in self.rig.xforms.values():
+            if any(id(op) in touched for op in xf.ops):
+                xf.added_stamp += 1
+
     def _control_worlds(self, times: np.ndarray, rest: bool = False) -> dict[Sdf.Path, np.ndarray]:
         if not rest:
-            for _, _, _, op, _, _ in self._driven:
-                op.added = None
-            for driver, xs, ys, op, axis, single in self._driven:
-                out = driven_key_curve(xs, ys, self.values.scalar(driver, times))
-                add = out if single else np.zeros((len(times), 3))
-                if not single:
-                    add[:, axis] = out
-                op.added = add if op.added is None else op.added + add
+            self._driven_additions(times)
         worlds: dict[Sdf.Path, np.ndarray] = {}
+        count = len(times)
         for path in self.rig.xform_order:
             local = self.rig.xforms[path].matrices(times, self.values, rest=rest)
             parent = self.rig.xform_parent[path]
             world = local if parent is None else local @ worlds[parent]
             if not rest and path in self._constraints:
-                world = self._constraints[path](self, world, worlds, times)
+                world = self._constraints[path](self, np.broadcast_to(world, (count, 4, 4)), worlds, times)
             worlds[path] = world
-        return worlds
+        return {p: (w if w.shape[0] == count else np.broadcast_to(w, (count, 4, 4))) for p, w in worlds.items()}
 
     def evaluate(self, times) -> Evaluation:
         times = np.atleast_1d(np.asarray(times, float))

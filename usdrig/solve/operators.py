@@ -93,7 +93,8 @@ class Constraint:
         elif len(live) == 1 and np.all(live[0][2] >= 1.0):  # one full target: a plain parent
             result = self.rest @ live[0][1] @ worlds[live[0][0]]
         else:
-            motions = np.stack([inv_rest @ worlds[t] for t, inv_rest, _ in live])
+            shape = hierarchy_world.shape
+            motions = np.stack([np.broadcast_to(inv_rest @ worlds[t], shape) for t, inv_rest, _ in live])
             result = self.rest @ blend_motions(motions, np.stack([w for _, _, w in live]))
         if self.kind == "parent":
             return result

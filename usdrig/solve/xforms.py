@@ -70,7 +70,10 @@ class LocalXform:
     path: object
     ops: list[Op]
     resets: bool
-    cached: tuple | None = None  # (cache version, local (1, 4, 4)) while nothing is animated
+    cached: tuple | None = None  # ((cache version, added stamp), local (1, 4, 4)) while constant
+    added_stamp: int = 0  # bumped whenever driven-key additions are recomputed
+    _constant: bool = False
+    _constant_version: int = -1
 
     @staticmethod
     def read(prim: Usd.Prim, channels: set[str]) -> "LocalXform":
@@ -82,28 +85,37 @@ class LocalXform:
             ops.append(Op(op.GetOpType(), op.GetAttr(), op.IsInverseOp(), is_channel))
         return LocalXform(prim.GetPath(), ops, xformable.GetResetXformStack())
 
+    def is_constant(self, cache) -> bool:
+        """No op is animated (checked once per change of the stage) and driven additions, if
+        any, are the same for every time."""
+        if self._constant_version != cache.version:
+            self._constant = not any(op.track(cache).animated for op in self.ops)
+            self._constant_version = cache.version
+        return self._constant and all(op.added is None or op.added.shape[0] == 1 for op in self.ops)
+
     def matrices(self, times: np.ndarray, cache, rest: bool = False) -> np.ndarray:
-        """Local transforms at times (rest: channels at identity), as (T, 4, 4)."""
-        n = len(times)
-        constant = not any(op.added is not None or op.track(cache).animated for op in self.ops)
-        if constant and not rest and self.cached is not None and self.cached[0] == cache.version:
-            return np.broadcast_to(self.cached[1], (n, 4, 4))
-        count = 1 if constant else n
+        """Local transforms at times (rest: channels at identity): (T, 4, 4), or (1, 4, 4)
+        when the same for every time."""
+        constant = self.is_constant(cache)
+        stamp = (cache.version, self.added_stamp)
+        if constant and not rest and self.cached is not None and self.cached[0] == stamp:
+            return self.cached[1]
+        count = 1 if constant else len(times)
         pick = times[:1] if constant else times
         local = np.broadcast_to(np.eye(4), (count, 4, 4)).copy()
         for op in self.ops:  # op[0] is outermost: local = op[k] * ... * op[0]
             if rest and op.channel:
                 continue
-            value = op.value(pick, cache)
+            value = op.value(pick, cache) if not rest else op.track(cache).at(pick)
             if op.kind != _T.TypeTransform and not np.any(value != (1.0 if op.kind == _T.TypeScale else 0.0)):
                 continue  # an identity op
-            m = op_matrix(op.kind, np.asarray(value, float).reshape((count,) + value.shape[1:]))
+            m = op_matrix(op.kind, np.broadcast_to(np.asarray(value, float), (count,) + value.shape[1:]))
             if op.inverse:
                 m = np.linalg.inv(m)
             local = m @ local
         if constant and not rest:
-            self.cached = (cache.version, local)
-        return np.broadcast_to(local, (n, 4, 4)) if constant else local
+            self.cached = (stamp, local)
+        return local
 
     def channel_op(self, kind_prefix: str) -> Op | None:
         """The first translate op ('translate') or rotate op ('rotate') that is a channel."""
