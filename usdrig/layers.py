@@ -169,10 +169,6 @@ def apply_conventions(target: Usd.Stage | Sdf.Layer, conv: Conventions) -> None:
     layer.pseudoRoot.SetInfo(UsdGeom.Tokens.metersPerUnit, float(conv.meters_per_unit))
 
 
-def layer_text(layer: Sdf.Layer) -> str:
-    return layer.ExportToString()
-
-
 class AtomicWriter:
     """Write several files so that either all of them land or none does.
 

@@ -314,11 +314,3 @@ class PartContext:
             flags = dict(zip(wanted, invert))
             op.CreateAttribute("usdrig:invertWeights", Sdf.ValueTypeNames.BoolArray).Set(
                 Vt.BoolArray([bool(flags[t]) for t in targets]))
-
-
-def position_offset(m: np.ndarray, offset) -> np.ndarray:
-    out = m.copy()
-    out[3, :3] = m[3, :3] + np.asarray(offset, float)
-    return out
-
-

@@ -263,7 +263,9 @@ def resolved_bends(ws: WidgetStage) -> dict[str, np.ndarray]:
 
 
 def mirror_matrix(conv: Conventions) -> np.ndarray:
-    """Reflection across the character's sagittal plane (x -> -x in both conventions)."""
+    """Reflection across the character's sagittal plane: x -> -x in both up-axis conventions
+    (left is +X for Y-up and Z-up alike), so it does not depend on conv."""
+    del conv
     return MIRROR
 
 
