@@ -364,3 +364,20 @@ def test_eval_cli_json(default_rigs, cli):
     assert data["root_C/pelvis_C"] == pytest.approx([0.0, 0.55, -0.25])
     result = cli("eval", default_rigs["quadruped"] / "rig.usda", "--matrices")
     assert len(json.loads(result.out)["root_C"]) == 4
+
+
+def test_spine_in_fk_carries_neck_and_arms(biped):
+    """With the spine switched to FK, the neck and the arms follow the FK chest."""
+    biped.set("settings_spine_C", "ikFk", 0.0)
+    biped.rotate("fk_spine_02_C", (20, 10, 0))
+    w = biped.world()
+    bind = {n: biped.evaluator.rig.bind_world[i] for i, n in enumerate(biped.names)}
+    chest_motion = np.linalg.inv(bind["chest_C"]) @ w["chest_C"]
+    assert not np.allclose(chest_motion, np.eye(4), atol=1e-3)
+    for name in ("neck_01_C", "clavicle_L", "hand_L", "index_03_R", "head_end_C"):
+        assert np.allclose(w[name][3, :3], (bind[name] @ chest_motion)[3, :3], atol=1e-6), name
+    biped.set("settings_spine_C", "ikFk", 1.0)  # back to the spline: they follow its chest control
+    biped.rotate("ctl_chest_C", (0, 15, 0))
+    w = biped.world()
+    chest_motion = np.linalg.inv(bind["chest_C"]) @ w["chest_C"]
+    assert np.allclose(w["hand_L"][3, :3], (bind["hand_L"] @ chest_motion)[3, :3], atol=1e-3)

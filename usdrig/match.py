@@ -78,8 +78,18 @@ def match(shot_file: str | os.PathLike, part: str, to: str, time: float, out: st
             joint = index[str(op.GetAttribute("usdrig:joint").Get())]
             control = target_prim(stage, op, "usdrig:control")
             rest = evaluator.rest_world(control.GetPath())
-            target = rest @ np.linalg.inv(evaluator.rig.bind_world[joint]) @ world[joint]
             evaluation = evaluator.evaluate([time])  # parents set so far
+            target = rest @ np.linalg.inv(evaluator.rig.bind_world[joint]) @ world[joint]
+            space = op.GetAttribute("usdrig:space")
+            if space and space.Get() == "parent":
+                # J = J0 inv(C0) C inv(S) S0 inv(P0) P  =>  C = C0 inv(J0) J inv(P) P0 inv(S0) S
+                parent = evaluator.rig.parents[joint]
+                p_now = evaluation.world[0, parent] if parent >= 0 else np.eye(4)
+                p_rest = evaluator.rig.bind_world[parent] if parent >= 0 else np.eye(4)
+                s_prim = target_prim(stage, op, "usdrig:controlSpace")
+                s_now = evaluation.controls[s_prim.GetPath()][0] if s_prim else np.eye(4)
+                s_rest = evaluator.rest_world(s_prim.GetPath()) if s_prim else np.eye(4)
+                target = target @ np.linalg.inv(p_now) @ p_rest @ np.linalg.inv(s_rest) @ s_now
             local = _local_in_parent(evaluation, control, target)
             rot = rotate_op(control)
             _, rows, _ = mathx.decompose(local[None])

@@ -173,6 +173,7 @@ class PartContext:
         parent = parent or self.controls_group
         path = controls.author_group(self.builder.controls, parent.AppendChild(self.name(short)))
         self.builder.rest[path] = self.builder.rest[parent]
+        self.builder.names[self.name(short)] = path  # other parts may follow a space too
         found = [(self.find(t), i) for i, t in enumerate(targets) if t is not None and self.find(t) is not None]
         self._space_targets[path] = [self.find(t) for t in targets]
         op = self._operator("UsdrigConstraint", f"{self.name(short)}_constraint")
@@ -309,7 +310,10 @@ class PartContext:
         targets = op.GetRelationship("usdrig:targets").GetTargets()
         wanted = self._space_targets[space]
         by_target = dict(zip(wanted, attrs))
-        op.CreateRelationship("usdrig:weightAttrs", custom=False).SetTargets([by_target[t] for t in targets])
+        unique = list(dict.fromkeys(by_target[t] for t in targets))  # a relationship holds each once
+        op.CreateRelationship("usdrig:weightAttrs", custom=False).SetTargets(unique)
+        op.CreateAttribute("usdrig:weightAttrIndices", Sdf.ValueTypeNames.IntArray).Set(
+            Vt.IntArray([unique.index(by_target[t]) for t in targets]))
         if invert is not None:
             flags = dict(zip(wanted, invert))
             op.CreateAttribute("usdrig:invertWeights", Sdf.ValueTypeNames.BoolArray).Set(

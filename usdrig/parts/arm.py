@@ -18,14 +18,14 @@ def _rig(ctx) -> None:
     switch (world/body/chest), one settings control (ikFk, stretch, lock), twist joints."""
     from .limbs import fk_chain, settings, two_bone
 
-    space = ctx.space("arm_space", ["ctl_chest_C"])
-    clav_space = ctx.space("clavicle_space", ["ctl_chest_C", "ctl_cog_C"], kind="orient", parent=space)
+    space = ctx.space("arm_space", ["chest_follow_C"])
+    clav_space = ctx.space("clavicle_space", ["chest_follow_C", "ctl_cog_C"], kind="orient", parent=space)
     clav = ctx.control("ctl_clavicle", "clavicle", ctx.bind("clavicle"), 0.07, ("rotate",), clav_space)
     ctx.bind_weights(clav_space, [ctx.attr(clav, "followSpine", 1.0, 0.0, 1.0),
                                   ctx.attr(clav, "followBody", 0.0, 0.0, 1.0)])
-    ctx.fk("clavicle", clav)
+    ctx.fk("clavicle", clav, control_space=space)  # the orient switch counts, the chest is not counted twice
     fk_chain(ctx, (("upperarm", 0.07), ("forearm", 0.06), ("hand", 0.05)), clav)
-    ik_space = ctx.space("arm_ik_space", ["ctl_cog_C", "ctl_chest_C"])
+    ik_space = ctx.space("arm_ik_space", ["ctl_cog_C", "chest_follow_C"])
     ik_hand = ctx.control("ik_hand", "ik_goal", ctx.bind("hand"), 0.05, ("translate", "rotate"), ik_space)
     ctx.bind_weights(ik_space, [ctx.attr(ik_hand, "followBody", 0.0, 0.0, 1.0),
                                 ctx.attr(ik_hand, "followChest", 0.0, 0.0, 1.0)])

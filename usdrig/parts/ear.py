@@ -7,8 +7,9 @@ def _rig(ctx) -> None:
     parent = ctx.space("ear_space", ["ctl_head_C"])
     for j in joints:
         if j.deform:
-            parent = ctx.control(f"fk_{j.role}", "fk", ctx.bind(j.role), 0.025, ("rotate",), parent)
-            ctx.fk(j.role, parent)
+            control = ctx.control(f"fk_{j.role}", "fk", ctx.bind(j.role), 0.025, ("rotate",), parent)
+            ctx.fk(j.role, control, control_space=parent)  # the head joint moves later in the stack
+            parent = control
 
 
 PART = PartType(

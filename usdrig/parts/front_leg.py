@@ -24,9 +24,9 @@ def _rig(ctx) -> None:
     (world/body), one settings control (ikFk, stretch, elbow lock)."""
     from .limbs import fk_chain, ik_foot, settings, two_bone
 
-    space = ctx.space("front_leg_space", ["ctl_chest_C"])
+    space = ctx.space("front_leg_space", ["chest_follow_C"])
     scapula = ctx.control("ctl_scapula", "clavicle", ctx.bind("scapula"), 0.06, ("translate", "rotate"), space)
-    ctx.fk("scapula", scapula, "transform")
+    ctx.fk("scapula", scapula, "transform", control_space=space)  # the chest moves later (spline)
     fk_chain(ctx, (("upperarm", 0.05), ("forearm", 0.045), ("carpus", 0.035), ("metacarpus", 0.03),
                    ("front_toe", 0.025)), scapula)
     ik_space = ctx.space("front_leg_ik_space", ["ctl_cog_C"])

@@ -13,12 +13,15 @@ from ..rig import IK_ORDER
 
 
 def fk_chain(ctx, roles_and_sizes, parent):
-    """FK controls nested down the chain, each driving its joint; returns the controls."""
+    """FK controls nested down the chain, each driving its joint in parent space (its motion
+    relative to the control above it), so a parent joint moved later in the stack (by a
+    spline or IK) carries the chain instead of being counted twice; returns the controls."""
     out = []
     for role, size in roles_and_sizes:
-        parent = ctx.control(f"fk_{role}", "fk", ctx.bind(role), size, ("rotate",), parent)
-        ctx.fk(role, parent)
-        out.append(parent)
+        control = ctx.control(f"fk_{role}", "fk", ctx.bind(role), size, ("rotate",), parent)
+        ctx.fk(role, control, control_space=parent)
+        out.append(control)
+        parent = control
     return out
 
 

@@ -20,7 +20,7 @@ def _rig(ctx) -> None:
     space switch (followNeck / followBody; both 0 = world), a neck spline and head FK."""
     from ..rig import POST_IK_ORDER
 
-    space = ctx.space("neck_space", ["ctl_chest_C"])
+    space = ctx.space("neck_space", ["chest_follow_C"])
     neck = ctx.control("ctl_neck", "neck", ctx.bind("neck_01"), 0.1, ("translate", "rotate"), space)
     ctx.bind_weights(space, [ctx.attr(neck, "followChest", 1.0, 0.0, 1.0)])
     head_space = ctx.space("head_space", ["ctl_neck_C", "ctl_cog_C"], kind="orient", parent=neck)

@@ -21,7 +21,8 @@ def _rig(ctx) -> None:
     """Hips and chest controls (spline ends), a mid control, an FK chain and an IK/FK switch.
 
     The hips joint follows the hips control. Spine joints follow their FK controls (stack
-    100) and the spline through hips, mid and chest (stack 200, influence = ikFk).
+    100) and the spline through hips, mid and chest (stack 200, influence = ikFk). Other parts
+    follow 'chest_follow_C', which blends the two chests by the same ikFk.
     """
     joints = ctx.joints()
     chain = sorted(joints.values(), key=lambda j: ctx.builder.plan.index(j.name))
@@ -41,6 +42,10 @@ def _rig(ctx) -> None:
         parent = ctx.control(f"fk_{role}", "fk", ctx.bind(role), 0.15, ("rotate",), parent)
         ctx.fk(role, parent)
     ctx.spline(spine, hips_ctl, chest_ctl, mid_ctl, influence_attr=ikfk, stretch_attr=stretch)
+    # What the neck and arms follow: the chest as the spine's ikFk blends it (spline chest
+    # control at 1, FK chest control at 0), so switching the spine to FK carries them along.
+    follow = ctx.space("chest_follow", ["ctl_chest_C", parent.name])
+    ctx.bind_weights(follow, [ikfk, ikfk], invert=[False, True])
 
 
 

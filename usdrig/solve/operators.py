@@ -63,16 +63,19 @@ class Constraint:
         weight_paths = list(rel.GetTargets()) if rel else []
         invert = list(prim.GetAttribute("usdrig:invertWeights").Get() or []) \
             if prim.GetAttribute("usdrig:invertWeights") else []
+        entries = prim.GetAttribute("usdrig:weightAttrIndices")
+        entry_of = list(entries.Get() or []) if entries else list(range(len(targets)))
         self.targets = []  # (path, inverse rest, weight attr or None, fixed weight, inverted)
         for i, target in enumerate(targets):
             if target not in ev.rig.xforms:
                 continue  # a deleted or deactivated part: that target is gone
             attr, weight = None, float(fixed[i]) if i < len(fixed) else 1.0
-            if weight_paths:
-                weight = 0.0
-                if i < len(weight_paths):
-                    owner = ev.stage.GetPrimAtPath(weight_paths[i].GetPrimPath())
-                    found = owner.GetAttribute(weight_paths[i].name) if owner and owner.IsActive() else None
+            entry = entry_of[i] if i < len(entry_of) else -1
+            if weight_paths and entry >= 0:
+                weight = 0.0  # driven, and its driver may be gone (a removed part)
+                if entry < len(weight_paths):
+                    owner = ev.stage.GetPrimAtPath(weight_paths[entry].GetPrimPath())
+                    found = owner.GetAttribute(weight_paths[entry].name) if owner and owner.IsActive() else None
                     attr = found if found else None
             self.targets.append((target, None, attr, weight, bool(invert[i]) if i < len(invert) else False))
         self.constrained = constrained
