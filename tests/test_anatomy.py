@@ -240,3 +240,21 @@ def test_biped_without_legs_rigs(tmp_path, cli):
     assert "ik_foot_L" not in posed.controls and "settings_hand_R" in posed.controls
     posed.rotate("ctl_chest_C", (20, 0, 0))
     assert all(np.all(np.isfinite(v)) for v in posed.pos().values())
+
+
+def test_finger_controls_follow_the_hand_in_fk_and_ik(biped):
+    """The hand space is weighted 1 - ikFk to the FK hand and ikFk to the IK hand (one attribute,
+    two targets)."""
+    rest = biped.control_world("fk_index_01_L").copy()
+    biped.set("settings_arm_L", "ikFk", 1.0)
+    biped.translate("ik_hand_L", (0.0, -0.1, 0.05))
+    ik = biped.control_world("fk_index_01_L")
+    hand = biped.world()["hand_L"]
+    bind = biped.evaluator.rig.bind_world[biped.names.index("hand_L")]
+    expected = rest @ np.linalg.inv(bind) @ hand
+    assert np.allclose(ik[3, :3], expected[3, :3], atol=1e-6)
+    biped.set("settings_arm_L", "ikFk", 0.0)
+    biped.rotate("fk_forearm_L", (30, 0, 0))
+    fk = biped.control_world("fk_index_01_L")
+    hand = biped.world()["hand_L"]
+    assert np.allclose(fk[3, :3], (rest @ np.linalg.inv(bind) @ hand)[3, :3], atol=1e-6)
