@@ -20,28 +20,20 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--runs", type=int, default=3)
     runs = parser.parse_args().runs
-    import usdrig  # noqa: F401
-    from pxr import Gf, Sdf, Usd, UsdGeom
+    from _biped import default_biped, key_rotations
+    from pxr import Sdf, Usd
     from usdrig.bake import bake
-    from usdrig.build import build
     from usdrig.solve import Evaluator
-    from usdrig.widgets import init
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        init(folder / "w.usda", "biped")
-        build(folder / "w.usda", folder / "rig.usda")
+        default_biped(folder)
         shot = Sdf.Layer.CreateNew(str(folder / "shot.usda"))
         shot.subLayerPaths.append("./rig.usda")
         shot.startTimeCode, shot.endTimeCode = 1, 1000
         shot.Save()
-        stage = Usd.Stage.Open(str(folder / "shot.usda"))
-        for prim in stage.Traverse():  # every rotation channel keyed every 50 frames
-            if "UsdrigControlAPI" in prim.GetAppliedSchemas():
-                for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
-                    if op.GetOpType().name.startswith("TypeRotate"):
-                        for t in range(1, 1001, 50):
-                            op.Set(Gf.Vec3f(15 * np.sin(t / 80.0), 5 * np.cos(t / 50.0), 0.0), t)
+        stage = Usd.Stage.Open(str(folder / "shot.usda"))  # every rotation channel keyed every 50 frames
+        key_rotations(stage, range(1, 1001, 50), lambda t: (15 * np.sin(t / 80.0), 5 * np.cos(t / 50.0), 0.0))
         stage.GetRootLayer().Save()
         frames = np.arange(1, 1001, dtype=float)
         evaluator = Evaluator(Usd.Stage.Open(str(folder / "shot.usda")))

@@ -39,28 +39,16 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--runs", type=int, default=7)
     runs = parser.parse_args().runs
-    import usdrig  # noqa: F401
-    from pxr import Gf, Usd, UsdGeom
-    from usdrig.build import build
+    from _biped import default_biped, key_rotations
+    from pxr import Usd
     from usdrig.solve import Evaluator
-    from usdrig.widgets import init
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        init(folder / "w.usda", "biped")
-        build(folder / "w.usda", folder / "rig.usda")
-        stage = Usd.Stage.Open(str(folder / "rig.usda"))
+        stage = Usd.Stage.Open(str(default_biped(folder)))
         stage.SetEditTarget(stage.GetSessionLayer())
         frames = np.arange(1000, dtype=float)
-        animated = 0
-        for prim in stage.Traverse():  # animate every rotation channel of every control
-            if "UsdrigControlAPI" not in prim.GetAppliedSchemas():
-                continue
-            for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
-                if op.GetOpType().name.startswith("TypeRotate"):
-                    for t in (0.0, 250.0, 500.0, 999.0):
-                        op.Set(Gf.Vec3f(10 * np.sin(t), 5.0, -5.0), t)
-                    animated += 1
+        animated = key_rotations(stage, (0.0, 250.0, 500.0, 999.0), lambda t: (10 * np.sin(t), 5.0, -5.0))
         for name in ("settings_arm_L", "settings_arm_R"):
             prim = next(p for p in stage.Traverse() if p.GetName() == name)
             prim.GetAttribute("usdrig:attr:ikFk").Set(0.5)

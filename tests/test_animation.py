@@ -218,23 +218,6 @@ def test_match_fk_to_ik_and_back(default_rigs, tmp_path, cli, part, fk_controls,
     assert np.abs(back - before).max() < 1e-5
 
 
-def test_match_quadruped_leg(default_rigs, tmp_path, cli):
-    shot = write_shot(tmp_path, rig=str(default_rigs["quadruped"] / "rig.usda"))
-    stage = Usd.Stage.Open(str(shot))
-    ctl = {p.GetName(): p for p in stage.Traverse() if "UsdrigControlAPI" in p.GetAppliedSchemas()}
-    ctl["settings_front_leg_L"].GetAttribute("usdrig:attr:ikFk").Set(0.0, 3)
-    for name, rot in (("fk_upperarm_L", (20, 0, 5)), ("fk_forearm_L", (30, 0, 0)), ("fk_carpus_L", (-20, 0, 0))):
-        op = next(o for o in UsdGeom.Xformable(ctl[name]).GetOrderedXformOps() if "rotate" in o.GetName())
-        op.Set(Gf.Vec3f(*rot), 3)
-    stage.GetRootLayer().Save()
-    before = Evaluator(Usd.Stage.Open(str(shot))).evaluate([3.0]).world[0, :, 3, :3]
-    run_ok(cli, "match", shot, "--part", "front_leg_L", "--to", "ik", "--time", "3", "-o", tmp_path / "ik.usda")
-    after = Evaluator(Usd.Stage.Open(str(tmp_path / "ik.usda"))).evaluate([3.0]).world[0, :, 3, :3]
-    joints = Evaluator(Usd.Stage.Open(str(shot))).rig.tokens
-    leg = [i for i, t in enumerate(joints) if t.endswith(("upperarm_L", "forearm_L", "carpus_L"))]
-    assert np.abs(after[leg] - before[leg]).max() < 1e-5
-
-
 def test_pose_apply_reports_missing_controls(default_rigs, fresh, cli, tmp_path):
     folder = fresh("biped")
     run_ok(cli, "widgets", "add", folder / "w.usda", "tail", "--parent", "hips_C")
@@ -267,18 +250,26 @@ def test_pose_for_another_template_is_refused(default_rigs, tmp_path, cli):
     assert result.code == 2 and "quadruped pose" in result.err and not (tmp_path / "o.usda").exists()
 
 
-def test_match_quadruped_hind_leg(default_rigs, tmp_path, cli):
+@pytest.mark.parametrize("part,settings,rotations,joints", [
+    ("front_leg_L", "settings_front_leg_L",
+     (("fk_upperarm_L", (20, 0, 5)), ("fk_forearm_L", (30, 0, 0)), ("fk_carpus_L", (-20, 0, 0))),
+     ("upperarm_L", "forearm_L", "carpus_L")),
+    ("hind_leg_R", "settings_hind_leg_R",
+     (("fk_thigh_R", (15, 0, 0)), ("fk_shin_R", (20, 0, 0)), ("fk_metatarsus_R", (-10, 0, 0))),
+     ("thigh_R", "shin_R", "metatarsus_R")),
+])
+def test_match_quadruped_legs(default_rigs, tmp_path, cli, part, settings, rotations, joints):
     shot = write_shot(tmp_path, rig=str(default_rigs["quadruped"] / "rig.usda"))
     stage = Usd.Stage.Open(str(shot))
     ctl = {p.GetName(): p for p in stage.Traverse() if "UsdrigControlAPI" in p.GetAppliedSchemas()}
-    ctl["settings_hind_leg_R"].GetAttribute("usdrig:attr:ikFk").Set(0.0, 2)
-    for name, rot in (("fk_thigh_R", (15, 0, 0)), ("fk_shin_R", (20, 0, 0)), ("fk_metatarsus_R", (-10, 0, 0))):
+    ctl[settings].GetAttribute("usdrig:attr:ikFk").Set(0.0, 3)
+    for name, rot in rotations:
         op = next(o for o in UsdGeom.Xformable(ctl[name]).GetOrderedXformOps() if "rotate" in o.GetName())
-        op.Set(Gf.Vec3f(*rot), 2)
+        op.Set(Gf.Vec3f(*rot), 3)
     stage.GetRootLayer().Save()
-    before = Evaluator(Usd.Stage.Open(str(shot))).evaluate([2.0]).world[0, :, 3, :3]
-    run_ok(cli, "match", shot, "--part", "hind_leg_R", "--to", "ik", "--time", "2", "-o", tmp_path / "ik.usda")
-    after = Evaluator(Usd.Stage.Open(str(tmp_path / "ik.usda"))).evaluate([2.0]).world[0, :, 3, :3]
+    before = Evaluator(Usd.Stage.Open(str(shot))).evaluate([3.0]).world[0, :, 3, :3]
+    run_ok(cli, "match", shot, "--part", part, "--to", "ik", "--time", "3", "-o", tmp_path / "ik.usda")
+    after = Evaluator(Usd.Stage.Open(str(tmp_path / "ik.usda"))).evaluate([3.0]).world[0, :, 3, :3]
     tokens = Evaluator(Usd.Stage.Open(str(shot))).rig.tokens
-    leg = [i for i, t in enumerate(tokens) if t.endswith(("thigh_R", "shin_R", "metatarsus_R"))]
-    assert np.abs(after[leg] - before[leg]).max() < 1e-5
+    leg = [i for i, t in enumerate(tokens) if t.rsplit("/", 1)[-1] in joints]
+    assert len(leg) == 3 and np.abs(after[leg] - before[leg]).max() < 1e-5

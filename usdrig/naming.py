@@ -30,6 +30,12 @@ def instance_prefix(part_type: str, index: int) -> str:
     return "" if index == 1 else f"{part_type}{index}_"
 
 
+def prefix_of_instance(instance: str, part_type: str, side: str) -> str:
+    """The name prefix of a part instance ('' for 'arm_L', 'arm2_' for 'arm2_L')."""
+    stem = instance[: -len(f"_{side}")]
+    return "" if stem == part_type else f"{stem}_"
+
+
 def prefix_of(name: str, role: str, side: str) -> str:
     """The instance prefix of a full name ('arm2_' of 'arm2_hand_L')."""
     return name[: len(name) - len(role) - len(side) - 1]

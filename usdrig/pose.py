@@ -87,6 +87,7 @@ class PoseValue:
     part: str
     attr: str
     value: tuple
+    path: Sdf.Path  # the control's prim path in the pose layer
 
 
 @dataclass
@@ -111,7 +112,8 @@ def read(pose_file: str | os.PathLike) -> Pose:
             if isinstance(prop, Sdf.AttributeSpec) and prop.HasDefaultValue():
                 v = prop.default
                 values.append(PoseValue(spec.name, _part_of(spec.path), prop.name,
-                                        (float(v),) if isinstance(v, (int, float)) else tuple(map(float, v))))
+                                        (float(v),) if isinstance(v, (int, float)) else tuple(map(float, v)),
+                                        spec.path))
         for child in spec.nameChildren:
             visit(child)
 
@@ -176,7 +178,7 @@ def mirror(pose_file: str | os.PathLike, out: str | os.PathLike) -> int:
     layer = Sdf.Layer.CreateAnonymous(Path(out).name)
     layer.customLayerData = source.customLayerData
     for pv in pose.values:
-        path = _control_path(source, pv)
+        path = pv.path
         side = pv.control.rsplit("_", 1)[-1] if pv.control[-2:] in ("_L", "_R", "_C") else "C"
         target_path = Sdf.Path("/" + "/".join(naming.mirror_name(e) for e in path.pathString.strip("/").split("/")))
         spec = Sdf.CreatePrimInLayer(layer, target_path)
@@ -191,17 +193,3 @@ def mirror(pose_file: str | os.PathLike, out: str | os.PathLike) -> int:
     with AtomicWriter(protected=protected) as writer:
         writer.add_layer(out, layer)
     return len(pose.values)
-
-
-def _control_path(layer: Sdf.Layer, pv: PoseValue) -> Sdf.Path:
-    found = []
-
-    def visit(spec):
-        if spec.name == pv.control:
-            found.append(spec.path)
-        for child in spec.nameChildren:
-            visit(child)
-
-    for root in layer.rootPrims:
-        visit(root)
-    return found[0]

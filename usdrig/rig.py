@@ -110,19 +110,15 @@ class PartContext:
         return m
 
     def name(self, short: str) -> str:
-        prefix = self.instance[: -len(f"_{self.side}")]
-        prefix = "" if prefix == self.part_type else f"{prefix}_"
-        return naming.full_name(short, self.side, prefix)
+        return naming.full_name(short, self.side, naming.prefix_of_instance(self.instance, self.part_type, self.side))
 
     def parent_part_name(self, short: str) -> str:
         """The full name a control of the part this part hangs from would have
         ('fk_hand' -> 'fk_hand_L' for the hand of arm_L, 'arm2_fk_hand_L' for arm2_L)."""
         first = min((self.builder.plan.index(j.name) for j in self.joints().values()))
         parent = self.builder.plan.joints[self.builder.plan.joints[first].parent]
-        instance = parent.part
-        part_type, side = self.builder.plan.parts[instance]
-        prefix = instance[: -len(f"_{side}")]
-        return naming.full_name(short, side, "" if prefix == part_type else f"{prefix}_")
+        part_type, side = self.builder.plan.parts[parent.part]
+        return naming.full_name(short, side, naming.prefix_of_instance(parent.part, part_type, side))
 
     def find(self, name: str) -> Sdf.Path | None:
         """A control of any part by its full name, or None where that part is absent."""

@@ -239,34 +239,29 @@ def check_parts(ws: WidgetStage) -> None:
 
 # --------------------------------------------------------------------------- positions
 
+def left_partner(ws: WidgetStage, w: Widget) -> Widget | None:
+    """The left widget a right widget mirrors (None for left, centre and unpaired widgets)."""
+    return ws.widgets.get(w.mirror) if w.side == "R" and w.mirror else None
+
+
 def resolved_positions(ws: WidgetStage, keep_asymmetry: bool = False) -> dict[str, np.ndarray]:
-    """World positions after mirroring: right widgets take their left partners' mirror image."""
-    mirror = mirror_matrix(ws.conv)
+    """World positions after mirroring: right widgets take their left partners' mirror image
+    (MIRROR: x -> -x, the sagittal plane in both up-axis conventions)."""
     out = {}
     for w in ws.widgets.values():
-        partner = ws.widgets.get(w.mirror) if w.mirror else None
-        if w.side == "R" and partner is not None and not (keep_asymmetry and w.own_opinion):
-            out[w.name] = mirror @ partner.position
-        else:
-            out[w.name] = w.position.copy()
+        partner = left_partner(ws, w)
+        keep = partner is None or (keep_asymmetry and w.own_opinion)
+        out[w.name] = w.position.copy() if keep else MIRROR @ partner.position
     return out
 
 
 def resolved_bends(ws: WidgetStage) -> dict[str, np.ndarray]:
     """Bend hints, the right side mirrored from the left so frames mirror exactly."""
-    mirror = mirror_matrix(ws.conv)
     out = {}
     for w in ws.widgets.values():
-        partner = ws.widgets.get(w.mirror) if w.mirror else None
-        out[w.name] = mirror @ partner.bend if (w.side == "R" and partner is not None) else w.bend.copy()
+        partner = left_partner(ws, w)
+        out[w.name] = w.bend.copy() if partner is None else MIRROR @ partner.bend
     return out
-
-
-def mirror_matrix(conv: Conventions) -> np.ndarray:
-    """Reflection across the character's sagittal plane: x -> -x in both up-axis conventions
-    (left is +X for Y-up and Z-up alike), so it does not depend on conv."""
-    del conv
-    return MIRROR
 
 
 # --------------------------------------------------------------------------- edit
@@ -329,13 +324,12 @@ def set_positions(file: str | os.PathLike, positions: dict[str, tuple[float, flo
 def mirror(file: str | os.PathLike) -> int:
     """Author the mirrored left positions on every right widget; returns how many moved."""
     ws = read(file)
-    reflect = mirror_matrix(ws.conv)
     count = 0
     for w in ws.widgets.values():  # namespace order: parents first
-        partner = ws.widgets.get(w.mirror) if w.mirror else None
-        if w.side != "R" or partner is None:
+        partner = left_partner(ws, w)
+        if partner is None:
             continue
-        _set_world_position(ws.stage, ws.stage.GetPrimAtPath(w.path), reflect @ partner.position)
+        _set_world_position(ws.stage, ws.stage.GetPrimAtPath(w.path), MIRROR @ partner.position)
         count += 1
     _save(ws)
     return count

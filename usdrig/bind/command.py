@@ -79,15 +79,15 @@ def bind(rig_file: str | os.PathLike, mesh_file: str | os.PathLike, out: str | o
     values = values[mesh.inverse]
     if not np.all(np.isfinite(values)):
         raise UsdrigError(f"{mesh_file}:{mesh.prim_path}: the weight solve produced non-finite values")
-    files = _write(rig, rig_file, mesh_file, mesh, skel, indices, values, out)
+    files = _write(rig, rig_file, mesh_stage, mesh_file, mesh, skel, indices, values, out)
     return BindResult(files, len(mesh.points), indices.shape[1], solver, visibility, clock.perf_counter() - start,
                       indices, values, bone_joints, bone_joints[nearest][mesh.inverse])
 
 
-def _write(rig: Usd.Stage, rig_file, mesh_file, mesh, skel, indices, values, out: Path) -> list[Path]:
+def _write(rig: Usd.Stage, rig_file, mesh_stage: Usd.Stage, mesh_file, mesh, skel, indices, values,
+           out: Path) -> list[Path]:
     character = rig.GetDefaultPrim().GetName() if rig.GetDefaultPrim() else skel.GetPath().pathString.split("/")[1]
     binding_file = out.with_name(f"{out.stem}.binding{out.suffix}")
-    mesh_stage = open_stage(mesh_file)
     mesh_default = mesh_stage.GetDefaultPrim()
     body = Sdf.Path(f"/{character}/{BODY}")
     inner = Sdf.Path(mesh.prim_path)

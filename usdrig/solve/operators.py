@@ -10,7 +10,7 @@ from pxr import Usd
 
 from ..errors import UsdrigError
 from . import mathx
-from .rigdata import target_attr, target_prim
+from .rigdata import resolve_attr, target_attr, target_prim
 
 
 def driven_key_curve(xs: np.ndarray, ys: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -74,9 +74,7 @@ class Constraint:
             if weight_paths and entry >= 0:
                 weight = 0.0  # driven, and its driver may be gone (a removed part)
                 if entry < len(weight_paths):
-                    owner = ev.stage.GetPrimAtPath(weight_paths[entry].GetPrimPath())
-                    found = owner.GetAttribute(weight_paths[entry].name) if owner and owner.IsActive() else None
-                    attr = found if found else None
+                    attr = resolve_attr(ev.stage, weight_paths[entry])
             self.targets.append((target, None, attr, weight, bool(invert[i]) if i < len(invert) else False))
         self.constrained = constrained
 

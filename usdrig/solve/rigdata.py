@@ -72,15 +72,18 @@ def target_prim(stage: Usd.Stage, prim: Usd.Prim, name: str) -> Usd.Prim | None:
     return found if found and found.IsActive() else None
 
 
-def target_attr(stage: Usd.Stage, prim: Usd.Prim, name: str) -> Usd.Attribute | None:
-    targets = _targets(prim, name)
-    if not targets:
-        return None
-    owner = stage.GetPrimAtPath(targets[0].GetPrimPath())
+def resolve_attr(stage: Usd.Stage, path: Sdf.Path) -> Usd.Attribute | None:
+    """The attribute at a property path, or None when it (or its prim) is gone or inactive."""
+    owner = stage.GetPrimAtPath(path.GetPrimPath())
     if not owner or not owner.IsActive():
         return None
-    attr = owner.GetAttribute(targets[0].name)
+    attr = owner.GetAttribute(path.name)
     return attr if attr else None
+
+
+def target_attr(stage: Usd.Stage, prim: Usd.Prim, name: str) -> Usd.Attribute | None:
+    targets = _targets(prim, name)
+    return resolve_attr(stage, targets[0]) if targets else None
 
 
 def find_skeleton(stage: Usd.Stage, file: str) -> UsdSkel.Skeleton:
@@ -125,7 +128,8 @@ def read(stage: Usd.Stage, file: str = "<stage>") -> RigData:
                 channels = set(prim.GetAttribute(schema.CONTROL_CHANNELS).Get() or [])
             xforms[prim.GetPath()] = LocalXform.read(prim, channels)
             parent = prim.GetParent()
-            xform_parent[prim.GetPath()] = parent.GetPath() if parent.GetPath() in xforms else None
+            resets = xforms[prim.GetPath()].resets  # '!resetXformStack!': ignores the parents
+            xform_parent[prim.GetPath()] = parent.GetPath() if parent.GetPath() in xforms and not resets else None
         elif type_name == "UsdrigConstraint":
             constrained = target_prim(stage, prim, "usdrig:constrained")
             if constrained is not None:

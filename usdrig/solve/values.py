@@ -68,11 +68,6 @@ class Track:
         return out.reshape((len(times),) + self.shape)
 
 
-def sample(attr: Usd.Attribute, times: np.ndarray, default=None) -> np.ndarray:
-    """Values of an attribute at times: array (len(times), ...), uncached."""
-    return np.array(Track(attr, default).at(times))
-
-
 class TrackCache:
     """Tracks by attribute path, dropped when USD says the attribute (or its prim) changed."""
 
