@@ -1,29 +1,65 @@
-"""The reference evaluator: control transforms, then the joint constraint stack.
+"""The reference evaluator: a rig loaded once from a stage, solved at any times.
 
-Order of work for a batch of times:
-1. driven keys add their outputs to the op channels they drive;
-2. every Xform of the control rig gets its world transform, parents and constraint targets
-   first (the order is computed once when the rig is loaded; cycles are rejected there);
-3. joints start at their rest locals and each joint operator, in stack order, blends its
-   result in by its influence.
-The rig's structure (prims, relationships, rest placements) is read once, when the
-Evaluator is made; values (channels, attributes, time samples) are read at every
-evaluate(), so a pipeline can change controls and evaluate again. Worlds are relative to
-the character's SkelRoot, the space the skeleton's bind transforms are authored in.
+Loading reads the rig's structure (prims, relationships, rest placements) and compiles
+it into a Program of flat arrays (program.py); evaluate() re-reads only values that USD
+reported as changed, then runs the compiled frame loop (vm.py) over all times at once.
+So a pipeline can change controls and evaluate again, and a thousand frames cost one
+call. Worlds are relative to the character's SkelRoot, the space the skeleton's bind
+transforms are authored in.
 """
 from __future__ import annotations
 
+import os
+from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Sdf, Usd
+from pxr import Sdf, Usd, UsdGeom
 
 from ..errors import UsdrigError
-from . import mathx
-from .operators import JOINT_OPERATORS, Constraint, driven_key_curve
-from .rigdata import RigData, read, target_attr, target_prim
-from .values import TrackCache
-from .xforms import SINGLE_AXIS
+from . import program as P
+from .operators import JOINT_OPERATORS, Constraint
+from .rigdata import read, target_attr, target_prim
+from .values import SlotTable, TrackCache
+from .vm import run
+from .xforms import ROTATE_ORDERS, SINGLE_AXIS
+
+THREADS = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+FRAMES_PER_THREAD = 64  # below this, starting a thread costs more than it saves
+_POOL: list[ThreadPoolExecutor] = []
+
+
+def _pool() -> ThreadPoolExecutor:
+    if not _POOL:
+        _POOL.append(ThreadPoolExecutor(THREADS, thread_name_prefix="usdrig-eval"))
+    return _POOL[0]
+
+
+_T = UsdGeom.XformOp
+OP_KINDS = {_T.TypeTranslate: P.TRANSLATE, _T.TypeScale: P.SCALE, _T.TypeOrient: P.ORIENT,
+            _T.TypeTransform: P.TRANSFORM,
+            **{kind: P.ROTATE_X + axis for kind, axis in SINGLE_AXIS.items()},
+            _T.TypeRotateXYZ: P.ROTATE_XYZ, _T.TypeRotateXZY: P.ROTATE_XZY, _T.TypeRotateYXZ: P.ROTATE_YXZ,
+            _T.TypeRotateYZX: P.ROTATE_YZX, _T.TypeRotateZXY: P.ROTATE_ZXY, _T.TypeRotateZYX: P.ROTATE_ZYX}
+OP_DEFAULTS = {P.SCALE: (1.0, 1.0, 1.0), P.ORIENT: (0.0, 0.0, 0.0, 1.0), P.TRANSFORM: np.eye(4)}
+assert set(ROTATE_ORDERS) <= set(OP_KINDS)
+
+
+class ControlWorlds(Mapping):
+    """Xform path -> (T, 4, 4) world, views into one (T, nx, 4, 4) array."""
+
+    def __init__(self, worlds: np.ndarray, index: dict[Sdf.Path, int]):
+        self.array, self._index = worlds, index
+
+    def __getitem__(self, path: Sdf.Path) -> np.ndarray:
+        return self.array[:, self._index[path]]
+
+    def __iter__(self):
+        return iter(self._index)
+
+    def __len__(self) -> int:
+        return len(self._index)
 
 
 @dataclass
@@ -31,70 +67,7 @@ class Evaluation:
     times: np.ndarray
     local: np.ndarray  # (T, n, 4, 4) joint local transforms
     world: np.ndarray  # (T, n, 4, 4) joint world (skeleton space) transforms
-    controls: dict[Sdf.Path, np.ndarray]  # Xform path -> (T, 4, 4) world
-
-
-class Values(TrackCache):
-    """Attribute values, each attribute's track read once and kept until USD changes it."""
-
-    def scalar(self, attr: Usd.Attribute, times: np.ndarray) -> np.ndarray:
-        return self.track(attr, 0.0).at(times).reshape(len(times))
-
-
-class Pose:
-    """Joint locals with lazily computed, cached worlds (invalidated below a change)."""
-
-    def __init__(self, rig: RigData, count: int):
-        self.parents = rig.parents
-        self.local = np.broadcast_to(rig.rest_local, (count,) + rig.rest_local.shape).copy()
-        self._world: list[np.ndarray | None] = [None] * len(rig.tokens)
-        self._children = rig.children
-        self._identity = np.broadcast_to(np.eye(4), (count, 4, 4))
-
-    def world(self, j: int) -> np.ndarray:
-        w = self._world[j]
-        if w is None:
-            p = self.parents[j]
-            w = self.local[:, j] if p < 0 else self.local[:, j] @ self.world(p)
-            self._world[j] = w
-        return w
-
-    def _invalidate(self, j: int) -> None:
-        stack = [j]
-        while stack:
-            k = stack.pop()
-            if self._world[k] is not None or k == j:
-                self._world[k] = None
-                stack.extend(self._children[k])
-
-    def set_local(self, j: int, m: np.ndarray) -> None:
-        self.local[:, j] = m
-        self._invalidate(j)
-
-    def parent_world(self, j: int) -> np.ndarray:
-        p = self.parents[j]
-        return self._identity if p < 0 else self.world(p)
-
-    def set_world(self, j: int, w: np.ndarray, influence: np.ndarray, rotate_only: bool = False) -> None:
-        target = w @ mathx.similarity_inverse(self.parent_world(j))
-        if rotate_only:
-            _, rot, _ = mathx.decompose(target)
-            cs, _, ct = mathx.decompose(self.local[:, j])
-            target = mathx.to4(rot * cs[:, None, None], ct)
-        self.set_local(j, mathx.blend_local(self.local[:, j], target, influence))
-
-    def set_chain(self, joints: list[int], worlds: list[np.ndarray], influence: np.ndarray) -> None:
-        """Blend a solved chain in: each target local is taken against the solved parent
-        (not the blended one), so influence blends the chain's locals, as FK/IK blends do."""
-        targets = {}
-        for j, w in zip(joints, worlds):
-            p = self.parents[j]
-            parent = targets[p] if p in targets else self.parent_world(j)
-            targets[j] = w
-            self.set_local(j, mathx.blend_local(self.local[:, j], w @ mathx.similarity_inverse(parent), influence))
-
-    def all_worlds(self) -> np.ndarray:
-        return np.stack([self.world(j) for j in range(len(self.parents))], axis=1)
+    controls: ControlWorlds  # Xform path -> (T, 4, 4) world
 
 
 class Evaluator:
@@ -103,87 +76,171 @@ class Evaluator:
     def __init__(self, stage: Usd.Stage, file: str = "<stage>"):
         self.stage = stage
         self.rig = read(stage, file)
-        self.values = Values(stage)
-        self._driven_key = None
-        self._driven = self._resolve_driven_keys()
-        self._constraints = {path: Constraint(self, prim, path) for path, prim in self.rig.constraints.items()}
-        self._rest = {k: v[0] for k, v in self._control_worlds(np.zeros(1), rest=True).items()}
-        for c in self._constraints.values():
-            c.resolve_rest(self)
-        self._operators = []
-        for data in self.rig.operators:
-            op = JOINT_OPERATORS[data.type_name](self, data)
-            if op.active:
-                op.resolve_rest()
-                self._operators.append(op)
+        self.values = TrackCache(stage)
+        self.slots = SlotTable(self.values)
+        self.index = {path: i for i, path in enumerate(self.rig.xform_order)}
+        xforms, op_slots = self._xforms()
+        driven_keys = self._driven_keys(op_slots)
+        constraints = {path: Constraint(self, prim, path) for path, prim in self.rig.constraints.items()}
+        operators = [op for op in (JOINT_OPERATORS[d.type_name](self, d) for d in self.rig.operators) if op.active]
+        self.program = P.Program(self.slots.arrays(), xforms, _constraint_table([], {}, None), driven_keys,
+                                 self._joints(), _stack([]), *_operator_tables([], self.index))
+        self._rest_worlds = self._run(np.zeros(1), rest=True)[0][0]
+        constraint_of = np.full(len(self.index), -1, np.int64)
+        for row, path in enumerate(constraints):
+            constraint_of[self.index[path]] = row
+        self.program = self.program._replace(
+            xforms=xforms._replace(constraint=constraint_of),
+            constraints=_constraint_table(list(constraints.values()), self.index, self.rest_world),
+            stack=_stack(operators), **dict(zip(("fk", "ik", "spline", "twist"),
+                                                _operator_tables(operators, self.index))))
 
-    def _resolve_driven_keys(self):
-        out = []
+    # ----------------------------------------------------------------------- loading
+
+    def _xforms(self):
+        first, kinds, inverse, channel, slots = [0], [], [], [], []
+        op_slots = {}
+        for path in self.rig.xform_order:
+            for op in self.rig.xforms[path].ops:
+                kind = OP_KINDS.get(op.kind)
+                if kind is None:
+                    raise UsdrigError(f"{self.rig.file}:{path}: unsupported xformOp type {op.kind}")
+                default = OP_DEFAULTS.get(kind, 0.0 if P.OP_SIZE[kind] == 1 else (0.0, 0.0, 0.0))
+                slot = self.slots.attribute(op.attr, default, P.OP_SIZE[kind])
+                op_slots[id(op)] = slot
+                kinds.append(kind)
+                inverse.append(op.inverse)
+                channel.append(op.channel)
+                slots.append(slot)
+            first.append(len(kinds))
+        parent = [self.index[p] if (p := self.rig.xform_parent[path]) is not None else -1
+                  for path in self.rig.xform_order]
+        return P.Xforms(P.ints(parent), P.ints(first), P.ints(kinds), P.bools(inverse), P.bools(channel),
+                        P.ints(slots), P.ints(np.full(len(parent), -1))), op_slots
+
+    def _driven_keys(self, op_slots) -> P.DrivenKeys:
+        drivers, driven, counts, xs_all, ys_all = [], [], [], [], []
         for dk in self.rig.driven_keys:
-            driven = target_prim(self.stage, dk, "usdrig:driven")
+            target = target_prim(self.stage, dk, "usdrig:driven")
             driver = target_attr(self.stage, dk, "usdrig:driver")
-            if driven is None or driver is None or driven.GetPath() not in self.rig.xforms:
+            if target is None or driver is None or target.GetPath() not in self.rig.xforms:
                 continue
             channel = str(dk.GetAttribute("usdrig:drivenChannel").Get())
             xs = np.array(dk.GetAttribute("usdrig:driverValues").Get() or [], float)
             ys = np.array(dk.GetAttribute("usdrig:drivenValues").Get() or [], float)
             if len(xs) == 0 or len(xs) != len(ys) or np.any(np.diff(xs) <= 0):
                 raise UsdrigError(f"{self.rig.file}:{dk.GetPath()}: driverValues must increase and match drivenValues")
-            op = self.rig.xforms[driven.GetPath()].channel_op(channel[:-1])
+            op = self.rig.xforms[target.GetPath()].channel_op(channel[:-1])
             if op is None:
-                raise UsdrigError(f"{self.rig.file}:{dk.GetPath()}: {driven.GetPath()} has no {channel[:-1]} op")
-            out.append((driver, xs, ys, op, "XYZ".index(channel[-1]), op.kind in SINGLE_AXIS))
-        return out
+                raise UsdrigError(f"{self.rig.file}:{dk.GetPath()}: {target.GetPath()} has no {channel[:-1]} op")
+            axis = 0 if op.kind in SINGLE_AXIS else "XYZ".index(channel[-1])
+            drivers.append(self.slots.attribute(driver, 0.0, 1))
+            driven.append(op_slots[id(op)] + axis)
+            counts.append(len(xs))
+            xs_all.append(xs)
+            ys_all.append(ys)
+        return P.DrivenKeys(P.ints(drivers), P.ints(driven), P.ranges(counts),
+                            P.floats(np.concatenate(xs_all) if xs_all else []),
+                            P.floats(np.concatenate(ys_all) if ys_all else []))
+
+    def _joints(self) -> P.Joints:
+        rig = self.rig
+        below = []
+        for j in range(len(rig.tokens)):
+            found, stack = [], list(rig.children[j])
+            while stack:
+                k = stack.pop()
+                found.append(k)
+                stack.extend(rig.children[k])
+            below.append(sorted(found))
+        return P.Joints(P.ints(rig.parents), P.floats(rig.rest_local, (4, 4)), P.ranges([len(b) for b in below]),
+                        P.ints([k for b in below for k in b]))
 
     def rest_world(self, path: Sdf.Path) -> np.ndarray:
-        return self._rest[path]
+        """The rest world of a control-rig Xform: channels at identity, constraints off."""
+        return self._rest_worlds[self.index[path]]
 
-    def _driven_additions(self, times: np.ndarray) -> None:
-        """Driven-key outputs onto their ops: (1, ...) when every driver is constant, and only
-        recomputed when the stage changed, the times changed, or a driver is animated."""
-        animated = any(self.values.track(driver, 0.0).animated for driver, *_ in self._driven)
-        key = (self.values.version, times.tobytes() if animated else None)
-        if key == self._driven_key:
-            return
-        self._driven_key = key
-        pick = times if animated else times[:1]
-        for _, _, _, op, _, _ in self._driven:
-            op.added = None
-        touched = set()
-        for driver, xs, ys, op, axis, single in self._driven:
-            out = driven_key_curve(xs, ys, self.values.scalar(driver, pick))
-            add = out if single else np.zeros((len(pick), 3))
-            if not single:
-                add[:, axis] = out
-            op.added = add if op.added is None else op.added + add
-            touched.add(id(op))
-        for xf in self.rig.xforms.values():
-            if any(id(op) in touched for op in xf.ops):
-                xf.added_stamp += 1
+    # ----------------------------------------------------------------------- evaluation
 
-    def _control_worlds(self, times: np.ndarray, rest: bool = False) -> dict[Sdf.Path, np.ndarray]:
-        if not rest:
-            self._driven_additions(times)
-        worlds: dict[Sdf.Path, np.ndarray] = {}
+    def _run(self, times: np.ndarray, rest: bool = False):
+        """Run the compiled frame loop; a long batch is split across the machine's cores
+        (frames are independent, so the result is the same bit for bit)."""
+        program = self.program._replace(slots=self.slots.arrays())
         count = len(times)
-        for path in self.rig.xform_order:
-            local = self.rig.xforms[path].matrices(times, self.values, rest=rest)
-            parent = self.rig.xform_parent[path]
-            world = local if parent is None else local @ worlds[parent]
-            if not rest and path in self._constraints:
-                world = self._constraints[path](self, np.broadcast_to(world, (count, 4, 4)), worlds, times)
-            worlds[path] = world
-        return {p: (w if w.shape[0] == count else np.broadcast_to(w, (count, 4, 4))) for p, w in worlds.items()}
+        joints = 0 if rest else len(self.rig.tokens)
+        controls = np.empty((count, len(self.index), 4, 4))
+        local = np.empty((count, joints, 4, 4))
+        world = np.empty((count, joints, 4, 4))
+        bounds = np.linspace(0, count, min(THREADS, max(1, count // FRAMES_PER_THREAD)) + 1).astype(int)
+        chunks = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+
+        def chunk(s: slice) -> None:
+            run(program, times[s], P.work_for(program), controls[s], local[s], world[s], rest)
+
+        if len(chunks) == 1:
+            chunk(chunks[0])
+        else:
+            list(_pool().map(chunk, chunks))
+        return controls, local, world
 
     def evaluate(self, times) -> Evaluation:
-        times = np.atleast_1d(np.asarray(times, float))
-        controls = self._control_worlds(times)
-        pose = Pose(self.rig, len(times))
-        for op in self._operators:
-            influence = np.clip(op.influence(times), 0.0, 1.0)
-            if np.any(influence > 0.0):
-                op(pose, controls, times, influence)
-        return Evaluation(times, pose.local, pose.all_worlds(), controls)
+        times = np.ascontiguousarray(np.atleast_1d(np.asarray(times, float)))
+        controls, local, world = self._run(times)
+        return Evaluation(times, local, world, ControlWorlds(controls, self.index))
+
+
+def _constraint_table(constraints, index, rest_world) -> P.Constraints:
+    kinds, rests, counts, targets, inverse_rests, weights, inverted = [], [], [], [], [], [], []
+    for c in constraints:
+        kinds.append(c.kind)
+        rests.append(rest_world(c.constrained))
+        counts.append(len(c.targets))
+        for path, slot, inv in c.targets:
+            targets.append(index[path])
+            inverse_rests.append(np.linalg.inv(rest_world(path)))
+            weights.append(slot)
+            inverted.append(inv)
+    return P.Constraints(P.ints(kinds), P.floats(rests, (4, 4)), P.ranges(counts), P.ints(targets),
+                         P.floats(inverse_rests, (4, 4)), P.ints(weights), P.bools(inverted))
+
+
+STACK_KINDS = {"FkDriver": P.FK, "TwoBoneIk": P.TWO_BONE_IK, "SplineIk": P.SPLINE_IK, "TwistDistribution": P.TWIST}
+
+
+def _stack(operators) -> P.Stack:
+    rows = {kind: 0 for kind in STACK_KINDS.values()}
+    kinds, index, influence = [], [], []
+    for op in operators:
+        kind = STACK_KINDS[type(op).__name__]
+        kinds.append(kind)
+        index.append(rows[kind])
+        rows[kind] += 1
+        influence.append(op.influence)
+    return P.Stack(P.ints(kinds), P.ints(index), P.ints(influence))
+
+
+def _operator_tables(operators, index):
+    rows = {kind: [op.row(index) for op in operators if STACK_KINDS[type(op).__name__] == kind]
+            for kind in STACK_KINDS.values()}
+    fk = list(zip(*rows[P.FK])) or [[]] * 7
+    fk_table = P.FkDrivers(P.ints(fk[0]), P.ints(fk[1]), P.ints(fk[2]), P.bools(fk[3]), P.bools(fk[4]),
+                           P.floats(fk[5], (4, 4)), P.floats(fk[6], (4, 4)))
+    ik = list(zip(*rows[P.TWO_BONE_IK])) or [[]] * 12
+    ik_table = P.TwoBoneIks(P.ints(ik[0], 3), P.ints(ik[1]), P.ints(ik[2]), P.ints(ik[3]), P.floats(ik[4], (4, 4)),
+                            P.ints(ik[5]), P.ints(ik[6]), P.ints(ik[7]), P.floats(ik[8], (2,)),
+                            P.floats(ik[9], (3,)), P.floats(ik[10], (3,)), P.floats(ik[11], (2,)))
+    sp = list(zip(*rows[P.SPLINE_IK])) or [[]] * 16
+    cat = (lambda parts, shape: P.floats(np.concatenate(parts) if parts else [], shape))
+    sp_table = P.SplineIks(P.ranges([len(j) for j in sp[0]]), P.ints([k for j in sp[0] for k in j]),
+                           cat(sp[1], ()), cat(sp[2], (3,)), cat(sp[3], (3, 3)), cat(sp[4], (3, 3)),
+                           P.ints(sp[5]), P.ints(sp[6]), P.ints(sp[7]), P.floats(sp[8], (4, 4)),
+                           P.floats(sp[9], (4, 4)), P.floats(sp[10], (3,)), P.ints(sp[11]),
+                           P.floats(sp[12], (4, 3)), P.floats(sp[13], (3,)), P.floats(sp[14], (3,)), P.floats(sp[15]))
+    tw = list(zip(*rows[P.TWIST])) or [[]] * 5
+    tw_table = P.Twists(P.ints(tw[0]), P.ints(tw[1]), P.ranges([len(j) for j in tw[2]]),
+                        P.ints([k for j in tw[2] for k in j]), P.floats([f for fs in tw[3] for f in fs]),
+                        P.floats(tw[4], (3, 3)))
+    return fk_table, ik_table, sp_table, tw_table
 
 
 def evaluate(stage: Usd.Stage, times) -> np.ndarray:

@@ -12,6 +12,7 @@ import numpy as np
 from pxr import Gf, Sdf, Tf, Usd
 
 from ..errors import UsdrigError
+from .program import Slots, floats, ints
 
 
 def _as_array(value) -> np.ndarray:
@@ -91,3 +92,67 @@ class TrackCache:
         if found is None:
             found = self.tracks[path] = Track(attr, default)
         return found
+
+
+class SlotTable:
+    """Every scalar the rig reads, numbered: attribute components and constants.
+
+    An attribute registered twice gets the same slots. arrays() flattens the current
+    tracks into the Slots arrays the compiled evaluator samples; it is rebuilt only when
+    USD reported a change since the last call.
+    """
+
+    def __init__(self, cache: TrackCache):
+        self.cache = cache
+        self.entries: list[tuple[Usd.Attribute | None, object, int]] = []  # (attr, default or value, size)
+        self._first: dict[Sdf.Path, int] = {}
+        self.size = 0
+        self._built: tuple[int, int, object] | None = None
+
+    def attribute(self, attr: Usd.Attribute, default, size: int) -> int:
+        found = self._first.get(attr.GetPath())
+        if found is not None:
+            return found
+        first = self._first[attr.GetPath()] = self._add(attr, default, size)
+        return first
+
+    def constant(self, value: float) -> int:
+        return self._add(None, float(value), 1)
+
+    def _add(self, attr, default, size: int) -> int:
+        first = self.size
+        self.entries.append((attr, default, size))
+        self.size += size
+        self._built = None
+        return first
+
+    def arrays(self):
+        key = (self.cache.version, self.size)
+        if self._built is not None and self._built[:2] == key:
+            return self._built[2]
+        constant = np.zeros(self.size)
+        counts = np.zeros(self.size, np.int64)
+        times, values = [], []
+        slot = 0
+        for attr, default, size in self.entries:
+            if attr is None:
+                constant[slot] = default
+                slot += 1
+                continue
+            track = self.cache.track(attr, default)
+            width = track.values.shape[1] if track.animated else track.constant.size
+            if width != size:
+                raise UsdrigError(f"{attr.GetPath()}: has {width} components where {size} are expected")
+            if track.animated:
+                for k in range(size):
+                    times.append(track.times)
+                    values.append(track.values[:, k])
+                counts[slot:slot + size] = len(track.times)
+            else:
+                constant[slot:slot + size] = track.constant.reshape(-1)
+            slot += size
+        first = ints(np.concatenate([[0], np.cumsum(counts)]))
+        slots = Slots(floats(constant), first, floats(np.concatenate(times) if times else []),
+                      floats(np.concatenate(values) if values else []), ints(np.flatnonzero(counts)))
+        self._built = (*key, slots)
+        return slots

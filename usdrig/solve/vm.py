@@ -1,0 +1,581 @@
+"""The compiled evaluator: one pass over a Program per frame, exactly as schema.usda
+specifies each operator.
+
+Per frame: sample every slot; driven keys add their outputs to the channels they drive;
+every control-rig Xform gets its world (local ops, parent, then its constraint); joints
+start at their rest locals and each joint operator, in stack order, blends its result
+in by its influence. Joint worlds are computed lazily and invalidated below a change,
+so an operator always sees the pose left by the ones before it. numba compiles this
+once per machine (cached on disk); nothing here allocates inside the frame loop.
+"""
+from __future__ import annotations
+
+import math
+
+from .jit import kernel
+from .linalg import (
+    add3,
+    affine_inverse,
+    axis_rotation,
+    blend,
+    clip,
+    copy4,
+    cross3,
+    dot3,
+    frame_rows,
+    identity,
+    mul,
+    norm3,
+    quat_from_rows,
+    reject3,
+    row3,
+    scale3,
+    scale_of,
+    set_quat,
+    set_rows,
+    similarity_inverse,
+    sub3,
+    translation,
+    unit3,
+)
+from .program import (
+    FK,
+    ORIENT,
+    ORIENT_ONLY,
+    PARENT,
+    POINT,
+    ROTATE_X,
+    ROTATE_XYZ,
+    ROTATE_XZY,
+    ROTATE_YXZ,
+    ROTATE_YZX,
+    ROTATE_Z,
+    ROTATE_ZXY,
+    ROTATE_ZYX,
+    SCALE,
+    SPLINE_IK,
+    SPLINE_SAMPLES,
+    TRANSFORM,
+    TRANSLATE,
+    TWO_BONE_IK,
+)
+
+# --------------------------------------------------------------------------- values
+
+@kernel
+def constant_slots(slots, out):
+    for s in range(slots.constant.shape[0]):
+        out[s] = slots.constant[s]
+
+
+@kernel
+def sample_slots(slots, t, out):
+    """The animated slots at time t (constant ones were written once, constant_slots)."""
+    for n in range(slots.animated.shape[0]):
+        s = slots.animated[n]
+        a, b = slots.first[s], slots.first[s + 1]
+        if t <= slots.times[a]:
+            out[s] = slots.values[a]
+        elif t >= slots.times[b - 1]:
+            out[s] = slots.values[b - 1]
+        else:
+            lo, hi = a, b - 1  # times[lo] < t < times[hi]
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                if slots.times[mid] <= t:
+                    lo = mid
+                else:
+                    hi = mid
+            t0, t1 = slots.times[lo], slots.times[hi]
+            out[s] = slots.values[lo] + (slots.values[hi] - slots.values[lo]) * (t - t0) / (t1 - t0)
+
+
+@kernel
+def driven_key_curve(xs, ys, x):
+    """Piecewise linear through the keys, extrapolated with the end segments' slopes."""
+    n = xs.shape[0]
+    if n == 1:
+        return ys[0]
+    if x < xs[0]:
+        return ys[0] + (x - xs[0]) * (ys[1] - ys[0]) / (xs[1] - xs[0])
+    if x > xs[n - 1]:
+        return ys[n - 1] + (x - xs[n - 1]) * (ys[n - 1] - ys[n - 2]) / (xs[n - 1] - xs[n - 2])
+    i = 0
+    while i < n - 2 and x > xs[i + 1]:
+        i += 1
+    return ys[i] + (ys[i + 1] - ys[i]) * (x - xs[i]) / (xs[i + 1] - xs[i])
+
+
+@kernel
+def apply_driven_keys(keys, slots, values, outputs):
+    """All outputs from the undriven values first, then added: keys do not chain."""
+    for k in range(keys.driver.shape[0]):
+        d = keys.driven[k]
+        if slots.first[d] == slots.first[d + 1]:
+            values[d] = slots.constant[d]  # undo the last frame's addition
+    for k in range(keys.driver.shape[0]):
+        a, b = keys.first[k], keys.first[k + 1]
+        outputs[k] = driven_key_curve(keys.xs[a:b], keys.ys[a:b], values[keys.driver[k]])
+    for k in range(keys.driver.shape[0]):
+        values[keys.driven[k]] += outputs[k]
+
+
+# --------------------------------------------------------------------------- control rig
+
+@kernel
+def op_matrix(kind, v, s, out, tmp):
+    """The matrix of one xformOp whose value starts at v[s]."""
+    if kind == TRANSLATE:
+        identity(out)
+        out[3, 0], out[3, 1], out[3, 2] = v[s], v[s + 1], v[s + 2]
+    elif kind == SCALE:
+        identity(out)
+        out[0, 0], out[1, 1], out[2, 2] = v[s], v[s + 1], v[s + 2]
+    elif kind <= ROTATE_Z:
+        axis_rotation(out, kind - ROTATE_X, v[s])
+    elif kind <= ROTATE_ZYX:
+        if kind == ROTATE_XYZ:
+            a0, a1, a2 = 0, 1, 2
+        elif kind == ROTATE_XZY:
+            a0, a1, a2 = 0, 2, 1
+        elif kind == ROTATE_YXZ:
+            a0, a1, a2 = 1, 0, 2
+        elif kind == ROTATE_YZX:
+            a0, a1, a2 = 1, 2, 0
+        elif kind == ROTATE_ZXY:
+            a0, a1, a2 = 2, 0, 1
+        else:
+            a0, a1, a2 = 2, 1, 0
+        axis_rotation(out, a0, v[s + a0])  # the first axis applies first (row vectors)
+        axis_rotation(tmp, a1, v[s + a1])
+        mul(out, tmp, out)
+        axis_rotation(tmp, a2, v[s + a2])
+        mul(out, tmp, out)
+    elif kind == ORIENT:
+        n = math.sqrt(v[s] ** 2 + v[s + 1] ** 2 + v[s + 2] ** 2 + v[s + 3] ** 2)
+        if n == 0.0:
+            n = 1.0
+        set_quat(out, (v[s] / n, v[s + 1] / n, v[s + 2] / n, v[s + 3] / n), 1.0, (0.0, 0.0, 0.0))
+    elif kind == TRANSFORM:
+        for i in range(4):
+            for j in range(4):
+                out[i, j] = v[s + 4 * i + j]
+
+
+@kernel
+def control_worlds(p, v, worlds, rest, scratch, weights):
+    """World of every Xform (rest: channels at identity and constraints off)."""
+    xf = p.xforms
+    local, m, tmp = scratch[0], scratch[1], scratch[2]
+    for x in range(xf.parent.shape[0]):
+        identity(local)
+        for k in range(xf.op_first[x], xf.op_first[x + 1]):
+            if rest and xf.op_channel[k]:
+                continue
+            op_matrix(xf.op_kind[k], v, xf.op_slot[k], m, tmp)
+            if xf.op_inverse[k]:
+                affine_inverse(m, tmp)
+                copy4(tmp, m)
+            mul(m, local, local)  # op[0] is outermost: local = op[k] * ... * op[0]
+        if xf.parent[x] >= 0:
+            mul(local, worlds[xf.parent[x]], worlds[x])
+        else:
+            copy4(local, worlds[x])
+        if not rest and xf.constraint[x] >= 0:
+            constrain(p.constraints, xf.constraint[x], v, worlds, worlds[x], scratch, weights)
+
+
+@kernel
+def constrain(c, i, v, worlds, out, scratch, weights):
+    """Blend the constrained Xform's rest-relative target motions (schema: UsdrigConstraint)."""
+    result, motion = scratch[3], scratch[4]
+    a, b = c.first[i], c.first[i + 1]
+    total, live, last = 0.0, 0, -1
+    for k in range(a, b):
+        w = v[c.weight[k]]
+        w = clip(1.0 - w if c.inverted[k] else w, 0.0, 1.0)
+        weights[k - a] = w
+        if w > 0.0:
+            total += w
+            live += 1
+            last = k
+    if live == 0:  # every weight zero: world space, the rest placement
+        copy4(c.rest[i], result)
+    elif live == 1 and weights[last - a] >= 1.0:  # one full target: a plain parent
+        mul(c.inverse_rest[last], worlds[c.target[last]], motion)
+        mul(c.rest[i], motion, result)
+    else:
+        norm = max(1.0, total)
+        rest_w = 1.0
+        qx = qy = qz = qw = 0.0
+        tx = ty = tz = 0.0
+        sb = 0.0
+        first = True
+        ref = (0.0, 0.0, 0.0, 1.0)
+        for k in range(a, b):
+            w = weights[k - a] / norm
+            if weights[k - a] <= 0.0:
+                continue
+            rest_w -= w
+            mul(c.inverse_rest[k], worlds[c.target[k]], motion)
+            s = scale_of(motion)
+            q = quat_from_rows(motion, s)
+            if first:
+                ref, first = q, False
+            elif q[0] * ref[0] + q[1] * ref[1] + q[2] * ref[2] + q[3] * ref[3] < 0.0:
+                q = (-q[0], -q[1], -q[2], -q[3])
+            qx, qy, qz, qw = qx + w * q[0], qy + w * q[1], qz + w * q[2], qw + w * q[3]
+            tx, ty, tz = tx + w * motion[3, 0], ty + w * motion[3, 1], tz + w * motion[3, 2]
+            sb += w * s
+        qw += rest_w * (-1.0 if ref[3] < 0.0 else 1.0)  # what is left goes to identity
+        n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        set_quat(motion, (qx / n, qy / n, qz / n, qw / n), sb + rest_w, (tx, ty, tz))
+        mul(c.rest[i], motion, result)
+    kind = c.kind[i]
+    if kind == PARENT:
+        copy4(result, out)
+    elif kind == ORIENT_ONLY:
+        for r in range(3):
+            for col in range(3):
+                out[r, col] = result[r, col]
+    elif kind == POINT:
+        out[3, 0], out[3, 1], out[3, 2] = result[3, 0], result[3, 1], result[3, 2]
+
+
+# --------------------------------------------------------------------------- the joint pose
+
+@kernel
+def world_of(jt, local, world, valid, stack, j):
+    """Bring joint j's world up to date, computing what is stale above it first."""
+    n, k = 0, j
+    while k >= 0 and not valid[k]:
+        stack[n] = k
+        n += 1
+        k = jt.parent[k]
+    for i in range(n - 1, -1, -1):
+        k = stack[i]
+        if jt.parent[k] < 0:
+            copy4(local[k], world[k])
+        else:
+            mul(local[k], world[jt.parent[k]], world[k])
+        valid[k] = True
+
+
+@kernel
+def changed(jt, valid, j):
+    valid[j] = False
+    for i in range(jt.below_first[j], jt.below_first[j + 1]):
+        valid[jt.below[i]] = False
+
+
+@kernel
+def parent_world(jt, local, world, valid, stack, j, out):
+    """out = the world of joint j's parent (identity at the root)."""
+    p = jt.parent[j]
+    if p < 0:
+        identity(out)
+    else:
+        world_of(jt, local, world, valid, stack, p)
+        copy4(world[p], out)
+
+
+@kernel
+def set_world(pose, j, target, influence, rotate_only, scratch):
+    """Blend joint j toward a world target (rotate_only: keep its local translation and scale)."""
+    jt, local, world, valid, stack = pose
+    inv, wanted = scratch[5], scratch[6]
+    parent_world(jt, local, world, valid, stack, j, wanted)
+    similarity_inverse(wanted, inv)
+    mul(target, inv, wanted)
+    if rotate_only:
+        s, keep = scale_of(wanted), scale_of(local[j])
+        set_rows(wanted, scale3(row3(wanted, 0), 1.0 / s), scale3(row3(wanted, 1), 1.0 / s),
+                 scale3(row3(wanted, 2), 1.0 / s), keep, translation(local[j]))
+    blend(local[j], wanted, influence, local[j])
+    changed(jt, valid, j)
+
+
+@kernel
+def set_chain(pose, joints, worlds, influence, scratch):
+    """Blend a solved chain in: each target local is taken against the solved parent (not
+    the blended one), so influence blends the chain's locals, as FK/IK blends do."""
+    jt, local, world, valid, stack = pose
+    inv, wanted = scratch[5], scratch[6]
+    for i in range(joints.shape[0]):
+        j = joints[i]
+        found = -1
+        for k in range(i):
+            if joints[k] == jt.parent[j]:
+                found = k
+        if found >= 0:
+            similarity_inverse(worlds[found], inv)
+        else:
+            parent_world(jt, local, world, valid, stack, j, wanted)
+            similarity_inverse(wanted, inv)
+        mul(worlds[i], inv, wanted)
+        blend(local[j], wanted, influence, local[j])
+        changed(jt, valid, j)
+
+
+# --------------------------------------------------------------------------- joint operators
+
+@kernel
+def fk_driver(fk, i, controls, pose, influence, scratch):
+    """UsdrigFkDriver: the joint follows its control (world or parent space)."""
+    jt, local, world, valid, stack = pose
+    j = fk.joint[i]
+    target, tmp, inv = scratch[7], scratch[8], scratch[9]
+    if not fk.parent_space[i]:
+        mul(fk.offset[i], controls[fk.control[i]], target)
+    else:
+        if fk.space[i] >= 0:
+            similarity_inverse(controls[fk.space[i]], inv)
+            mul(controls[fk.control[i]], inv, tmp)
+            mul(fk.offset[i], tmp, target)
+        else:
+            mul(fk.offset[i], controls[fk.control[i]], target)
+        mul(target, fk.after[i], target)
+        parent_world(jt, local, world, valid, stack, j, tmp)
+        mul(target, tmp, target)
+    set_world(pose, j, target, influence, fk.rotate_only[i], scratch)
+
+
+@kernel
+def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
+    """UsdrigTwoBoneIk: law of cosines in the plane of root, goal and pole."""
+    jt, local, world, valid, stack = pose
+    r = ik.joints[i, 0]
+    l1, l2 = ik.lengths[i, 0], ik.lengths[i, 1]
+    goal_world = scratch[7]
+    mul(ik.goal_offset[i], controls[ik.goal[i]], goal_world)
+    g = translation(goal_world)
+    pole = translation(controls[ik.pole[i]])
+    lock_pos = translation(controls[ik.lock_target[i]])
+    stretch = clip(v[ik.stretch[i]], 0.0, 1.0)
+    lock = clip(v[ik.lock[i]], 0.0, 1.0)
+    twist = v[ik.twist[i]]
+    world_of(jt, local, world, valid, stack, r)
+    a = translation(world[r])
+    d_vec = sub3(g, a)
+    d = norm3(d_vec)
+    reach = l1 + l2
+    f = 1.0 + stretch * (max(1.0, d / reach) - 1.0)
+    L1, L2 = l1 * f, l2 * f
+    rest_dir = row3(ik.rest_dir, i)
+    g_hat = rest_dir if d < 1e-9 * reach else scale3(d_vec, 1.0 / d)
+    dc = clip(d, abs(L1 - L2) + 1e-12 * reach, L1 + L2)
+    b = reject3(sub3(pole, a), g_hat)
+    if norm3(b) < 1e-9 * reach:  # pole on the root-goal line: the rest bend plane
+        b = reject3(row3(ik.rest_bend, i), g_hat)
+    b_hat = unit3(b)
+    if twist != 0.0:
+        ang = math.radians(twist)
+        b_hat = add3(scale3(b_hat, math.cos(ang)), scale3(cross3(g_hat, b_hat), math.sin(ang)))
+    cos_a = clip((L1 * L1 + dc * dc - L2 * L2) / (2.0 * L1 * dc), -1.0, 1.0)
+    sin_a = math.sqrt(1.0 - cos_a * cos_a)
+    mid = add3(a, scale3(add3(scale3(g_hat, cos_a), scale3(b_hat, sin_a)), L1))
+    end = add3(a, scale3(g_hat, dc))
+    mid = add3(mid, scale3(sub3(lock_pos, mid), lock))
+    end = add3(end, scale3(sub3(g, end), lock))
+    normal = unit3(cross3(b_hat, g_hat))
+    upper, lower = sub3(mid, a), sub3(end, mid)
+    frame_rows(chain[0], scale3(normal, ik.signs[i, 0]), upper, norm3(upper) / l1, a)
+    frame_rows(chain[1], scale3(normal, ik.signs[i, 1]), lower, norm3(lower) / l2, mid)
+    s = scale_of(goal_world)
+    set_rows(chain[2], scale3(row3(goal_world, 0), 1.0 / s), scale3(row3(goal_world, 1), 1.0 / s),
+             scale3(row3(goal_world, 2), 1.0 / s), 1.0, end)
+    set_chain(pose, ik.joints[i], chain, influence, scratch)
+
+
+@kernel
+def bezier(p, u):
+    w = 1.0 - u
+    c0, c1, c2, c3 = w * w * w, 3.0 * w * w * u, 3.0 * w * u * u, u * u * u
+    return (c0 * p[0, 0] + c1 * p[1, 0] + c2 * p[2, 0] + c3 * p[3, 0],
+            c0 * p[0, 1] + c1 * p[1, 1] + c2 * p[2, 1] + c3 * p[3, 1],
+            c0 * p[0, 2] + c1 * p[1, 2] + c2 * p[2, 2] + c3 * p[3, 2])
+
+
+@kernel
+def bezier_tangent(p, u):
+    w = 1.0 - u
+    c0, c1, c2 = 3.0 * w * w, 6.0 * w * u, 3.0 * u * u
+    return unit3((c0 * (p[1, 0] - p[0, 0]) + c1 * (p[2, 0] - p[1, 0]) + c2 * (p[3, 0] - p[2, 0]),
+                  c0 * (p[1, 1] - p[0, 1]) + c1 * (p[2, 1] - p[1, 1]) + c2 * (p[3, 1] - p[2, 1]),
+                  c0 * (p[1, 2] - p[0, 2]) + c1 * (p[2, 2] - p[1, 2]) + c2 * (p[3, 2] - p[2, 2])))
+
+
+@kernel
+def _interp_index(xp, x):
+    """Segment of increasing samples xp holding x, and the weight within it."""
+    n = xp.shape[0]
+    count = 0
+    for k in range(n):
+        if xp[k] <= x:
+            count += 1
+    i = min(max(count - 1, 0), n - 2)
+    span = xp[i + 1] - xp[i]
+    w = clip((x - xp[i]) / (span if span > 0.0 else 1.0), 0.0, 1.0)
+    return i, w
+
+
+@kernel
+def curve_frames(points, start_normal, end_normal, fractions, at, frames, arc, normals):
+    """Points and frames (columns: normal, tangent, binormal) at arc-length fractions of a
+    cubic Bezier; normals parallel-transported from start_normal and twisted linearly in
+    the curve parameter to meet end_normal. Returns the curve's length."""
+    S = SPLINE_SAMPLES
+    arc[0] = 0.0
+    prev = bezier(points, 0.0)
+    for k in range(1, S):
+        pt = bezier(points, k / (S - 1))
+        arc[k] = arc[k - 1] + norm3(sub3(pt, prev))
+        prev = pt
+    length = arc[S - 1]
+    n = unit3(reject3(start_normal, bezier_tangent(points, 0.0)))
+    normals[0, 0], normals[0, 1], normals[0, 2] = n
+    for k in range(1, S):  # parallel transport by projection
+        n = unit3(reject3(n, bezier_tangent(points, k / (S - 1))))
+        normals[k, 0], normals[k, 1], normals[k, 2] = n
+    t_end = bezier_tangent(points, 1.0)
+    target = unit3(reject3(end_normal, t_end))
+    twist = math.atan2(dot3(cross3(n, target), t_end), dot3(n, target))
+    for i in range(fractions.shape[0]):
+        k, w = _interp_index(arc, fractions[i] * length)
+        u = (k + w) / (S - 1)  # grid parameters are uniform
+        pos, tan = bezier(points, u), bezier_tangent(points, u)
+        k, w = _interp_index_uniform(u, S)
+        nrm = add3(scale3(row3(normals, k), 1.0 - w), scale3(row3(normals, k + 1), w))
+        nrm = unit3(reject3(nrm, tan))
+        ang = twist * u
+        nrm = add3(scale3(nrm, math.cos(ang)), scale3(cross3(tan, nrm), math.sin(ang)))
+        bin_ = cross3(nrm, tan)
+        at[i, 0], at[i, 1], at[i, 2] = pos
+        for r in range(3):
+            frames[i, r, 0], frames[i, r, 1], frames[i, r, 2] = nrm[r], tan[r], bin_[r]
+    return length
+
+
+@kernel
+def _interp_index_uniform(u, samples):
+    i = min(max(int(math.floor(u * (samples - 1))), 0), samples - 2)  # noqa: RUF046 (numba needs the int)
+    return i, clip(u * (samples - 1) - i, 0.0, 1.0)
+
+
+@kernel
+def spline_ik(sp, i, v, controls, pose, influence, scratch, chain, work):
+    """UsdrigSplineIk: joints ride a Bezier from the start to the end control."""
+    d_start, d_end, pts = scratch[7], scratch[8], work.points
+    mul(sp.inverse_start[i], controls[sp.start[i]], d_start)
+    mul(sp.inverse_end[i], controls[sp.end[i]], d_end)
+    for k in range(4):
+        d = d_start if k < 2 else d_end
+        for c in range(3):
+            pts[k, c] = (sp.rest_points[i, k, 0] * d[0, c] + sp.rest_points[i, k, 1] * d[1, c]
+                         + sp.rest_points[i, k, 2] * d[2, c] + d[3, c])
+    if sp.mid[i] >= 0:
+        shift = sub3(translation(controls[sp.mid[i]]), row3(sp.mid_rest, i))
+        for k in (1, 2):
+            for c in range(3):
+                pts[k, c] += shift[c]
+    xs, xe = row3(sp.x_start, i), row3(sp.x_end, i)
+    start_normal = (dot3(xs, (d_start[0, 0], d_start[1, 0], d_start[2, 0])),
+                    dot3(xs, (d_start[0, 1], d_start[1, 1], d_start[2, 1])),
+                    dot3(xs, (d_start[0, 2], d_start[1, 2], d_start[2, 2])))
+    end_normal = (dot3(xe, (d_end[0, 0], d_end[1, 0], d_end[2, 0])),
+                  dot3(xe, (d_end[0, 1], d_end[1, 1], d_end[2, 1])),
+                  dot3(xe, (d_end[0, 2], d_end[1, 2], d_end[2, 2])))
+    a, b = sp.first[i], sp.first[i + 1]
+    count = b - a
+    at, frames = work.at[:count], work.frames[:count]
+    length = curve_frames(pts, start_normal, end_normal, sp.fractions[a:b], at, frames, work.arc, work.normals)
+    scale = 1.0 + clip(v[sp.stretch[i]], 0.0, 1.0) * (length / sp.rest_length[i] - 1.0)
+    g = work.g
+    for n in range(count):
+        m = a + n
+        for r in range(3):  # g = frame @ rest frame^T: rest frame -> posed frame (columns)
+            for c in range(3):
+                g[r, c] = frames[n, r, 0] * sp.rest_frame_t[m, 0, c] + frames[n, r, 1] * sp.rest_frame_t[m, 1, c] \
+                    + frames[n, r, 2] * sp.rest_frame_t[m, 2, c]
+        s = scale if n < count - 1 else 1.0
+        out = chain[n]
+        for r in range(3):
+            for c in range(3):
+                out[r, c] = s * (sp.rest_rot[m, r, 0] * g[c, 0] + sp.rest_rot[m, r, 1] * g[c, 1]
+                                 + sp.rest_rot[m, r, 2] * g[c, 2])
+            out[r, 3] = 0.0
+            out[3, r] = at[n, r] + g[r, 0] * sp.offsets[m, 0] + g[r, 1] * sp.offsets[m, 1] + g[r, 2] * sp.offsets[m, 2]
+        out[3, 3] = 1.0
+    set_chain(pose, sp.joints[a:b], chain[:count], influence, scratch)
+
+
+@kernel
+def twist_distribution(tw, i, pose, influence, scratch):
+    """UsdrigTwistDistribution: twist joints take fractions of the source's twist about Y."""
+    jt, local, world, valid, stack = pose
+    world_of(jt, local, world, valid, stack, tw.source[i])
+    world_of(jt, local, world, valid, stack, tw.reference[i])
+    src, ref = world[tw.source[i]], world[tw.reference[i]]
+    ss, sr = scale_of(src), scale_of(ref)
+    delta = scratch[7]
+    for r in range(3):  # rest_relative_t @ (src_rot @ ref_rot^T), in the reference's frame
+        for c in range(3):
+            acc = 0.0
+            for k in range(3):
+                rel = 0.0
+                for m in range(3):
+                    rel += src[k, m] / ss * ref[c, m] / sr
+                acc += tw.rest_relative_t[i, r, k] * rel
+            delta[r, c] = acc
+    q = quat_from_rows(delta, 1.0)
+    angle = 2.0 * math.degrees(math.atan2(q[1], q[3])) + 180.0
+    angle = angle - 360.0 * math.floor(angle / 360.0) - 180.0
+    twist, wanted = scratch[8], scratch[9]
+    for n in range(tw.first[i], tw.first[i + 1]):
+        j = tw.joints[n]
+        axis_rotation(twist, 1, tw.fractions[n] * angle)
+        mul(twist, jt.rest_local[j], wanted)
+        blend(local[j], wanted, influence, local[j])
+        changed(jt, valid, j)
+
+
+# --------------------------------------------------------------------------- the frame loop
+
+@kernel(nogil=True)
+def run(p, times, work, controls_out, local_out, world_out, rest):
+    """Evaluate every time: controls_out (T, nx, 4, 4) and, unless rest, the joints'
+    local_out and world_out (T, n, 4, 4)."""
+    v, outputs, scratch, weights = work.values, work.outputs, work.scratch, work.weights
+    jt = p.joints
+    n = jt.parent.shape[0]
+    valid, stack = work.valid, work.stack
+    constant_slots(p.slots, v)
+    for f in range(times.shape[0]):
+        sample_slots(p.slots, times[f], v)
+        if not rest:
+            apply_driven_keys(p.driven_keys, p.slots, v, outputs)
+        controls = controls_out[f]
+        control_worlds(p, v, controls, rest, scratch, weights)
+        if rest:
+            continue
+        local, world = local_out[f], world_out[f]
+        for j in range(n):
+            copy4(jt.rest_local[j], local[j])
+            valid[j] = False
+        pose = (jt, local, world, valid, stack)
+        st = p.stack
+        for o in range(st.kind.shape[0]):
+            influence = clip(v[st.influence[o]], 0.0, 1.0)
+            if influence <= 0.0:
+                continue
+            kind, i = st.kind[o], st.index[o]
+            if kind == FK:
+                fk_driver(p.fk, i, controls, pose, influence, scratch)
+            elif kind == TWO_BONE_IK:
+                two_bone_ik(p.ik, i, v, controls, pose, influence, scratch, work.chain)
+            elif kind == SPLINE_IK:
+                spline_ik(p.spline, i, v, controls, pose, influence, scratch, work.chain, work)
+            else:
+                twist_distribution(p.twist, i, pose, influence, scratch)
+        for j in range(n):
+            world_of(jt, local, world, valid, stack, j)
