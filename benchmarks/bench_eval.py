@@ -4,11 +4,15 @@
 
 The baseline, measured in the same run, is forward kinematics of the same skeleton in
 plain numpy (each joint's local times its parent's world, batched over frames the same
-way). Targets: one pose under 1 ms; the 1,000-frame batch under 50 us per frame.
+way). Targets: one pose under 1 ms; the 1,000-frame batch under 50 us per frame. The
+batch is measured with every core the evaluator may use (USDRIG_THREADS) and with one.
+Each single pose is at a new time, so nothing is served from a previous call.
 """
 from __future__ import annotations
 
 import argparse
+import itertools
+import os
 import statistics
 import tempfile
 import time
@@ -42,6 +46,7 @@ def main() -> None:
     from _biped import default_biped, key_rotations
     from pxr import Usd
     from usdrig.solve import Evaluator
+    from usdrig.solve.evaluator import thread_count
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -54,17 +59,22 @@ def main() -> None:
             prim.GetAttribute("usdrig:attr:ikFk").Set(0.5)
         evaluator = Evaluator(stage)
         rig = evaluator.rig
-        pose = median_seconds(lambda: evaluator.evaluate([12.0]), runs)
+        pose_times = itertools.count(0.5, 7.25)
+        pose = median_seconds(lambda: evaluator.evaluate([next(pose_times) % 1000.0]), runs)
         batch = median_seconds(lambda: evaluator.evaluate(frames), max(3, runs // 2))
+        threads = thread_count()
+        os.environ["USDRIG_THREADS"] = "1"
+        serial = median_seconds(lambda: evaluator.evaluate(frames), max(3, runs // 2))
         fk_one = median_seconds(lambda: plain_fk(rig.rest_local, rig.parents, 1), runs)
         fk_batch = median_seconds(lambda: plain_fk(rig.rest_local, rig.parents, len(frames)), runs)
     print(f"biped: {len(rig.tokens)} joints, {len(rig.operators)} joint operators, "
           f"{len(rig.xforms)} control-rig xforms, {animated} animated rotation channels")
     print(f"one pose:     {pose * 1e6:9.1f} us   baseline plain FK {fk_one * 1e6:8.1f} us   "
           f"= {pose / fk_one:6.1f} x   (target < 1000 us)")
-    per_frame = batch / len(frames)
-    print(f"1000 frames:  {per_frame * 1e6:9.1f} us/frame   baseline plain FK {fk_batch / len(frames) * 1e6:6.2f} "
-          f"us/frame   = {batch / fk_batch:6.1f} x   (target < 50 us/frame)")
+    for label, seconds in ((f"{threads} thread{'s' if threads > 1 else ''}", batch), ("1 thread", serial)):
+        per_frame = seconds / len(frames)
+        print(f"1000 frames:  {per_frame * 1e6:9.1f} us/frame   baseline plain FK {fk_batch / len(frames) * 1e6:6.2f} "
+              f"us/frame   = {seconds / fk_batch:6.1f} x   (target < 50 us/frame; {label})")
 
 
 if __name__ == "__main__":

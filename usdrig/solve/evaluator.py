@@ -25,15 +25,25 @@ from .values import SlotTable, TrackCache
 from .vm import run
 from .xforms import ROTATE_ORDERS, SINGLE_AXIS
 
-THREADS = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 FRAMES_PER_THREAD = 64  # below this, starting a thread costs more than it saves
-_POOL: list[ThreadPoolExecutor] = []
+_POOLS: dict[int, ThreadPoolExecutor] = {}
 
 
-def _pool() -> ThreadPoolExecutor:
-    if not _POOL:
-        _POOL.append(ThreadPoolExecutor(THREADS, thread_name_prefix="usdrig-eval"))
-    return _POOL[0]
+def thread_count() -> int:
+    """Threads for a long batch: USDRIG_THREADS (1 on a render farm that runs a process
+    per core), else every core this process may use."""
+    value = os.environ.get("USDRIG_THREADS", "").strip()
+    if value:
+        if not value.isdigit() or int(value) < 1:
+            raise UsdrigError(f"USDRIG_THREADS: '{value}' is not a positive whole number")
+        return int(value)
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    if threads not in _POOLS:
+        _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="usdrig-eval")
+    return _POOLS[threads]
 
 
 _T = UsdGeom.XformOp
@@ -171,7 +181,8 @@ class Evaluator:
         controls = np.empty((count, len(self.index), 4, 4))
         local = np.empty((count, joints, 4, 4))
         world = np.empty((count, joints, 4, 4))
-        bounds = np.linspace(0, count, min(THREADS, max(1, count // FRAMES_PER_THREAD)) + 1).astype(int)
+        threads = min(thread_count(), max(1, count // FRAMES_PER_THREAD))
+        bounds = np.linspace(0, count, threads + 1).astype(int)
         chunks = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
 
         def chunk(s: slice) -> None:
@@ -180,7 +191,7 @@ class Evaluator:
         if len(chunks) == 1:
             chunk(chunks[0])
         else:
-            list(_pool().map(chunk, chunks))
+            list(_pool(threads).map(chunk, chunks))
         return controls, local, world
 
     def evaluate(self, times) -> Evaluation:
