@@ -5,12 +5,14 @@
 The baseline, measured in the same run, is forward kinematics of the same skeleton in
 plain numpy (each joint's local times its parent's world, batched over frames the same
 way). Targets: one pose under 1 ms; the 1,000-frame batch under 50 us per frame. The
-batch is measured with every core the evaluator may use (USDRIG_THREADS) and with one.
+batch is what baking runs (joints only), measured with every core the evaluator may use
+(USDRIG_THREADS) and with one, and once more keeping every control-rig Xform's world.
 Each single pose is at a new time, so nothing is served from a previous call.
 """
 from __future__ import annotations
 
 import argparse
+import gc
 import itertools
 import os
 import statistics
@@ -22,12 +24,20 @@ import numpy as np
 
 
 def median_seconds(fn, runs: int) -> float:
+    """Median wall time of fn after one warm-up call; the garbage collector is paused while
+    timing, as timeit does, so a collection of the stage's Python objects does not land
+    in one sample."""
     fn()
-    times = []
-    for _ in range(runs):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
+    gc.collect()
+    gc.disable()
+    try:
+        times = []
+        for _ in range(runs):
+            start = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - start)
+    finally:
+        gc.enable()
     return statistics.median(times)
 
 
@@ -61,17 +71,19 @@ def main() -> None:
         rig = evaluator.rig
         pose_times = itertools.count(0.5, 7.25)
         pose = median_seconds(lambda: evaluator.evaluate([next(pose_times) % 1000.0]), runs)
-        batch = median_seconds(lambda: evaluator.evaluate(frames), max(3, runs // 2))
+        batch = median_seconds(lambda: evaluator.evaluate(frames, controls=False), max(3, runs // 2))
+        with_controls = median_seconds(lambda: evaluator.evaluate(frames), max(3, runs // 2))
         threads = thread_count()
         os.environ["USDRIG_THREADS"] = "1"
-        serial = median_seconds(lambda: evaluator.evaluate(frames), max(3, runs // 2))
+        serial = median_seconds(lambda: evaluator.evaluate(frames, controls=False), max(3, runs // 2))
         fk_one = median_seconds(lambda: plain_fk(rig.rest_local, rig.parents, 1), runs)
         fk_batch = median_seconds(lambda: plain_fk(rig.rest_local, rig.parents, len(frames)), runs)
     print(f"biped: {len(rig.tokens)} joints, {len(rig.operators)} joint operators, "
           f"{len(rig.xforms)} control-rig xforms, {animated} animated rotation channels")
     print(f"one pose:     {pose * 1e6:9.1f} us   baseline plain FK {fk_one * 1e6:8.1f} us   "
           f"= {pose / fk_one:6.1f} x   (target < 1000 us)")
-    for label, seconds in ((f"{threads} thread{'s' if threads > 1 else ''}", batch), ("1 thread", serial)):
+    cores = f"{threads} thread{'s' if threads > 1 else ''}"
+    for label, seconds in ((cores, batch), ("1 thread", serial), (f"{cores}, with every control's world", with_controls)):
         per_frame = seconds / len(frames)
         print(f"1000 frames:  {per_frame * 1e6:9.1f} us/frame   baseline plain FK {fk_batch / len(frames) * 1e6:6.2f} "
               f"us/frame   = {seconds / fk_batch:6.1f} x   (target < 50 us/frame; {label})")

@@ -1,13 +1,17 @@
 """The control rig and the reference evaluator: geometry with tolerances."""
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 from pxr import Gf, Usd, UsdGeom
 
 from rigtools import M, Posed, rest_positions
 from usdrig.errors import UsdrigError
-from usdrig.solve import Evaluator, mathx
+from usdrig.solve import Evaluator, jit, mathx
+from usdrig.solve.evaluator import thread_count
 
 
 @pytest.mark.parametrize("plan", ["biped", "quadruped"])
@@ -18,7 +22,7 @@ def test_rest_pose_is_bind_pose(default_rigs, plan):
 
 
 def test_xform_ops_match_pxr(biped):
-    """The vectorised op composer agrees with UsdGeom for every op stack the rig uses."""
+    """The compiled op composer agrees with UsdGeom for every op stack the rig uses."""
     rng = np.random.default_rng(3)
     for name in ("ctl_cog_C", "fk_forearm_L", "ik_foot_R", "ctl_world_C", "pole_arm_L"):
         prim = biped.control(name)
@@ -343,6 +347,45 @@ def test_batch_equals_single_frames(biped):
     for i, t in enumerate(times):
         assert np.allclose(batch[i], biped.evaluator.evaluate([t]).local[0], atol=1e-12)
     assert not np.allclose(batch[0], batch[2])
+
+
+def test_threaded_batch_is_bit_identical(biped, monkeypatch):
+    """Long batches are cut into chunks run by several threads: same bits as one thread."""
+    for t, angle in ((0.0, -20.0), (300.0, 35.0)):
+        biped.rotate("fk_upperarm_L", (angle, 0.0, angle / 3), time=t)
+        biped.set("settings_arm_L", "ikFk", abs(angle) / 40, time=t)
+        biped.set("ik_foot_R", "roll", angle, time=t)
+    times = np.linspace(0.0, 300.0, 301)
+    monkeypatch.setenv("USDRIG_THREADS", "1")
+    serial = biped.evaluator.evaluate(times)
+    monkeypatch.setenv("USDRIG_THREADS", "3")
+    threaded = biped.evaluator.evaluate(times)
+    joints_only = biped.evaluator.evaluate(times, controls=False)
+    assert np.array_equal(serial.local, threaded.local) and np.array_equal(serial.world, threaded.world)
+    assert np.array_equal(serial.controls.array, threaded.controls.array)
+    assert np.array_equal(joints_only.world, serial.world) and joints_only.controls is None
+    hand = biped.names.index("hand_L")
+    assert np.linalg.norm(serial.world[0, hand, 3, :3] - serial.world[-1, hand, 3, :3]) > 0.05
+
+
+def test_thread_count_comes_from_the_environment(monkeypatch):
+    monkeypatch.setenv("USDRIG_THREADS", "2")
+    assert thread_count() == 2
+    for bad in ("0", "two", "-1"):
+        monkeypatch.setenv("USDRIG_THREADS", bad)
+        with pytest.raises(UsdrigError, match="USDRIG_THREADS"):
+            thread_count()
+
+
+def test_kernel_cache_stamp_covers_every_kernel_source():
+    """numba stamps a cached function with its own file only; usdrig stamps every kernel
+    with all kernel sources, which must list each module a kernel is compiled from."""
+    solve = Path(jit.__file__).parent
+    compiled = {p.name for p in solve.glob("*.py") if "@kernel" in p.read_text()}
+    read = {f"{m}.py" for name in compiled
+            for m in re.findall(r"^from \.(\w+) import", (solve / name).read_text(), re.M)}
+    assert {"vm.py", "linalg.py"} <= compiled
+    assert compiled | read <= set(jit.KERNEL_SOURCES)
 
 
 def test_constraint_cycle_is_rejected(default_rigs):

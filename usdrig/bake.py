@@ -20,7 +20,8 @@ from .errors import UsdrigError
 from .layers import AtomicWriter, open_stage
 from .progress import Progress
 from .shot import relative_asset
-from .solve import Evaluator, mathx
+from .solve import Evaluator
+from .solve.vm import decompose
 
 CHUNK = 250  # frames evaluated per step (progress granularity; memory stays small)
 
@@ -58,7 +59,7 @@ def bake(shot_file: str | os.PathLike, out: str | os.PathLike, start=None, end=N
     bar = Progress("baking", len(times), quiet)
     local = np.empty((len(times), len(evaluator.rig.tokens), 4, 4))
     for i in range(0, len(times), CHUNK):
-        local[i:i + CHUNK] = evaluator.evaluate(times[i:i + CHUNK]).local
+        local[i:i + CHUNK] = evaluator.evaluate(times[i:i + CHUNK], controls=False).local
         bar.advance(min(i + CHUNK, len(times)))
     bar.close()
     t1 = clock.perf_counter()
@@ -71,8 +72,10 @@ def bake(shot_file: str | os.PathLike, out: str | os.PathLike, start=None, end=N
 
 def decompose_locals(local: np.ndarray):
     """(T, n, 4, 4) similarity transforms -> translations, (x, y, z, w) quats, uniform scales."""
-    scale, rot, translation = mathx.decompose(local)
-    quat = mathx.quat_from_rows(rot)
+    local = np.ascontiguousarray(local, dtype=np.float64)
+    translation, quat, scale = np.empty(local.shape[:2] + (3,)), np.empty(local.shape[:2] + (4,)), \
+        np.empty(local.shape[:2])
+    decompose(local, translation, quat, scale)
     return translation, quat, scale
 
 

@@ -184,10 +184,8 @@ class AtomicWriter:
         self.add_bytes(path, text.encode("utf-8"))
 
     def add_layer(self, path: str | os.PathLike, layer: Sdf.Layer) -> None:
+        """The layer in the format its file name asks for (the temporary keeps the suffix)."""
         target = Path(path)
-        if target.suffix.lower() == ".usda":
-            self.add_text(target, layer.ExportToString())
-            return
         tmp = self._temp_for(target)
         if not layer.Export(str(tmp)):
             raise UsdrigError(f"{target}: cannot write USD layer")

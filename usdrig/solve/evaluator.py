@@ -25,7 +25,8 @@ from .values import SlotTable, TrackCache
 from .vm import run
 from .xforms import ROTATE_ORDERS, SINGLE_AXIS
 
-FRAMES_PER_THREAD = 64  # below this, starting a thread costs more than it saves
+FRAMES_PER_CHUNK = 64  # below this, handing frames to a thread costs more than it saves
+CHUNKS_PER_THREAD = 4
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 
 
@@ -77,7 +78,7 @@ class Evaluation:
     times: np.ndarray
     local: np.ndarray  # (T, n, 4, 4) joint local transforms
     world: np.ndarray  # (T, n, 4, 4) joint world (skeleton space) transforms
-    controls: ControlWorlds  # Xform path -> (T, 4, 4) world
+    controls: ControlWorlds | None  # Xform path -> (T, 4, 4) world; None when not asked for
 
 
 class Evaluator:
@@ -172,32 +173,38 @@ class Evaluator:
 
     # ----------------------------------------------------------------------- evaluation
 
-    def _run(self, times: np.ndarray, rest: bool = False):
-        """Run the compiled frame loop; a long batch is split across the machine's cores
-        (frames are independent, so the result is the same bit for bit)."""
+    def _run(self, times: np.ndarray, rest: bool = False, keep_controls: bool = True):
+        """Run the compiled frame loop. A long batch is cut into chunks that the threads take
+        in turn, so a core busy with something else delays only its chunk, not half the
+        batch; frames are independent, so the result is the same bit for bit."""
         program = self.program._replace(slots=self.slots.arrays())
         count = len(times)
         joints = 0 if rest else len(self.rig.tokens)
-        controls = np.empty((count, len(self.index), 4, 4))
         local = np.empty((count, joints, 4, 4))
         world = np.empty((count, joints, 4, 4))
-        threads = min(thread_count(), max(1, count // FRAMES_PER_THREAD))
-        bounds = np.linspace(0, count, threads + 1).astype(int)
+        threads = min(thread_count(), max(1, count // FRAMES_PER_CHUNK))
+        pieces = 1 if threads == 1 else min(threads * CHUNKS_PER_THREAD, count // FRAMES_PER_CHUNK)
+        bounds = np.linspace(0, count, pieces + 1).astype(int)
         chunks = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+        controls = np.empty((count if keep_controls else len(chunks), len(self.index), 4, 4))
 
-        def chunk(s: slice) -> None:
-            run(program, times[s], P.work_for(program), controls[s], local[s], world[s], rest)
+        def chunk(i: int) -> None:
+            s = chunks[i]
+            out = controls[s] if keep_controls else controls[i:i + 1]  # else a scratch per chunk
+            run(program, times[s], P.work_for(program), out, local[s], world[s], rest)
 
         if len(chunks) == 1:
-            chunk(chunks[0])
+            chunk(0)
         else:
-            list(_pool(threads).map(chunk, chunks))
-        return controls, local, world
+            list(_pool(threads).map(chunk, range(len(chunks))))
+        return controls if keep_controls else None, local, world
 
-    def evaluate(self, times) -> Evaluation:
+    def evaluate(self, times, controls: bool = True) -> Evaluation:
+        """Joints (and, unless controls=False, every control-rig Xform's world) at times.
+        A batch that only needs the joints (baking) skips storing the control worlds."""
         times = np.ascontiguousarray(np.atleast_1d(np.asarray(times, float)))
-        controls, local, world = self._run(times)
-        return Evaluation(times, local, world, ControlWorlds(controls, self.index))
+        worlds, local, world = self._run(times, keep_controls=controls)
+        return Evaluation(times, local, world, ControlWorlds(worlds, self.index) if controls else None)
 
 
 def _constraint_table(constraints, index, rest_world) -> P.Constraints:

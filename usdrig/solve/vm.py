@@ -244,7 +244,7 @@ def constrain(c, i, v, worlds, out, scratch, weights):
 
 # --------------------------------------------------------------------------- the joint pose
 
-@kernel
+@kernel(inline="always")
 def world_of(jt, local, world, valid, stack, j):
     """Bring joint j's world up to date, computing what is stale above it first."""
     n, k = 0, j
@@ -261,14 +261,14 @@ def world_of(jt, local, world, valid, stack, j):
         valid[k] = True
 
 
-@kernel
+@kernel(inline="always")
 def changed(jt, valid, j):
     valid[j] = False
     for i in range(jt.below_first[j], jt.below_first[j + 1]):
         valid[jt.below[i]] = False
 
 
-@kernel
+@kernel(inline="always")
 def parent_world(jt, local, world, valid, stack, j, out):
     """out = the world of joint j's parent (identity at the root)."""
     p = jt.parent[j]
@@ -279,7 +279,7 @@ def parent_world(jt, local, world, valid, stack, j, out):
         copy4(world[p], out)
 
 
-@kernel
+@kernel(inline="always")
 def set_world(pose, j, target, influence, rotate_only, scratch):
     """Blend joint j toward a world target (rotate_only: keep its local translation and scale)."""
     jt, local, world, valid, stack = pose
@@ -319,7 +319,7 @@ def set_chain(pose, joints, worlds, influence, scratch):
 
 # --------------------------------------------------------------------------- joint operators
 
-@kernel
+@kernel(inline="always")
 def fk_driver(fk, i, controls, pose, influence, scratch):
     """UsdrigFkDriver: the joint follows its control (world or parent space)."""
     jt, local, world, valid, stack = pose
@@ -543,7 +543,8 @@ def twist_distribution(tw, i, pose, influence, scratch):
 
 @kernel(nogil=True)
 def run(p, times, work, controls_out, local_out, world_out, rest):
-    """Evaluate every time: controls_out (T, nx, 4, 4) and, unless rest, the joints'
+    """Evaluate every time: control worlds into controls_out (T, nx, 4, 4), or a (1, nx, 4,
+    4) scratch reused every frame when they are not wanted, and, unless rest, the joints'
     local_out and world_out (T, n, 4, 4)."""
     v, outputs, scratch, weights = work.values, work.outputs, work.scratch, work.weights
     jt = p.joints
@@ -554,7 +555,7 @@ def run(p, times, work, controls_out, local_out, world_out, rest):
         sample_slots(p.slots, times[f], v)
         if not rest:
             apply_driven_keys(p.driven_keys, p.slots, v, outputs)
-        controls = controls_out[f]
+        controls = controls_out[f if controls_out.shape[0] == times.shape[0] else 0]
         control_worlds(p, v, controls, rest, scratch, weights)
         if rest:
             continue
@@ -579,3 +580,19 @@ def run(p, times, work, controls_out, local_out, world_out, rest):
                 twist_distribution(p.twist, i, pose, influence, scratch)
         for j in range(n):
             world_of(jt, local, world, valid, stack, j)
+
+
+@kernel
+def decompose(local, translations, quats, scales):
+    """Translations, unit quaternions (x, y, z, w; w >= 0) and uniform scales of a
+    (T, n, 4, 4) stack of similarity transforms: what a SkelAnimation stores."""
+    for f in range(local.shape[0]):
+        for j in range(local.shape[1]):
+            m = local[f, j]
+            s = scale_of(m)
+            q = quat_from_rows(m, s)
+            for k in range(3):
+                translations[f, j, k] = m[3, k]
+            for k in range(4):
+                quats[f, j, k] = q[k]
+            scales[f, j] = s
