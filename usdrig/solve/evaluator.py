@@ -238,26 +238,38 @@ def _stack(operators) -> P.Stack:
 
 
 def _operator_tables(operators, index):
+    """The four joint-operator tables, each row from its operator's row()."""
     rows = {kind: [op.row(index) for op in operators if STACK_KINDS[type(op).__name__] == kind]
             for kind in STACK_KINDS.values()}
-    fk = list(zip(*rows[P.FK])) or [[]] * 7
-    fk_table = P.FkDrivers(P.ints(fk[0]), P.ints(fk[1]), P.ints(fk[2]), P.bools(fk[3]), P.bools(fk[4]),
-                           P.floats(fk[5], (4, 4)), P.floats(fk[6], (4, 4)))
-    ik = list(zip(*rows[P.TWO_BONE_IK])) or [[]] * 12
-    ik_table = P.TwoBoneIks(P.ints(ik[0], 3), P.ints(ik[1]), P.ints(ik[2]), P.ints(ik[3]), P.floats(ik[4], (4, 4)),
-                            P.ints(ik[5]), P.ints(ik[6]), P.ints(ik[7]), P.floats(ik[8], (2,)),
-                            P.floats(ik[9], (3,)), P.floats(ik[10], (3,)), P.floats(ik[11], (2,)))
-    sp = list(zip(*rows[P.SPLINE_IK])) or [[]] * 16
-    cat = (lambda parts, shape: P.floats(np.concatenate(parts) if parts else [], shape))
-    sp_table = P.SplineIks(P.ranges([len(j) for j in sp[0]]), P.ints([k for j in sp[0] for k in j]),
-                           cat(sp[1], ()), cat(sp[2], (3,)), cat(sp[3], (3, 3)), cat(sp[4], (3, 3)),
-                           P.ints(sp[5]), P.ints(sp[6]), P.ints(sp[7]), P.floats(sp[8], (4, 4)),
-                           P.floats(sp[9], (4, 4)), P.floats(sp[10], (3,)), P.ints(sp[11]),
-                           P.floats(sp[12], (4, 3)), P.floats(sp[13], (3,)), P.floats(sp[14], (3,)), P.floats(sp[15]))
-    tw = list(zip(*rows[P.TWIST])) or [[]] * 5
-    tw_table = P.Twists(P.ints(tw[0]), P.ints(tw[1]), P.ranges([len(j) for j in tw[2]]),
-                        P.ints([k for j in tw[2] for k in j]), P.floats([f for fs in tw[3] for f in fs]),
-                        P.floats(tw[4], (3, 3)))
+
+    def columns(kind):
+        return lambda name: [row[name] for row in rows[kind]]
+
+    def ragged(column):  # per-row lists -> (CSR offsets, concatenated values)
+        return P.ranges([len(v) for v in column]), [x for v in column for x in v]
+
+    fk = columns(P.FK)
+    fk_table = P.FkDrivers(P.ints(fk("joint")), P.ints(fk("control")), P.ints(fk("space")), P.bools(fk("rotate_only")),
+                           P.bools(fk("parent_space")), P.floats(fk("offset"), (4, 4)), P.floats(fk("after"), (4, 4)))
+    ik = columns(P.TWO_BONE_IK)
+    ik_table = P.TwoBoneIks(
+        P.ints(ik("joints"), 3), P.ints(ik("goal")), P.ints(ik("pole")), P.ints(ik("lock_target")),
+        P.floats(ik("goal_offset"), (4, 4)), P.ints(ik("stretch")), P.ints(ik("lock")), P.ints(ik("twist")),
+        P.floats(ik("lengths"), (2,)), P.floats(ik("rest_dir"), (3,)), P.floats(ik("rest_bend"), (3,)),
+        P.floats(ik("signs"), (2,)))
+    sp = columns(P.SPLINE_IK)
+    first, joints = ragged(sp("joints"))
+    sp_table = P.SplineIks(
+        first, P.ints(joints), P.floats(ragged(sp("fractions"))[1]), P.floats(ragged(sp("offsets"))[1], (3,)),
+        P.floats(ragged(sp("rest_frame_t"))[1], (3, 3)), P.floats(ragged(sp("rest_rot"))[1], (3, 3)),
+        P.ints(sp("start")), P.ints(sp("end")), P.ints(sp("mid")), P.floats(sp("inverse_start"), (4, 4)),
+        P.floats(sp("inverse_end"), (4, 4)), P.floats(sp("mid_rest"), (3,)), P.ints(sp("stretch")),
+        P.floats(sp("rest_points"), (4, 3)), P.floats(sp("x_start"), (3,)), P.floats(sp("x_end"), (3,)),
+        P.floats(sp("rest_length")))
+    tw = columns(P.TWIST)
+    first, joints = ragged(tw("joints"))
+    tw_table = P.Twists(P.ints(tw("source")), P.ints(tw("reference")), first, P.ints(joints),
+                        P.floats(ragged(tw("fractions"))[1]), P.floats(tw("rest_relative_t"), (3, 3)))
     return fk_table, ik_table, sp_table, tw_table
 
 

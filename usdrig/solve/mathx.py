@@ -1,4 +1,5 @@
-"""Vectorised rotation maths over leading (time) axes; matrices are USD row-vector 4x4."""
+"""Rotation maths in numpy over leading axes (row-vector 4x4, as USD): for work done once,
+at load, in match and in tests; the per-frame maths is compiled (linalg.py, vm.py)."""
 from __future__ import annotations
 
 import numpy as np
@@ -113,30 +114,3 @@ def blend_local(current: np.ndarray, target: np.ndarray, weight: np.ndarray) -> 
 def unit(v: np.ndarray) -> np.ndarray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return v / np.where(n < 1e-300, 1.0, n)
-
-
-def frame_rows(x: np.ndarray, y: np.ndarray, scale: np.ndarray | None = None) -> np.ndarray:
-    """Row-vector rotation with +Y = y, +X = x (made orthogonal), Z = X x Y, times a scale."""
-    y = unit(y)
-    x = unit(x - np.sum(x * y, axis=-1, keepdims=True) * y)
-    z = np.cross(x, y)
-    rows = np.stack([x, y, z], axis=-2)
-    if scale is not None:
-        rows = rows * np.asarray(scale)[..., None, None]
-    return rows
-
-
-def invert(m: np.ndarray) -> np.ndarray:
-    return np.linalg.inv(m)
-
-
-def similarity_inverse(m: np.ndarray) -> np.ndarray:
-    """Inverse of rotation-times-uniform-scale matrices (reflections included), cheaply."""
-    rot = m[..., :3, :3]
-    s2 = np.sum(rot[..., 0, :] ** 2, axis=-1)[..., None, None]
-    inv_rot = np.swapaxes(rot, -1, -2) / s2
-    out = np.zeros(m.shape)
-    out[..., :3, :3] = inv_rot
-    out[..., 3, :3] = -np.einsum("...i,...ij->...j", m[..., 3, :3], inv_rot)
-    out[..., 3, 3] = 1.0
-    return out

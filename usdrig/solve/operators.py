@@ -91,7 +91,8 @@ class FkDriver(JointOperator):
         self.parent_space = bool(space) and str(space.Get() or "world") == "parent"
         self.control_space = self.optional_xform("usdrig:controlSpace") if self.parent_space else None
 
-    def row(self, index):
+    def row(self, index) -> dict:
+        """This driver's fields of program.FkDrivers (index: Xform path -> row)."""
         ev, j = self.ev, self.joints[0]
         bind = ev.rig.bind_world
         offset = bind[j] @ np.linalg.inv(ev.rest_world(self.control))
@@ -102,7 +103,8 @@ class FkDriver(JointOperator):
             space_rest = ev.rest_world(self.control_space) if self.control_space is not None else np.eye(4)
             after = space_rest @ np.linalg.inv(parent_rest)
         space = index[self.control_space] if self.control_space is not None else -1
-        return j, index[self.control], space, self.rotate_only, self.parent_space, offset, after
+        return dict(joint=j, control=index[self.control], space=space, rotate_only=self.rotate_only,
+                    parent_space=self.parent_space, offset=offset, after=after)
 
 
 class TwoBoneIk(JointOperator):
@@ -117,7 +119,8 @@ class TwoBoneIk(JointOperator):
         self.lock = input_slot(ev, self.prim, "lock")
         self.twist = input_slot(ev, self.prim, "twist")
 
-    def row(self, index):
+    def row(self, index) -> dict:
+        """This chain's fields of program.TwoBoneIks."""
         bind = self.ev.rig.bind_world
         r, m, e = self.joints
         a0, m0, e0 = bind[r, 3, :3], bind[m, 3, :3], bind[e, 3, :3]
@@ -127,8 +130,10 @@ class TwoBoneIk(JointOperator):
         n0 = mathx.unit(np.cross(mathx.unit(rest_bend), rest_dir))
         signs = (np.sign(np.dot(bind[r, 0, :3], n0)) or 1.0, np.sign(np.dot(bind[m, 0, :3], n0)) or 1.0)
         goal_offset = bind[e] @ np.linalg.inv(self.ev.rest_world(self.goal))
-        return (self.joints, index[self.goal], index[self.pole], index[self.lock_target], goal_offset,
-                self.stretch, self.lock, self.twist, lengths, rest_dir, rest_bend, signs)
+        return dict(joints=self.joints, goal=index[self.goal], pole=index[self.pole],
+                    lock_target=index[self.lock_target], goal_offset=goal_offset, stretch=self.stretch,
+                    lock=self.lock, twist=self.twist, lengths=lengths, rest_dir=rest_dir, rest_bend=rest_bend,
+                    signs=signs)
 
 
 class SplineIk(JointOperator):
@@ -141,7 +146,8 @@ class SplineIk(JointOperator):
         self.mid = self.optional_xform("usdrig:midControl")
         self.stretch = input_slot(ev, self.prim, "stretch")
 
-    def row(self, index):
+    def row(self, index) -> dict:
+        """This spline's fields of program.SplineIks (per-joint fields as lists)."""
         ev = self.ev
         bind = ev.rig.bind_world
         r = bind[self.joints, 3, :3]
@@ -156,9 +162,11 @@ class SplineIk(JointOperator):
                               np.zeros(SPLINE_SAMPLES), np.zeros((SPLINE_SAMPLES, 3)))
         mid = index[self.mid] if self.mid is not None else -1
         mid_rest = ev.rest_world(self.mid)[3, :3] if self.mid is not None else np.zeros(3)
-        return (self.joints, fractions, r - at, np.swapaxes(frames, -1, -2), bind[self.joints, :3, :3],
-                index[self.start], index[self.end], mid, np.linalg.inv(ev.rest_world(self.start)),
-                np.linalg.inv(ev.rest_world(self.end)), mid_rest, self.stretch, rest_pts, x_start, x_end, length)
+        return dict(joints=self.joints, fractions=fractions, offsets=r - at, rest_frame_t=np.swapaxes(frames, -1, -2),
+                    rest_rot=bind[self.joints, :3, :3], start=index[self.start], end=index[self.end], mid=mid,
+                    inverse_start=np.linalg.inv(ev.rest_world(self.start)),
+                    inverse_end=np.linalg.inv(ev.rest_world(self.end)), mid_rest=mid_rest, stretch=self.stretch,
+                    rest_points=rest_pts, x_start=x_start, x_end=x_end, rest_length=length)
 
 
 class TwistDistribution(JointOperator):
@@ -173,10 +181,12 @@ class TwistDistribution(JointOperator):
             raise UsdrigError(f"{ev.rig.file}:{prim.GetPath()}: needs one fraction per twist joint")
         self.fractions = fractions
 
-    def row(self, index):
+    def row(self, index) -> dict:
+        """This distribution's fields of program.Twists."""
         bind = self.ev.rig.bind_world
         rest_relative_t = (bind[self.source, :3, :3] @ bind[self.reference, :3, :3].T).T
-        return self.source, self.reference, self.twist_joints, self.fractions, rest_relative_t
+        return dict(source=self.source, reference=self.reference, joints=self.twist_joints,
+                    fractions=self.fractions, rest_relative_t=rest_relative_t)
 
 
 JOINT_OPERATORS = {
