@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from pxr import Gf, Usd, UsdGeom
 
+import usdrig
 from rigtools import M, Posed, rest_positions
 from usdrig.errors import UsdrigError
 from usdrig.solve import Evaluator, jit, mathx
@@ -19,6 +20,9 @@ def test_rest_pose_is_bind_pose(default_rigs, plan):
     posed = Posed(default_rigs[plan] / "rig.usda")
     world = posed.evaluator.evaluate([0.0]).world[0]
     assert np.abs(world - posed.evaluator.rig.bind_world).max() < 1e-6
+    local = usdrig.evaluate(posed.stage, [0.0, 5.0])  # the package-level API
+    assert local.shape == (2, len(posed.tokens), 4, 4)
+    assert np.abs(local - posed.evaluator.rig.rest_local).max() < 1e-6
 
 
 def test_xform_ops_match_pxr(biped):
