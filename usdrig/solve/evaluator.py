@@ -10,6 +10,7 @@ transforms are authored in.
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -22,7 +23,8 @@ from . import program as P
 from .operators import JOINT_OPERATORS, Constraint
 from .rigdata import read, target_attr, target_prim
 from .values import SlotTable, TrackCache
-from .vm import run
+from .jit import needs_compiling
+from .vm import curve_frames, run
 from .xforms import ROTATE_ORDERS, SINGLE_AXIS
 
 FRAMES_PER_CHUNK = 64  # below this, handing frames to a thread costs more than it saves
@@ -39,6 +41,16 @@ def thread_count() -> int:
             raise UsdrigError(f"USDRIG_THREADS: '{value}' is not a positive whole number")
         return int(value)
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def _announce_compiling() -> None:
+    """One line on stderr before the first, silent ~20 s compile on a machine."""
+    if not _ANNOUNCED and needs_compiling(run, curve_frames):
+        _ANNOUNCED.append(True)
+        print("usdrig: compiling the evaluator for this machine (once, about 20 s)", file=sys.stderr, flush=True)
+
+
+_ANNOUNCED: list[bool] = []
 
 
 def _pool(threads: int) -> ThreadPoolExecutor:
@@ -87,6 +99,7 @@ class Evaluator:
     def __init__(self, stage: Usd.Stage, file: str = "<stage>"):
         self.stage = stage
         self.rig = read(stage, file)
+        _announce_compiling()
         self.values = TrackCache(stage)
         self.slots = SlotTable(self.values)
         self.index = {path: i for i, path in enumerate(self.rig.xform_order)}

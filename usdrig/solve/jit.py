@@ -53,3 +53,12 @@ def kernel(fn=None, **options):
     dispatcher = njit(_nrt=False, **options)(fn)
     dispatcher._cache = _Cache(fn)
     return dispatcher
+
+
+def needs_compiling(*dispatchers) -> bool:
+    """Whether any of these kernels has no machine code cached for the current sources
+    (the first use on a machine, or after an upgrade), so its first call will compile."""
+    try:
+        return any(not d._cache._cache_file._load_index() for d in dispatchers)
+    except Exception:  # noqa: BLE001 (numba internals changed: just do not announce)
+        return False
