@@ -72,7 +72,7 @@ def eval_command(
     matrices: bool = typer.Option(False, "--matrices", help="World matrices instead of positions."),
 ):
     """Evaluate the rig: joint world positions (or matrices) at a time."""
-    from .evaluate import joint_world
+    from .joint_query import joint_world
 
     if format not in ("text", "json"):
         raise UsdrigError(f"--format must be text or json, not '{format}'")
