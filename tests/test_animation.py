@@ -107,6 +107,16 @@ def test_bake_matches_evaluator_locals(shot, tmp_path):
     assert np.abs(baked[:, :3, :3] - local[:, :3, :3]).max() < 1e-4  # quatf precision
 
 
+def test_bake_is_deterministic_on_any_number_of_threads(shot, tmp_path, monkeypatch):
+    from usdrig.bake import bake
+
+    monkeypatch.setenv("USDRIG_THREADS", "1")
+    bake(shot, tmp_path / "one.usda", start=1, end=48, step=0.125)  # 377 frames: several chunks
+    monkeypatch.setenv("USDRIG_THREADS", "4")
+    bake(shot, tmp_path / "four.usda", start=1, end=48, step=0.125)
+    assert (tmp_path / "one.usda").read_bytes() == (tmp_path / "four.usda").read_bytes()
+
+
 def test_bake_errors(default_rigs, cli, tmp_path):
     rig = default_rigs["biped"] / "rig.usda"
     result = cli("bake", rig, "-o", tmp_path / "a.usda", "--quiet")

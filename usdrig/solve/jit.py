@@ -51,7 +51,10 @@ def kernel(fn=None, **options):
     if fn is None:
         return functools.partial(kernel, **options)
     dispatcher = njit(_nrt=False, **options)(fn)
-    dispatcher._cache = _Cache(fn)
+    try:
+        dispatcher._cache = _Cache(fn)
+    except RuntimeError:  # no writable cache folder anywhere: compile in every process
+        pass
     return dispatcher
 
 
