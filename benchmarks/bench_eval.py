@@ -71,6 +71,9 @@ def main() -> None:
         rig = evaluator.rig
         pose_times = itertools.count(0.5, 7.25)
         pose = median_seconds(lambda: evaluator.evaluate([next(pose_times) % 1000.0]), runs)
+        for _ in range(3):  # steady state: the allocator has seen these array sizes before
+            evaluator.evaluate(frames)
+            evaluator.evaluate(frames, controls=False)
         batch = median_seconds(lambda: evaluator.evaluate(frames, controls=False), max(3, runs // 2))
         with_controls = median_seconds(lambda: evaluator.evaluate(frames), max(3, runs // 2))
         threads = thread_count()

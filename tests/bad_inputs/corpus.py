@@ -115,6 +115,13 @@ def _string_samples(stage):
     stage.GetRootLayer().SetTimeSample(bad.path, 5.0, "fifty")
 
 
+def _zero_scale(stage):
+    """The shot scales the world control to zero from frame 5: a degenerate transform."""
+    attr = find(stage, "ctl_world_C").GetAttribute("xformOp:scale")
+    attr.Set(Gf.Vec3f(1, 1, 1), 1.0)
+    attr.Set(Gf.Vec3f(0, 0, 0), 5.0)
+
+
 def _pose_for_quadruped(folder: Path) -> None:
     from usdrig import pose
 
@@ -171,6 +178,8 @@ CASES: list[Case] = [
     Case("constraint-cycle", lambda f: (rig(f), edit_rig_stage(f, lambda s: find(s, "spine_space_C_constraint").GetRelationship("usdrig:targets").SetTargets([find(s, "ctl_head_C").GetPath()]))), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "cycle")),
     Case("no-skeleton", lambda f: (widgets(f)), lambda f: ["eval", f / "w.usda"], ("w.usda", "Skeleton")),
     Case("wrong-sample-type", lambda f: _shot_edit(f, _string_samples), lambda f: ["eval", f / "shot.usda", "--time", "3"], ("fk_forearm_L", "not numeric")),
+    Case("zero-scale-eval", lambda f: _shot_edit(f, _zero_scale), lambda f: ["eval", f / "shot.usda", "--time", "6"], ("shot.usda", "ctl_world_C", "degenerate")),
+    Case("zero-scale-bake", lambda f: _shot_edit(f, _zero_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "ctl_world_C", "time 5")),
     Case("bake-no-range", lambda f: shot(f, ranged=False), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "no time range")),
     Case("bake-reversed-range", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--start", "9", "--end", "2"], ("bad time range",)),
     Case("bake-zero-step", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--step", "0"], ("--step",)),

@@ -201,16 +201,35 @@ class Evaluator:
         chunks = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
         controls = np.empty((count if keep_controls else len(chunks), len(self.index), 4, 4))
 
-        def chunk(i: int) -> None:
+        def chunk(i: int) -> int:
             s = chunks[i]
             out = controls[s] if keep_controls else controls[i:i + 1]  # else a scratch per chunk
-            run(program, times[s], P.work_for(program), out, local[s], world[s], rest)
+            work = P.work_for(program)
+            run(program, times[s], work, out, local[s], world[s], rest)
+            return -1 if work.bad[0] < 0 else s.start + int(work.bad[0])
 
-        if len(chunks) == 1:
-            chunk(0)
-        else:
-            list(_pool(threads).map(chunk, range(len(chunks))))
+        bad = [chunk(0)] if len(chunks) == 1 else list(_pool(threads).map(chunk, range(len(chunks))))
+        if any(f >= 0 for f in bad):
+            self._not_finite(times, world, min(f for f in bad if f >= 0))
         return controls if keep_controls else None, local, world
+
+    def _not_finite(self, times, world, frame: int):
+        """One line naming the cause: the first control-rig Xform whose world is degenerate
+        (scaled to zero, or not finite) at that time, else the first joint affected."""
+        time = float(times[frame])
+        program = self.program._replace(slots=self.slots.arrays())
+        controls = np.empty((1, len(self.index), 4, 4))
+        scratch = np.empty((1, len(self.rig.tokens), 4, 4))
+        run(program, np.array([time]), P.work_for(program), controls, scratch, scratch.copy(), False)
+        rot = controls[0, :, :3, :3]
+        degenerate = ~np.isfinite(controls[0]).all(axis=(1, 2)) | (np.abs(np.linalg.det(np.nan_to_num(rot))) < 1e-12)
+        if np.any(degenerate):
+            where = self.rig.xform_order[int(np.flatnonzero(degenerate)[0])]
+            raise UsdrigError(f"{self.rig.file}:{where}: its world transform is degenerate at time {time:g} "
+                              f"(scaled to zero?), so the joints it drives are not finite")
+        joint = int(np.flatnonzero(~np.isfinite(world[frame]).all(axis=(1, 2)))[0])
+        raise UsdrigError(f"{self.rig.file}:{self.rig.skeleton.GetPath()}: joint {self.rig.tokens[joint]} is not "
+                          f"finite at time {time:g}")
 
     def evaluate(self, times, controls: bool = True) -> Evaluation:
         """Joints (and, unless controls=False, every control-rig Xform's world) at times.

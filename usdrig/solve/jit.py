@@ -50,7 +50,7 @@ def kernel(fn=None, **options):
     """@kernel or @kernel(nogil=True): compiled in nopython mode, cached on disk."""
     if fn is None:
         return functools.partial(kernel, **options)
-    dispatcher = njit(_nrt=False, **options)(fn)
+    dispatcher = njit(_nrt=False, error_model="numpy", **options)(fn)
     try:
         dispatcher._cache = _Cache(fn)
     except RuntimeError:  # no writable cache folder anywhere: compile in every process

@@ -182,6 +182,7 @@ class Work(NamedTuple):
     arc: np.ndarray  # (SPLINE_SAMPLES,)
     normals: np.ndarray  # (SPLINE_SAMPLES, 3)
     g: np.ndarray  # (3, 3)
+    bad: np.ndarray  # (1,) the first frame whose joints are not finite, -1: none
 
 
 def work_for(p: Program) -> Work:
@@ -192,4 +193,4 @@ def work_for(p: Program) -> Work:
                 np.zeros(max(targets, 1)), np.zeros(joints, np.bool_), np.zeros(joints, np.int64),
                 np.zeros((max(3, longest_spline), 4, 4)), np.zeros((4, 3)), np.zeros((max(longest_spline, 1), 3)),
                 np.zeros((max(longest_spline, 1), 3, 3)), np.zeros(SPLINE_SAMPLES), np.zeros((SPLINE_SAMPLES, 3)),
-                np.zeros((3, 3)))
+                np.zeros((3, 3)), np.full(1, -1, np.int64))

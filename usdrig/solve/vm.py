@@ -578,8 +578,14 @@ def run(p, times, work, controls_out, local_out, world_out, rest):
                 spline_ik(p.spline, i, v, controls, pose, influence, scratch, work.chain, work)
             else:
                 twist_distribution(p.twist, i, pose, influence, scratch)
+        total = 0.0
         for j in range(n):
             world_of(jt, local, world, valid, stack, j)
+            for r in range(4):
+                for c in range(4):
+                    total += world[j, r, c]
+        if not math.isfinite(total) and work.bad[0] < 0:  # NaN and inf reach the sum
+            work.bad[0] = f
 
 
 @kernel
