@@ -134,6 +134,31 @@ def test_fk_rotation_positive_bends_forward(biped):
     assert p["ankle_L"][2] < rest["ankle_L"][2] - 0.05  # the knee flexes, the foot goes back
 
 
+def place_at(posed: Posed, name: str, world_position) -> None:
+    """Translate a control so that its world position is world_position."""
+    parent = posed.control_world(posed.control(name).GetParent().GetName())
+    local = (np.append(world_position, 1.0) @ np.linalg.inv(parent))[:3]
+    posed.translate(name, local)
+
+
+def test_ik_pole_on_the_line_bends_in_the_rest_plane_carried_by_the_parent(biped):
+    """Pole on the shoulder-goal line: the rest bend plane, turned with the character."""
+    arm_ik(biped, offset=(-0.1, -0.05, 0.15))
+    elbows = []
+    for turn in (0.0, 180.0, 90.0):
+        biped.rotate("ctl_world_C", (0.0, turn, 0.0))
+        p = biped.pos()
+        place_at(biped, "pole_arm_L", p["upperarm_L"] + 0.5 * (p["hand_L"] - p["upperarm_L"]))
+        p = biped.pos()
+        assert np.linalg.norm(p["hand_L"] - biped.control_world("ik_hand_L")[3, :3]) < 1e-5
+        world = biped.control_world("ctl_world_C")
+        elbows.append((p["forearm_L"] - world[3, :3]) @ world[:3, :3].T)  # in the world control's frame
+    assert np.allclose(elbows[1], elbows[0], atol=1e-6) and np.allclose(elbows[2], elbows[0], atol=1e-6)
+    rest = rest_positions(biped)
+    bend = biped.pos()["forearm_L"] - biped.pos()["upperarm_L"]
+    assert np.linalg.norm(bend) == pytest.approx(np.linalg.norm(rest["forearm_L"] - rest["upperarm_L"]), abs=1e-6)
+
+
 # --------------------------------------------------------------------------- spline IK
 
 def test_spline_chest_control_moves_last_joint(biped):
@@ -337,6 +362,107 @@ def test_right_offsets_mirror_left(biped):
         right = np.array(UsdGeom.Xformable(biped.controls[name[:-2] + "_R"]).ComputeLocalToWorldTransform(0))
         assert np.allclose(right, left @ np.diag([-1.0, 1, 1, 1]), atol=1e-9), name
         assert prim.GetRelationship("usdrig:control:mirror").GetTargets()[0].name == name[:-2] + "_R"
+
+
+# --------------------------------------------------------------------------- schema details
+
+@pytest.mark.parametrize("plan", ["biped", "quadruped"])
+@pytest.mark.parametrize("ik", [0.0, 1.0])
+def test_the_world_control_carries_the_whole_character(default_rigs, plan, ik):
+    """Moving, turning and scaling the world control moves every joint rigidly, IK limbs,
+    splines and 'world'-space controls included (world space follows the world control)."""
+    posed = Posed(default_rigs[plan] / "rig.usda")
+    for name in posed.controls:
+        if name.startswith("settings_") and posed.control(name).GetAttribute("usdrig:attr:ikFk"):
+            posed.set(name, "ikFk", ik)
+    posed.rotate("ctl_world_C", (10.0, 70.0, -5.0))
+    posed.translate("ctl_world_C", (0.3, 0.1, -0.2))
+    posed.control("ctl_world_C").GetAttribute("xformOp:scale").Set(Gf.Vec3f(1.3, 1.3, 1.3))
+    world = posed.control_world("ctl_world_C")
+    joints = posed.evaluator.evaluate([0.0]).world[0]
+    assert np.abs(joints - posed.evaluator.rig.bind_world @ world).max() < 1e-6
+    hand = next(n for n in posed.controls if n.startswith("ik_") and n.endswith("_L"))
+    path = posed.control(hand).GetPath()
+    assert np.allclose(posed.control_world(hand), posed.evaluator.rest_world(path) @ world, atol=1e-9)
+
+
+def test_constraint_influence_blends_over_the_hierarchy(biped):
+    """A constraint's influence blends its result over the constrained Xform's own world."""
+    biped.rotate("ctl_head_C", (30.0, 20.0, 0.0))
+    constraint = next(p for p in biped.stage.Traverse() if p.GetName() == "jaw_space_C_constraint")
+    space = next(p for p in biped.stage.Traverse() if p.GetName() == "jaw_space_C")
+    worlds = {}
+    for weight in (0.0, 0.5, 1.0):
+        constraint.GetAttribute("usdrig:influence").Set(weight)
+        worlds[weight] = biped.control_world("jaw_space_C")
+    hierarchy = np.array(UsdGeom.Xformable(space).ComputeLocalToWorldTransform(0), float)
+    assert np.allclose(worlds[0.0], hierarchy, atol=1e-9)
+    assert not np.allclose(worlds[1.0], hierarchy, atol=1e-3)
+    assert np.allclose(worlds[0.5][3, :3], (worlds[0.0][3, :3] + worlds[1.0][3, :3]) / 2, atol=1e-9)
+    full = np.degrees(np.arccos((np.trace(worlds[1.0][:3, :3] @ worlds[0.0][:3, :3].T) - 1) / 2))
+    half = np.degrees(np.arccos((np.trace(worlds[0.5][:3, :3] @ worlds[0.0][:3, :3].T) - 1) / 2))
+    assert half == pytest.approx(full / 2, abs=1e-6)
+
+
+def test_driven_key_influence_scales_its_output(biped):
+    keys = [p for p in biped.stage.Traverse() if p.GetName().startswith("dk_curl_index_01_L")]
+    assert keys
+    biped.set("settings_hand_L", "curl", 100.0)
+    j = biped.names.index("index_01_L")
+
+    def curl_angle():
+        local = biped.evaluator.evaluate([0.0]).local[0, j]
+        delta = local[:3, :3] @ biped.evaluator.rig.rest_local[j, :3, :3].T
+        return np.degrees(np.arctan2(delta[1, 2], delta[1, 1]))
+
+    full = curl_angle()
+    for weight, expected in ((0.5, full / 2), (0.0, 0.0)):
+        for key in keys:
+            key.GetAttribute("usdrig:influence").Set(weight)
+        assert curl_angle() == pytest.approx(expected, abs=1e-6)
+    assert abs(full) > 30.0
+
+
+def test_orient_samples_interpolate_as_usd_does(biped):
+    """Quaternion samples slerp on the shorter arc, as UsdGeom computes them."""
+    prim = biped.control("ctl_cog_C")
+    xformable = UsdGeom.Xformable(prim)
+    order = list(xformable.GetXformOpOrderAttr().Get())
+    orient = xformable.AddOrientOp(opSuffix="extra")
+    orient.Set(Gf.Quatf(0.9, Gf.Vec3f(0.3, 0.2, 0.1)).GetNormalized(), 0.0)
+    orient.Set(Gf.Quatf(-0.5, Gf.Vec3f(-0.1, 0.7, -0.4)).GetNormalized(), 10.0)  # the far hemisphere
+    xformable.GetXformOpOrderAttr().Set(order + ["xformOp:orient:extra"])
+    evaluator = Evaluator(biped.stage, "<test>")
+    for t in (-2.0, 0.0, 3.0, 5.0, 7.5, 10.0, 12.0):
+        world = evaluator.evaluate([t]).controls[prim.GetPath()][0]
+        expected = np.array(xformable.ComputeLocalToWorldTransform(t), float)
+        assert np.allclose(world, expected, atol=1e-6), t
+
+
+@pytest.mark.parametrize("times", [[float("nan")], [[1.0, 2.0]], ["soon"], [float("inf")]])
+def test_bad_times_are_refused(biped, times):
+    with pytest.raises(UsdrigError, match="times must"):
+        biped.evaluator.evaluate(times)
+
+
+def test_read_only_times_evaluate_alike(biped):
+    biped.rotate("fk_forearm_L", (0.0, 0.0, 30.0), time=10.0)
+    biped.rotate("fk_forearm_L", (0.0, 0.0, 0.0), time=0.0)
+    times = np.linspace(0.0, 10.0, 5)
+    expected = biped.evaluator.evaluate(times).world
+    times.flags.writeable = False
+    assert np.array_equal(biped.evaluator.evaluate(times).world, expected)
+
+
+def test_similarity_inverse_may_overwrite_its_input():
+    from usdrig.solve import linalg
+
+    m = np.eye(4)
+    m[:3, :3] = mathx.axis_rotation(2, np.array([40.0]))[0] * 1.5
+    m[3, :3] = (0.2, -0.4, 1.0)
+    expected = np.linalg.inv(m)
+    linalg.similarity_inverse(m, m)
+    assert np.allclose(m, expected, atol=1e-12)
 
 
 # --------------------------------------------------------------------------- batches, errors

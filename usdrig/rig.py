@@ -38,6 +38,7 @@ class RigBuilder:
         self.rest: dict[Sdf.Path, np.ndarray] = {}
         self.names: dict[str, Sdf.Path] = {}
         self.counts = {"controls": 0, "operators": 0}
+        self.world_control: Sdf.Path | None = None  # what 'world' space follows (the root's control)
         self.rig_root = Sdf.Path(f"/{character}/Rig")
         self.rest[self.rig_root] = np.eye(4)
         for stage in (self.controls, self.ops):
@@ -143,6 +144,8 @@ class PartContext:
         self.builder.rest[path] = rest
         self.builder.names[spec.name] = path
         self.builder.counts["controls"] += 1
+        if purpose == "world" and self.builder.world_control is None:
+            self.builder.world_control = path
         return path
 
     def attr(self, control: Sdf.Path, name: str, default: float, lo: float = -180.0, hi: float = 180.0,
@@ -178,6 +181,8 @@ class PartContext:
         op.CreateRelationship("usdrig:targets", custom=False).SetTargets([p for p, _ in found])
         w = weights or [1.0] * len(targets)
         op.CreateAttribute("usdrig:weights", Sdf.ValueTypeNames.FloatArray).Set(Vt.FloatArray([w[i] for _, i in found]))
+        if self.builder.world_control is not None:  # 'world' space follows the world control
+            op.CreateRelationship("usdrig:base", custom=False).SetTargets([self.builder.world_control])
         return path
 
     # ------------------------------------------------------------------ operators

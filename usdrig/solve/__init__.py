@@ -1,4 +1,4 @@
-"""The reference evaluator (numpy): reads the rig from USD and solves poses."""
+"""The reference evaluator: reads the rig from USD, compiles it, and solves poses (docs/evaluator.md)."""
 from .evaluator import Evaluation, Evaluator, evaluate
 
 __all__ = ["Evaluation", "Evaluator", "evaluate"]

@@ -20,11 +20,11 @@ from pxr import Sdf, Usd, UsdGeom
 
 from ..errors import UsdrigError
 from . import program as P
-from .operators import JOINT_OPERATORS, Constraint
+from .operators import JOINT_OPERATORS, Constraint, input_slot
 from .rigdata import read, target_attr, target_prim
 from .values import SlotTable, TrackCache
 from .jit import needs_compiling
-from .vm import curve_frames, run
+from .vm import curve_frames, decompose, run
 from .xforms import ROTATE_ORDERS, SINGLE_AXIS
 
 FRAMES_PER_CHUNK = 64  # below this, handing frames to a thread costs more than it saves
@@ -45,7 +45,7 @@ def thread_count() -> int:
 
 def _announce_compiling() -> None:
     """One line on stderr before the first, silent ~20 s compile on a machine."""
-    if not _ANNOUNCED and needs_compiling(run, curve_frames):
+    if not _ANNOUNCED and needs_compiling(run, curve_frames, decompose):
         _ANNOUNCED.append(True)
         print("usdrig: compiling the evaluator for this machine (once, about 20 s)", file=sys.stderr, flush=True)
 
@@ -130,7 +130,7 @@ class Evaluator:
                 if kind is None:
                     raise UsdrigError(f"{self.rig.file}:{path}: unsupported xformOp type {op.kind}")
                 default = OP_DEFAULTS.get(kind, 0.0 if P.OP_SIZE[kind] == 1 else (0.0, 0.0, 0.0))
-                slot = self.slots.attribute(op.attr, default, P.OP_SIZE[kind])
+                slot = self.slots.attribute(op.attr, default, P.OP_SIZE[kind], quaternion=kind == P.ORIENT)
                 op_slots[id(op)] = slot
                 kinds.append(kind)
                 inverse.append(op.inverse)
@@ -143,7 +143,7 @@ class Evaluator:
                         P.ints(slots), P.ints(np.full(len(parent), -1))), op_slots
 
     def _driven_keys(self, op_slots) -> P.DrivenKeys:
-        drivers, driven, counts, xs_all, ys_all = [], [], [], [], []
+        drivers, driven, counts, xs_all, ys_all, influences = [], [], [], [], [], []
         for dk in self.rig.driven_keys:
             target = target_prim(self.stage, dk, "usdrig:driven")
             driver = target_attr(self.stage, dk, "usdrig:driver")
@@ -160,12 +160,13 @@ class Evaluator:
             axis = 0 if op.kind in SINGLE_AXIS else "XYZ".index(channel[-1])
             drivers.append(self.slots.attribute(driver, 0.0, 1))
             driven.append(op_slots[id(op)] + axis)
+            influences.append(input_slot(self, dk, "influence", 1.0))
             counts.append(len(xs))
             xs_all.append(xs)
             ys_all.append(ys)
         return P.DrivenKeys(P.ints(drivers), P.ints(driven), P.ranges(counts),
                             P.floats(np.concatenate(xs_all) if xs_all else []),
-                            P.floats(np.concatenate(ys_all) if ys_all else []))
+                            P.floats(np.concatenate(ys_all) if ys_all else []), P.ints(influences))
 
     def _joints(self) -> P.Joints:
         rig = self.rig
@@ -227,22 +228,32 @@ class Evaluator:
             where = self.rig.xform_order[int(np.flatnonzero(degenerate)[0])]
             raise UsdrigError(f"{self.rig.file}:{where}: its world transform is degenerate at time {time:g} "
                               f"(scaled to zero?), so the joints it drives are not finite")
-        joint = int(np.flatnonzero(~np.isfinite(world[frame]).all(axis=(1, 2)))[0])
-        raise UsdrigError(f"{self.rig.file}:{self.rig.skeleton.GetPath()}: joint {self.rig.tokens[joint]} is not "
-                          f"finite at time {time:g}")
+        broken = np.flatnonzero(~np.isfinite(world[frame]).all(axis=(1, 2)))
+        joint = self.rig.tokens[int(broken[0])] if len(broken) else "transforms"
+        raise UsdrigError(f"{self.rig.file}:{self.rig.skeleton.GetPath()}: joint {joint} is not finite "
+                          f"(or beyond float range) at time {time:g}")
 
     def evaluate(self, times, controls: bool = True) -> Evaluation:
         """Joints (and, unless controls=False, every control-rig Xform's world) at times.
         A batch that only needs the joints (baking) skips storing the control worlds."""
-        times = np.ascontiguousarray(np.atleast_1d(np.asarray(times, float)))
+        try:
+            times = np.array(np.atleast_1d(times), dtype=float)  # a writable copy: one compiled type
+        except (TypeError, ValueError):
+            raise UsdrigError(f"{self.rig.file}: times must be numbers") from None
+        if times.ndim != 1 or not np.all(np.isfinite(times)):
+            raise UsdrigError(f"{self.rig.file}: times must be a list of finite numbers")
         worlds, local, world = self._run(times, keep_controls=controls)
         return Evaluation(times, local, world, ControlWorlds(worlds, self.index) if controls else None)
 
 
 def _constraint_table(constraints, index, rest_world) -> P.Constraints:
     kinds, rests, counts, targets, inverse_rests, weights, inverted = [], [], [], [], [], [], []
+    influences, bases, inverse_base_rests = [], [], []
     for c in constraints:
         kinds.append(c.kind)
+        influences.append(c.influence)
+        bases.append(index[c.base] if c.base is not None else -1)
+        inverse_base_rests.append(np.linalg.inv(rest_world(c.base)) if c.base is not None else np.eye(4))
         rests.append(rest_world(c.constrained))
         counts.append(len(c.targets))
         for path, slot, inv in c.targets:
@@ -251,7 +262,8 @@ def _constraint_table(constraints, index, rest_world) -> P.Constraints:
             weights.append(slot)
             inverted.append(inv)
     return P.Constraints(P.ints(kinds), P.floats(rests, (4, 4)), P.ranges(counts), P.ints(targets),
-                         P.floats(inverse_rests, (4, 4)), P.ints(weights), P.bools(inverted))
+                         P.floats(inverse_rests, (4, 4)), P.ints(weights), P.bools(inverted), P.ints(influences),
+                         P.ints(bases), P.floats(inverse_base_rests, (4, 4)))
 
 
 STACK_KINDS = {"FkDriver": P.FK, "TwoBoneIk": P.TWO_BONE_IK, "SplineIk": P.SPLINE_IK, "TwistDistribution": P.TWIST}
@@ -287,7 +299,9 @@ def _operator_tables(operators, index):
     ik_table = P.TwoBoneIks(
         P.ints(ik("joints"), 3), P.ints(ik("goal")), P.ints(ik("pole")), P.ints(ik("lock_target")),
         P.floats(ik("goal_offset"), (4, 4)), P.ints(ik("stretch")), P.ints(ik("lock")), P.ints(ik("twist")),
-        P.floats(ik("lengths"), (2,)), P.floats(ik("rest_dir"), (3,)), P.floats(ik("rest_bend"), (3,)),
+        P.floats(ik("lengths"), (2,)), P.ints(ik("carrier")), P.floats(ik("carrier_scale")),
+        P.floats(ik("rest_dir"), (3,)),
+        P.floats(ik("rest_bend"), (3,)),
         P.floats(ik("signs"), (2,)))
     sp = columns(P.SPLINE_IK)
     first, joints = ragged(sp("joints"))
@@ -295,9 +309,10 @@ def _operator_tables(operators, index):
         first, P.ints(joints), P.floats(ragged(sp("fractions"))[1]), P.floats(ragged(sp("offsets"))[1], (3,)),
         P.floats(ragged(sp("rest_frame_t"))[1], (3, 3)), P.floats(ragged(sp("rest_rot"))[1], (3, 3)),
         P.ints(sp("start")), P.ints(sp("end")), P.ints(sp("mid")), P.floats(sp("inverse_start"), (4, 4)),
-        P.floats(sp("inverse_end"), (4, 4)), P.floats(sp("mid_rest"), (3,)), P.ints(sp("stretch")),
+        P.floats(sp("inverse_end"), (4, 4)), P.ints(sp("mid_parent")), P.floats(sp("mid_rest"), (3,)),
+        P.ints(sp("stretch")),
         P.floats(sp("rest_points"), (4, 3)), P.floats(sp("x_start"), (3,)), P.floats(sp("x_end"), (3,)),
-        P.floats(sp("rest_length")))
+        P.floats(sp("rest_length")), P.ints(sp("carrier")), P.floats(sp("carrier_scale")))
     tw = columns(P.TWIST)
     first, joints = ragged(tw("joints"))
     tw_table = P.Twists(P.ints(tw("source")), P.ints(tw("reference")), first, P.ints(joints),

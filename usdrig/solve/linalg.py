@@ -113,15 +113,15 @@ def mul(a, b, out):
 
 @kernel
 def similarity_inverse(m, out):
-    """Inverse of rotation times uniform scale plus translation (reflections included)."""
+    """Inverse of rotation times uniform scale plus translation (reflections included);
+    out may be m."""
     s2 = m[0, 0] * m[0, 0] + m[0, 1] * m[0, 1] + m[0, 2] * m[0, 2]
     if s2 < TINY:
         s2 = 1.0
     t = translation(m)
+    r0, r1, r2 = row3(m, 0), row3(m, 1), row3(m, 2)
     for i in range(3):
-        for j in range(3):
-            out[i, j] = m[j, i] / s2
-        out[i, 3] = 0.0
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = r0[i] / s2, r1[i] / s2, r2[i] / s2, 0.0
     for j in range(3):
         out[3, j] = -(t[0] * out[0, j] + t[1] * out[1, j] + t[2] * out[2, j])
     out[3, 3] = 1.0
@@ -145,6 +145,15 @@ def affine_inverse(m, out):
         out[3, j] = -(t[0] * out[0, j] + t[1] * out[1, j] + t[2] * out[2, j])
         out[j, 3] = 0.0
     out[3, 3] = 1.0
+
+
+@kernel
+def rotate_row(v, m, s):
+    """Row vector v through m's rotation block divided by the scale s (a direction carried
+    from m's rest frame into its current one)."""
+    return ((v[0] * m[0, 0] + v[1] * m[1, 0] + v[2] * m[2, 0]) / s,
+            (v[0] * m[0, 1] + v[1] * m[1, 1] + v[2] * m[2, 1]) / s,
+            (v[0] * m[0, 2] + v[1] * m[1, 2] + v[2] * m[2, 2]) / s)
 
 
 @kernel

@@ -20,6 +20,13 @@ from .vm import curve_frames
 CONSTRAINT_KINDS = {"parent": PARENT, "orient": ORIENT_ONLY, "point": POINT}
 
 
+def carrier_of(bind: np.ndarray, parents: np.ndarray, joint: int) -> tuple[int, float]:
+    """A chain's root's parent joint and its bind scale: its world scale over that is the
+    character's scale, which a solver's rest lengths follow (-1, 1.0 at the skeleton root)."""
+    parent = int(parents[joint])
+    return (parent, float(np.linalg.norm(bind[parent, 0, :3]))) if parent >= 0 else (-1, 1.0)
+
+
 def input_slot(ev, prim: Usd.Prim, name: str, default: float = 0.0) -> int:
     """A float input: its driving attribute when one is targeted, else its value or default."""
     rel = prim.GetRelationship(f"usdrig:{name}Attr")
@@ -40,6 +47,7 @@ class Constraint:
         if kind not in CONSTRAINT_KINDS:
             raise UsdrigError(f"{ev.rig.file}:{prim.GetPath()}: unknown constraint kind '{kind}'")
         self.kind = CONSTRAINT_KINDS[kind]
+        self.influence = input_slot(ev, prim, "influence", 1.0)
         targets = list(prim.GetRelationship("usdrig:targets").GetForwardedTargets())
         fixed = list(prim.GetAttribute("usdrig:weights").Get() or [])
         rel = prim.GetRelationship("usdrig:weightAttrs")
@@ -60,6 +68,8 @@ class Constraint:
                 slot = ev.slots.constant(float(fixed[i]) if i < len(fixed) else 1.0)
             self.targets.append((target, slot, bool(invert[i]) if i < len(invert) else False))
         self.constrained = constrained
+        base = target_prim(ev.stage, prim, "usdrig:base")
+        self.base = base.GetPath() if base is not None and base.GetPath() in ev.rig.xforms else None
 
 
 class JointOperator:
@@ -130,10 +140,14 @@ class TwoBoneIk(JointOperator):
         n0 = mathx.unit(np.cross(mathx.unit(rest_bend), rest_dir))
         signs = (np.sign(np.dot(bind[r, 0, :3], n0)) or 1.0, np.sign(np.dot(bind[m, 0, :3], n0)) or 1.0)
         goal_offset = bind[e] @ np.linalg.inv(self.ev.rest_world(self.goal))
+        carrier, carrier_scale = carrier_of(bind, self.ev.rig.parents, r)  # carries bend plane and scale
+        if carrier >= 0:
+            rows = bind[carrier, :3, :3] / carrier_scale
+            rest_dir, rest_bend = rest_dir @ rows.T, rest_bend @ rows.T  # into its bind frame
         return dict(joints=self.joints, goal=index[self.goal], pole=index[self.pole],
                     lock_target=index[self.lock_target], goal_offset=goal_offset, stretch=self.stretch,
-                    lock=self.lock, twist=self.twist, lengths=lengths, rest_dir=rest_dir, rest_bend=rest_bend,
-                    signs=signs)
+                    lock=self.lock, twist=self.twist, lengths=lengths, carrier=carrier, carrier_scale=carrier_scale, rest_dir=rest_dir,
+                    rest_bend=rest_bend, signs=signs)
 
 
 class SplineIk(JointOperator):
@@ -161,12 +175,20 @@ class SplineIk(JointOperator):
         length = curve_frames(rest_pts, tuple(x_start), tuple(x_end), fractions, at, frames,
                               np.zeros(SPLINE_SAMPLES), np.zeros((SPLINE_SAMPLES, 3)))
         mid = index[self.mid] if self.mid is not None else -1
-        mid_rest = ev.rest_world(self.mid)[3, :3] if self.mid is not None else np.zeros(3)
+        mid_parent, mid_rest = -1, np.zeros(3)
+        if self.mid is not None:  # the mid control's rest position in its parent's rest frame
+            parent = ev.rig.xform_parent.get(self.mid)
+            mid_rest = ev.rest_world(self.mid)[3, :3]
+            if parent is not None:
+                mid_parent = index[parent]
+                mid_rest = (np.append(mid_rest, 1.0) @ np.linalg.inv(ev.rest_world(parent)))[:3]
         return dict(joints=self.joints, fractions=fractions, offsets=r - at, rest_frame_t=np.swapaxes(frames, -1, -2),
                     rest_rot=bind[self.joints, :3, :3], start=index[self.start], end=index[self.end], mid=mid,
                     inverse_start=np.linalg.inv(ev.rest_world(self.start)),
-                    inverse_end=np.linalg.inv(ev.rest_world(self.end)), mid_rest=mid_rest, stretch=self.stretch,
-                    rest_points=rest_pts, x_start=x_start, x_end=x_end, rest_length=length)
+                    inverse_end=np.linalg.inv(ev.rest_world(self.end)), mid_parent=mid_parent, mid_rest=mid_rest,
+                    stretch=self.stretch,
+                    rest_points=rest_pts, x_start=x_start, x_end=x_end, rest_length=length,
+                    **dict(zip(("carrier", "carrier_scale"), carrier_of(bind, ev.rig.parents, self.joints[0]))))
 
 
 class TwistDistribution(JointOperator):

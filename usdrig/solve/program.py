@@ -1,6 +1,6 @@
 """The rig as flat arrays: what the compiled evaluator (vm.py) runs, frame by frame.
 
-Everything here is derived once from the stage (program_compile.py); a Program holds
+Everything here is derived once from the stage (evaluator.py, operators.py); a Program holds
 only int64, float64 and bool arrays, so the compiled code is typed once and cached on
 disk. Every scalar the rig reads at a time (an xformOp component, an operator input, a
 constraint weight, a driven key's driver) is a *slot*; a slot is a constant or a track
@@ -33,6 +33,7 @@ class Slots(NamedTuple):
     times: np.ndarray
     values: np.ndarray
     animated: np.ndarray  # the slots with samples
+    quaternions: np.ndarray  # first of the 4 slots of each animated orient op: slerped
 
 
 class Xforms(NamedTuple):
@@ -55,6 +56,9 @@ class Constraints(NamedTuple):
     inverse_rest: np.ndarray  # (nt, 4, 4)
     weight: np.ndarray  # slot
     inverted: np.ndarray  # bool: the weight is 1 - value
+    influence: np.ndarray  # (nc,) slot: blend of the result over the hierarchy world
+    base: np.ndarray  # (nc,) the Xform the weights' remainder follows, -1: the stage's world
+    inverse_base_rest: np.ndarray  # (nc, 4, 4)
 
 
 class DrivenKeys(NamedTuple):
@@ -63,6 +67,7 @@ class DrivenKeys(NamedTuple):
     first: np.ndarray  # (nk + 1,) key range in xs/ys
     xs: np.ndarray
     ys: np.ndarray
+    influence: np.ndarray  # slot: the output is scaled by it
 
 
 class Joints(NamedTuple):
@@ -100,8 +105,10 @@ class TwoBoneIks(NamedTuple):
     lock: np.ndarray  # slot
     twist: np.ndarray  # slot
     lengths: np.ndarray  # (n, 2)
-    rest_dir: np.ndarray  # (n, 3)
-    rest_bend: np.ndarray  # (n, 3)
+    carrier: np.ndarray  # the root joint's parent: carries the rest bend plane and the scale; -1: none
+    carrier_scale: np.ndarray  # its bind scale
+    rest_dir: np.ndarray  # (n, 3) rest root-to-end direction, in the carrier's bind frame
+    rest_bend: np.ndarray  # (n, 3) rest bend direction, in the carrier's bind frame
     signs: np.ndarray  # (n, 2) X-axis sign of the root and mid frames
 
 
@@ -117,12 +124,15 @@ class SplineIks(NamedTuple):
     mid: np.ndarray  # -1: none
     inverse_start: np.ndarray  # (n, 4, 4)
     inverse_end: np.ndarray
-    mid_rest: np.ndarray  # (n, 3)
+    mid_parent: np.ndarray  # (n,) the mid control's parent Xform, -1: none
+    mid_rest: np.ndarray  # (n, 3) the mid control's rest position in its parent's rest frame
     stretch: np.ndarray  # slot
     rest_points: np.ndarray  # (n, 4, 3) rest Bezier control points
     x_start: np.ndarray  # (n, 3) bind X axes of the first and last joints
     x_end: np.ndarray
     rest_length: np.ndarray  # (n,)
+    carrier: np.ndarray  # the first joint's parent, whose world scale is the character's; -1: none
+    carrier_scale: np.ndarray  # its bind scale
 
 
 class Twists(NamedTuple):
@@ -171,7 +181,7 @@ class Work(NamedTuple):
 
     values: np.ndarray  # (slots,)
     outputs: np.ndarray  # (driven keys,)
-    scratch: np.ndarray  # (10, 4, 4)
+    scratch: np.ndarray  # (11, 4, 4)
     weights: np.ndarray  # (most targets of one constraint,)
     valid: np.ndarray  # (joints,) bool: world up to date
     stack: np.ndarray  # (joints,)
@@ -189,7 +199,7 @@ def work_for(p: Program) -> Work:
     joints = len(p.joints.parent)
     longest_spline = int(np.max(np.diff(p.spline.first), initial=0))
     targets = int(np.max(np.diff(p.constraints.first), initial=0))
-    return Work(np.zeros(len(p.slots.constant)), np.zeros(len(p.driven_keys.driver)), np.zeros((10, 4, 4)),
+    return Work(np.zeros(len(p.slots.constant)), np.zeros(len(p.driven_keys.driver)), np.zeros((11, 4, 4)),
                 np.zeros(max(targets, 1)), np.zeros(joints, np.bool_), np.zeros(joints, np.int64),
                 np.zeros((max(3, longest_spline), 4, 4)), np.zeros((4, 3)), np.zeros((max(longest_spline, 1), 3)),
                 np.zeros((max(longest_spline, 1), 3, 3)), np.zeros(SPLINE_SAMPLES), np.zeros((SPLINE_SAMPLES, 3)),

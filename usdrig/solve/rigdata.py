@@ -169,8 +169,8 @@ def _xform_order(xforms, parent, constraints, stage, file) -> list[Sdf.Path]:
     deps: dict[Sdf.Path, list[Sdf.Path]] = {}
     for path in xforms:
         d = [parent[path]] if parent[path] is not None else []
-        if path in constraints:
-            for t in _targets(constraints[path], "usdrig:targets"):
+        if path in constraints:  # its targets, and the base its weights' remainder follows
+            for t in _targets(constraints[path], "usdrig:targets") + _targets(constraints[path], "usdrig:base"):
                 if t in xforms:
                     d.append(t)
         deps[path] = d

@@ -105,15 +105,22 @@ class SlotTable:
     def __init__(self, cache: TrackCache):
         self.cache = cache
         self.entries: list[tuple[Usd.Attribute | None, object, int]] = []  # (attr, default or value, size)
-        self._first: dict[Sdf.Path, int] = {}
+        self._first: dict[Sdf.Path, tuple[int, int]] = {}  # path -> (first slot, size)
+        self._quaternions: set[int] = set()  # first slots of orient values (slerped, as USD does)
         self.size = 0
         self._built: tuple[int, int, object] | None = None
 
-    def attribute(self, attr: Usd.Attribute, default, size: int) -> int:
+    def attribute(self, attr: Usd.Attribute, default, size: int, quaternion: bool = False) -> int:
         found = self._first.get(attr.GetPath())
         if found is not None:
-            return found
-        first = self._first[attr.GetPath()] = self._add(attr, default, size)
+            if found[1] != size:
+                raise UsdrigError(f"{attr.GetPath()}: read as {size} values here and {found[1]} elsewhere "
+                                  f"(a vector attribute used as a scalar input?)")
+            return found[0]
+        first = self._add(attr, default, size)
+        self._first[attr.GetPath()] = (first, size)
+        if quaternion:
+            self._quaternions.add(first)
         return first
 
     def constant(self, value: float) -> int:
@@ -152,7 +159,9 @@ class SlotTable:
                 constant[slot:slot + size] = track.constant.reshape(-1)
             slot += size
         first = ints(np.concatenate([[0], np.cumsum(counts)]))
+        animated_quaternions = sorted(q for q in self._quaternions if counts[q])
         slots = Slots(floats(constant), first, floats(np.concatenate(times) if times else []),
-                      floats(np.concatenate(values) if values else []), ints(np.flatnonzero(counts)))
+                      floats(np.concatenate(values) if values else []), ints(np.flatnonzero(counts)),
+                      ints(animated_quaternions))
         self._built = (*key, slots)
         return slots

@@ -28,12 +28,14 @@ from .linalg import (
     norm3,
     quat_from_rows,
     reject3,
+    rotate_row,
     row3,
     scale3,
     scale_of,
     set_quat,
     set_rows,
     similarity_inverse,
+    slerp,
     sub3,
     translation,
     unit3,
@@ -69,8 +71,22 @@ def constant_slots(slots, out):
 
 
 @kernel
+def _segment(times, a, b, t):
+    """lo with times[lo] <= t < times[lo + 1], for times[a] < t < times[b - 1]."""
+    lo, hi = a, b - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if times[mid] <= t:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@kernel
 def sample_slots(slots, t, out):
-    """The animated slots at time t (constant ones were written once, constant_slots)."""
+    """The animated slots at time t (constant ones were written once, constant_slots):
+    linear between samples, held outside them; orient values slerp on the shorter arc."""
     for n in range(slots.animated.shape[0]):
         s = slots.animated[n]
         a, b = slots.first[s], slots.first[s + 1]
@@ -79,15 +95,27 @@ def sample_slots(slots, t, out):
         elif t >= slots.times[b - 1]:
             out[s] = slots.values[b - 1]
         else:
-            lo, hi = a, b - 1  # times[lo] < t < times[hi]
-            while hi - lo > 1:
-                mid = (lo + hi) // 2
-                if slots.times[mid] <= t:
-                    lo = mid
-                else:
-                    hi = mid
-            t0, t1 = slots.times[lo], slots.times[hi]
-            out[s] = slots.values[lo] + (slots.values[hi] - slots.values[lo]) * (t - t0) / (t1 - t0)
+            lo = _segment(slots.times, a, b, t)
+            t0, t1 = slots.times[lo], slots.times[lo + 1]
+            out[s] = slots.values[lo] + (slots.values[lo + 1] - slots.values[lo]) * (t - t0) / (t1 - t0)
+    for n in range(slots.quaternions.shape[0]):
+        s = slots.quaternions[n]
+        a, b = slots.first[s], slots.first[s + 1]
+        if t <= slots.times[a] or t >= slots.times[b - 1]:
+            continue  # held: the sample itself
+        lo = _segment(slots.times, a, b, t)
+        w = (t - slots.times[lo]) / (slots.times[lo + 1] - slots.times[lo])
+        q = slerp(_sample_quaternion(slots, s, lo - a), _sample_quaternion(slots, s, lo - a + 1), w)
+        out[s], out[s + 1], out[s + 2], out[s + 3] = q
+
+
+@kernel
+def _sample_quaternion(slots, s, k):
+    """The k-th sample of the orient value in slots s..s+3, made unit length."""
+    v, f = slots.values, slots.first
+    x, y, z, w = v[f[s] + k], v[f[s + 1] + k], v[f[s + 2] + k], v[f[s + 3] + k]
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    return (x / n, y / n, z / n, w / n) if n > 0.0 else (0.0, 0.0, 0.0, 1.0)
 
 
 @kernel
@@ -108,14 +136,16 @@ def driven_key_curve(xs, ys, x):
 
 @kernel
 def apply_driven_keys(keys, slots, values, outputs):
-    """All outputs from the undriven values first, then added: keys do not chain."""
+    """All outputs (times each key's influence) from the undriven values first, then added
+    to the op attributes' values: keys do not chain."""
     for k in range(keys.driver.shape[0]):
         d = keys.driven[k]
         if slots.first[d] == slots.first[d + 1]:
             values[d] = slots.constant[d]  # undo the last frame's addition
     for k in range(keys.driver.shape[0]):
         a, b = keys.first[k], keys.first[k + 1]
-        outputs[k] = driven_key_curve(keys.xs[a:b], keys.ys[a:b], values[keys.driver[k]])
+        influence = clip(values[keys.influence[k]], 0.0, 1.0)
+        outputs[k] = influence * driven_key_curve(keys.xs[a:b], keys.ys[a:b], values[keys.driver[k]])
     for k in range(keys.driver.shape[0]):
         values[keys.driven[k]] += outputs[k]
 
@@ -187,8 +217,13 @@ def control_worlds(p, v, worlds, rest, scratch, weights):
 
 @kernel
 def constrain(c, i, v, worlds, out, scratch, weights):
-    """Blend the constrained Xform's rest-relative target motions (schema: UsdrigConstraint)."""
-    result, motion = scratch[3], scratch[4]
+    """Blend the constrained Xform's rest-relative target motions (schema: UsdrigConstraint),
+    then blend that over its hierarchy world by the constraint's influence."""
+    influence = clip(v[c.influence[i]], 0.0, 1.0)
+    if influence <= 0.0:
+        return
+    result, motion, hierarchy = scratch[3], scratch[4], scratch[10]
+    copy4(out, hierarchy)
     a, b = c.first[i], c.first[i + 1]
     total, live, last = 0.0, 0, -1
     for k in range(a, b):
@@ -199,24 +234,31 @@ def constrain(c, i, v, worlds, out, scratch, weights):
             total += w
             live += 1
             last = k
-    if live == 0:  # every weight zero: world space, the rest placement
-        copy4(c.rest[i], result)
+    base = scratch[4]
+    if c.base[i] >= 0:  # what the weights' remainder follows: the world control's motion
+        mul(c.inverse_base_rest[i], worlds[c.base[i]], base)
+    else:  # or the stage's world
+        identity(base)
+    if live == 0:  # every weight zero: 'world' space
+        mul(c.rest[i], base, result)
     elif live == 1 and weights[last - a] >= 1.0:  # one full target: a plain parent
-        mul(c.inverse_rest[last], worlds[c.target[last]], motion)
-        mul(c.rest[i], motion, result)
+        mul(c.inverse_rest[last], worlds[c.target[last]], result)
+        mul(c.rest[i], result, result)
     else:
         norm = max(1.0, total)
-        rest_w = 1.0
+        base_w = 1.0 - total / norm
+        base_s = scale_of(base)
+        base_q, base_t = quat_from_rows(base, base_s), translation(base)
+        motion = scratch[4]  # the base is read out: reuse its matrix
         qx = qy = qz = qw = 0.0
         tx = ty = tz = 0.0
         sb = 0.0
         first = True
         ref = (0.0, 0.0, 0.0, 1.0)
         for k in range(a, b):
-            w = weights[k - a] / norm
             if weights[k - a] <= 0.0:
                 continue
-            rest_w -= w
+            w = weights[k - a] / norm
             mul(c.inverse_rest[k], worlds[c.target[k]], motion)
             s = scale_of(motion)
             q = quat_from_rows(motion, s)
@@ -227,9 +269,13 @@ def constrain(c, i, v, worlds, out, scratch, weights):
             qx, qy, qz, qw = qx + w * q[0], qy + w * q[1], qz + w * q[2], qw + w * q[3]
             tx, ty, tz = tx + w * motion[3, 0], ty + w * motion[3, 1], tz + w * motion[3, 2]
             sb += w * s
-        qw += rest_w * (-1.0 if ref[3] < 0.0 else 1.0)  # what is left goes to identity
+        if base_q[0] * ref[0] + base_q[1] * ref[1] + base_q[2] * ref[2] + base_q[3] * ref[3] < 0.0:
+            base_q = (-base_q[0], -base_q[1], -base_q[2], -base_q[3])
+        qx, qy, qz, qw = qx + base_w * base_q[0], qy + base_w * base_q[1], qz + base_w * base_q[2], \
+            qw + base_w * base_q[3]
+        tx, ty, tz = tx + base_w * base_t[0], ty + base_w * base_t[1], tz + base_w * base_t[2]
         n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        set_quat(motion, (qx / n, qy / n, qz / n, qw / n), sb + rest_w, (tx, ty, tz))
+        set_quat(motion, (qx / n, qy / n, qz / n, qw / n), sb + base_w * base_s, (tx, ty, tz))
         mul(c.rest[i], motion, result)
     kind = c.kind[i]
     if kind == PARENT:
@@ -240,6 +286,8 @@ def constrain(c, i, v, worlds, out, scratch, weights):
                 out[r, col] = result[r, col]
     elif kind == POINT:
         out[3, 0], out[3, 1], out[3, 2] = result[3, 0], result[3, 1], result[3, 2]
+    if influence < 1.0:
+        blend(hierarchy, out, influence, out)
 
 
 # --------------------------------------------------------------------------- the joint pose
@@ -356,17 +404,23 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     twist = v[ik.twist[i]]
     world_of(jt, local, world, valid, stack, r)
     a = translation(world[r])
+    rest_dir, rest_bend = row3(ik.rest_dir, i), row3(ik.rest_bend, i)  # in the carrier's bind frame
+    carrier, cs = ik.carrier[i], 1.0
+    if carrier >= 0:  # its world is up to date: world_of(r) computed it
+        s = scale_of(world[carrier])
+        cs = s / ik.carrier_scale[i]  # a scaled character keeps its proportions
+        rest_dir, rest_bend = rotate_row(rest_dir, world[carrier], s), rotate_row(rest_bend, world[carrier], s)
     d_vec = sub3(g, a)
     d = norm3(d_vec)
-    reach = l1 + l2
+    reach = (l1 + l2) * cs
     f = 1.0 + stretch * (max(1.0, d / reach) - 1.0)
-    L1, L2 = l1 * f, l2 * f
-    rest_dir = row3(ik.rest_dir, i)
-    g_hat = rest_dir if d < 1e-9 * reach else scale3(d_vec, 1.0 / d)
+    L1, L2 = l1 * cs * f, l2 * cs * f
+    at_root = d < 1e-9 * reach
+    g_hat = rest_dir if at_root else scale3(d_vec, 1.0 / d)
     dc = clip(d, abs(L1 - L2) + 1e-12 * reach, L1 + L2)
     b = reject3(sub3(pole, a), g_hat)
-    if norm3(b) < 1e-9 * reach:  # pole on the root-goal line: the rest bend plane
-        b = reject3(row3(ik.rest_bend, i), g_hat)
+    if at_root or norm3(b) < 1e-9 * reach:  # goal at the root, or pole on the root-goal line
+        b = reject3(rest_bend, g_hat)
     b_hat = unit3(b)
     if twist != 0.0:
         ang = math.radians(twist)
@@ -383,7 +437,7 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     frame_rows(chain[1], scale3(normal, ik.signs[i, 1]), lower, norm3(lower) / l2, mid)
     s = scale_of(goal_world)
     set_rows(chain[2], scale3(row3(goal_world, 0), 1.0 / s), scale3(row3(goal_world, 1), 1.0 / s),
-             scale3(row3(goal_world, 2), 1.0 / s), 1.0, end)
+             scale3(row3(goal_world, 2), 1.0 / s), cs, end)  # the goal's rotation, the character's scale
     set_chain(pose, ik.joints[i], chain, influence, scratch)
 
 
@@ -473,8 +527,12 @@ def spline_ik(sp, i, v, controls, pose, influence, scratch, chain, work):
         for c in range(3):
             pts[k, c] = (sp.rest_points[i, k, 0] * d[0, c] + sp.rest_points[i, k, 1] * d[1, c]
                          + sp.rest_points[i, k, 2] * d[2, c] + d[3, c])
-    if sp.mid[i] >= 0:
-        shift = sub3(translation(controls[sp.mid[i]]), row3(sp.mid_rest, i))
+    if sp.mid[i] >= 0:  # its own displacement: from where its parent carries its rest position
+        carried = row3(sp.mid_rest, i)
+        if sp.mid_parent[i] >= 0:
+            m = controls[sp.mid_parent[i]]
+            carried = add3(rotate_row(carried, m, 1.0), translation(m))
+        shift = sub3(translation(controls[sp.mid[i]]), carried)
         for k in (1, 2):
             for c in range(3):
                 pts[k, c] += shift[c]
@@ -489,7 +547,12 @@ def spline_ik(sp, i, v, controls, pose, influence, scratch, chain, work):
     count = b - a
     at, frames = work.at[:count], work.frames[:count]
     length = curve_frames(pts, start_normal, end_normal, sp.fractions[a:b], at, frames, work.arc, work.normals)
-    scale = 1.0 + clip(v[sp.stretch[i]], 0.0, 1.0) * (length / sp.rest_length[i] - 1.0)
+    cs = 1.0  # the world scale of the chain's parent over its bind scale: the character's scale
+    if sp.carrier[i] >= 0:
+        jt, local, world, valid, stack = pose
+        world_of(jt, local, world, valid, stack, sp.carrier[i])
+        cs = scale_of(world[sp.carrier[i]]) / sp.carrier_scale[i]
+    scale = cs * (1.0 + clip(v[sp.stretch[i]], 0.0, 1.0) * (length / (sp.rest_length[i] * cs) - 1.0))
     g = work.g
     for n in range(count):
         m = a + n
@@ -497,14 +560,15 @@ def spline_ik(sp, i, v, controls, pose, influence, scratch, chain, work):
             for c in range(3):
                 g[r, c] = frames[n, r, 0] * sp.rest_frame_t[m, 0, c] + frames[n, r, 1] * sp.rest_frame_t[m, 1, c] \
                     + frames[n, r, 2] * sp.rest_frame_t[m, 2, c]
-        s = scale if n < count - 1 else 1.0
+        s = scale if n < count - 1 else cs
         out = chain[n]
         for r in range(3):
             for c in range(3):
                 out[r, c] = s * (sp.rest_rot[m, r, 0] * g[c, 0] + sp.rest_rot[m, r, 1] * g[c, 1]
                                  + sp.rest_rot[m, r, 2] * g[c, 2])
             out[r, 3] = 0.0
-            out[3, r] = at[n, r] + g[r, 0] * sp.offsets[m, 0] + g[r, 1] * sp.offsets[m, 1] + g[r, 2] * sp.offsets[m, 2]
+            out[3, r] = at[n, r] + cs * (g[r, 0] * sp.offsets[m, 0] + g[r, 1] * sp.offsets[m, 1]
+                                         + g[r, 2] * sp.offsets[m, 2])
         out[3, 3] = 1.0
     set_chain(pose, sp.joints[a:b], chain[:count], influence, scratch)
 
