@@ -335,6 +335,14 @@ def set_world(pose, j, target, influence, rotate_only, scratch):
     parent_world(jt, local, world, valid, stack, j, wanted)
     similarity_inverse(wanted, inv)
     mul(target, inv, wanted)
+    set_local_target(pose, j, wanted, influence, rotate_only)
+
+
+@kernel(inline="always")
+def set_local_target(pose, j, wanted, influence, rotate_only):
+    """Blend joint j's local toward wanted (rotate_only: keep its translation and scale);
+    wanted is overwritten."""
+    jt, local, world, valid, stack = pose
     if rotate_only:
         s, keep = scale_of(wanted), scale_of(local[j])
         set_rows(wanted, scale3(row3(wanted, 0), 1.0 / s), scale3(row3(wanted, 1), 1.0 / s),
@@ -375,17 +383,18 @@ def fk_driver(fk, i, controls, pose, influence, scratch):
     target, tmp, inv = scratch[7], scratch[8], scratch[9]
     if not fk.parent_space[i]:
         mul(fk.offset[i], controls[fk.control[i]], target)
+        set_world(pose, j, target, influence, fk.rotate_only[i], scratch)
+        return
+    # parent space: world target offset * C * inverse(S) * after * parent world, whose local
+    # (times the inverse parent world) needs no joint world at all
+    if fk.space[i] >= 0:
+        similarity_inverse(controls[fk.space[i]], inv)
+        mul(controls[fk.control[i]], inv, tmp)
+        mul(fk.offset[i], tmp, target)
     else:
-        if fk.space[i] >= 0:
-            similarity_inverse(controls[fk.space[i]], inv)
-            mul(controls[fk.control[i]], inv, tmp)
-            mul(fk.offset[i], tmp, target)
-        else:
-            mul(fk.offset[i], controls[fk.control[i]], target)
-        mul(target, fk.after[i], target)
-        parent_world(jt, local, world, valid, stack, j, tmp)
-        mul(target, tmp, target)
-    set_world(pose, j, target, influence, fk.rotate_only[i], scratch)
+        mul(fk.offset[i], controls[fk.control[i]], target)
+    mul(target, fk.after[i], target)
+    set_local_target(pose, j, target, influence, fk.rotate_only[i])
 
 
 @kernel
