@@ -63,11 +63,26 @@ def bake(shot_file: str | os.PathLike, out: str | os.PathLike, start=None, end=N
         bar.advance(min(i + CHUNK, len(times)))
     bar.close()
     t1 = clock.perf_counter()
+    check_similarity(local, times, evaluator, str(shot_file))
     layer = anim_layer(stage, evaluator, times, local, out, shot_file if sublayer else None)
     inputs = [l.realPath for l in stage.GetLayerStack(includeSessionLayers=False) if l.realPath]
     with AtomicWriter(protected=inputs) as writer:
         writer.add_layer(out, layer)
     return BakeResult(out, len(times), t1 - t0, clock.perf_counter() - t1)
+
+
+def check_similarity(local: np.ndarray, times: np.ndarray, evaluator: Evaluator, file: str) -> None:
+    """A SkelAnimation stores rotation and scale per joint; a joint whose local transform
+    scales unevenly or shears (a control scaled non-uniformly) cannot be baked faithfully."""
+    rows = np.linalg.norm(local[..., :3, :3], axis=-1)  # (T, n, 3) row lengths
+    gram = np.einsum("...ij,...kj->...ik", local[..., :3, :3], local[..., :3, :3])
+    off = np.abs(gram - np.eye(3) * rows[..., None] ** 2).max(axis=(-1, -2))
+    uneven = (rows.max(axis=-1) - rows.min(axis=-1)) / np.maximum(rows.max(axis=-1), 1e-300)
+    bad = np.argwhere((uneven > 1e-4) | (off > 1e-4 * rows.max(axis=-1) ** 2))
+    if len(bad):
+        f, j = bad[0]
+        raise UsdrigError(f"{file}: joint {evaluator.rig.tokens[j]} scales unevenly or shears at time "
+                          f"{times[f]:g} (a control scaled non-uniformly?); a SkelAnimation cannot store it")
 
 
 def decompose_locals(local: np.ndarray):

@@ -122,6 +122,11 @@ def _zero_scale(stage):
     attr.Set(Gf.Vec3f(0, 0, 0), 5.0)
 
 
+def _uneven_scale(stage):
+    """The shot squashes the world control along one axis."""
+    find(stage, "ctl_world_C").GetAttribute("xformOp:scale").Set(Gf.Vec3f(1, 0.5, 1), 3.0)
+
+
 def _pose_for_quadruped(folder: Path) -> None:
     from usdrig import pose
 
@@ -180,6 +185,7 @@ CASES: list[Case] = [
     Case("wrong-sample-type", lambda f: _shot_edit(f, _string_samples), lambda f: ["eval", f / "shot.usda", "--time", "3"], ("fk_forearm_L", "not numeric")),
     Case("zero-scale-eval", lambda f: _shot_edit(f, _zero_scale), lambda f: ["eval", f / "shot.usda", "--time", "6"], ("shot.usda", "ctl_world_C", "degenerate")),
     Case("zero-scale-bake", lambda f: _shot_edit(f, _zero_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "ctl_world_C", "time 5")),
+    Case("uneven-scale-bake", lambda f: _shot_edit(f, _uneven_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "scales unevenly")),
     Case("bake-no-range", lambda f: shot(f, ranged=False), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "no time range")),
     Case("bake-reversed-range", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--start", "9", "--end", "2"], ("bad time range",)),
     Case("bake-zero-step", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--step", "0"], ("--step",)),
