@@ -165,6 +165,22 @@ def test_pose_transfer_to_longer_limbs(shot, cli, tmp_path, fresh):
     assert roll_b == pytest.approx(roll_a)  # attributes and rotations carry over
 
 
+def test_pose_with_a_tail_wave_saves_and_mirrors_its_sign(quadruped, tmp_path, cli, default_rigs):
+    """Centre attributes whose meaning flips in a mirror (the tail's sideways wave)."""
+    rig = str(default_rigs["quadruped"] / "rig.usda")
+    shot = write_shot(tmp_path, rig=rig, name="s.usda")
+    stage = Usd.Stage.Open(str(shot))
+    tail = next(p for p in stage.Traverse() if p.GetName() == "settings_tail_C")
+    tail.GetAttribute("usdrig:attr:wave").Set(50.0, 1.0)
+    stage.GetRootLayer().Save()
+    run_ok(cli, "pose", "save", shot, "--time", "1", "-o", tmp_path / "p.usda")
+    run_ok(cli, "pose", "mirror", tmp_path / "p.usda", "-o", tmp_path / "m.usda")
+    from usdrig.pose import read
+
+    values = {(v.control, v.attr): v.value for v in read(tmp_path / "m.usda").values}
+    assert np.allclose(values[("settings_tail_C", "usdrig:attr:wave")], -50.0)
+
+
 def test_pose_mirror_twice_is_identity_and_mirrors_joints(biped, tmp_path, cli, default_rigs):
     biped.rotate("fk_upperarm_L", (20, 30, -10))
     biped.rotate("fk_forearm_L", (45, 0, 0))

@@ -59,9 +59,9 @@ def save(shot_file: str | os.PathLike, time: float, out: str | os.PathLike) -> i
             attr_spec = Sdf.AttributeSpec(spec, ch.attr, attr.GetTypeName(),
                                           Sdf.VariabilityVarying, declaresCustom=attr.IsCustom())
             attr_spec.default = attr.Get(time)
-            sign = attr.GetCustomDataByKey("usdrig:mirrorSign")
+            sign = attr.GetCustomDataByKey(schema.MIRROR_SIGN)  # a key path: customData usdrig.mirrorSign
             if sign is not None:
-                attr_spec.customData = {"usdrig:mirrorSign": float(sign)}
+                attr_spec.customData = {"usdrig": {"mirrorSign": float(sign)}}
             count += 1
     data = {"role": "pose", "time": float(time), "sizes": part_sizes(stage, str(shot_file))}
     template = _template(stage)
@@ -185,7 +185,7 @@ def mirror(pose_file: str | os.PathLike, out: str | os.PathLike) -> int:
         original = source.GetAttributeAtPath(path.AppendProperty(pv.attr))
         attr = Sdf.AttributeSpec(spec, pv.attr, original.typeName, original.variability,
                                  declaresCustom=original.custom)
-        sign = float(original.customData.get("usdrig:mirrorSign", 1.0)) if original.customData else 1.0
+        sign = float((original.customData or {}).get("usdrig", {}).get("mirrorSign", 1.0))
         value = mirror_value(pv.attr, pv.value, side, sign)
         attr.default = type(original.default)(*value) if not isinstance(original.default, (int, float)) \
             else float(value[0])

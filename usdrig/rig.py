@@ -155,7 +155,7 @@ class PartContext:
         prim = self.builder.controls.GetPrimAtPath(control)
         attr = controls.add_attribute(prim, name, default, lo, hi)
         if mirror_sign != 1.0:
-            attr.SetCustomDataByKey("usdrig:mirrorSign", float(mirror_sign))
+            attr.SetCustomDataByKey(schema.MIRROR_SIGN, float(mirror_sign))
         channels = list(prim.GetAttribute(schema.CONTROL_CHANNELS).Get())
         prim.GetAttribute(schema.CONTROL_CHANNELS).Set(Vt.TokenArray(channels + [attr.GetName()]))
         return attr.GetPath()

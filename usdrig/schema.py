@@ -26,6 +26,7 @@ CONTROL_PART = "usdrig:control:part"
 CONTROL_SIDE = "usdrig:control:side"
 CONTROL_SHAPE = "usdrig:control:shape"
 CONTROL_CHANNELS = "usdrig:control:channels"
+MIRROR_SIGN = "usdrig:mirrorSign"  # attribute customData key path (usdrig.mirrorSign): -1 flips in a mirror
 CONTROL_MIRROR = "usdrig:control:mirror"
 ATTR_NAMESPACE = "usdrig:attr:"
 
