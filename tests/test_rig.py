@@ -215,6 +215,37 @@ def test_foot_roll_pivots(biped):
     assert np.linalg.norm(p["ankle_L"] - heel) == pytest.approx(np.linalg.norm(rest["ankle_L"] - heel), abs=1e-9)
 
 
+def angle_between(u, v) -> float:
+    return float(np.degrees(np.arccos(np.clip(np.dot(u, v) / np.linalg.norm(u) / np.linalg.norm(v), -1, 1))))
+
+
+def test_ankle_roll_turns_the_whole_foot_about_the_ankle(biped):
+    rest = rest_positions(biped)
+    biped.set("settings_leg_L", "ikFk", 1.0)
+    biped.set("ik_foot_L", "ankleRoll", 30.0)
+    p = biped.pos()
+    assert np.allclose(p["ankle_L"], rest["ankle_L"], atol=1e-6)
+    pivot = next(x for x in biped.evaluator.rig.xforms if x.name == "piv_foot_ankle_L")
+    motion = np.linalg.inv(biped.evaluator.rest_world(pivot)) @ biped.control_world("piv_foot_ankle_L")
+    for joint in ("ball_L", "toe_L"):  # the pivot's turn carries the whole foot, toes included
+        assert np.allclose(p[joint], (np.append(rest[joint], 1.0) @ motion)[:3], atol=1e-6), joint
+    assert angle_between(p["toe_L"] - p["ankle_L"], rest["toe_L"] - rest["ankle_L"]) > 25.0
+    biped.set("ik_foot_L", "ankleRoll", 0.0)
+    biped.set("ik_foot_L", "ballLift", 30.0)  # the heel about the ball, the toes stay
+    p = biped.pos()
+    assert np.allclose(p["ball_L"], rest["ball_L"], atol=1e-6) and np.allclose(p["toe_L"], rest["toe_L"], atol=1e-6)
+    assert p["ankle_L"][1] > rest["ankle_L"][1] + 0.01
+
+
+def test_paw_attributes_are_not_redundant(quadruped):
+    """The hind paw's ankle is its ball: no ankleRoll or ballLift beside hockAngle."""
+    hind = {a.GetName() for a in quadruped.control("ik_hind_paw_L").GetAttributes()}
+    front = {a.GetName() for a in quadruped.control("ik_front_paw_L").GetAttributes()}
+    assert {"usdrig:attr:hockAngle", "usdrig:attr:roll", "usdrig:attr:toeLift"} <= hind
+    assert not {"usdrig:attr:ankleRoll", "usdrig:attr:ballLift"} & hind
+    assert {"usdrig:attr:ankleRoll", "usdrig:attr:ballLift"} <= front
+
+
 def test_bank_tilts_about_outer_then_inner_pivot(biped):
     rest = rest_positions(biped)
     outer = biped.control_world("piv_foot_bank_out_L")[3, :3]

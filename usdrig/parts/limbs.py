@@ -44,9 +44,13 @@ def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, ban
             space, size: float, toe_role: str | None = None):
     """IK foot or paw control with roll pivots and the driven keys of foot roll.
 
-    Pivot chain (outer to inner): heel > toe tip > outer bank > inner bank > ball > ankle >
-    ankle goal; the toe-lift pivot sits at the ball under the inner bank and carries the
-    ball joint's IK goal. Returns (control, ankle goal, ball goal, attributes).
+    Pivot chain (outer to inner): heel > toe tip > outer bank > inner bank > ankle, which
+    turns the whole foot about the ankle (ankleRoll), and under it the ball pivot, carrying
+    the ankle goal (roll and ballLift raise the heel about the ball), beside the toe-lift
+    pivot at the ball, carrying the ball joint's IK goal. A paw whose ankle is its ball
+    (the hind paw) has no ankleRoll or ballLift: both would turn the same point about the
+    same axis (the hind leg's hockAngle does that). Returns (control, ankle goal, ball goal,
+    attributes).
     """
     a_pos, t_pos = ctx.position(ankle), ctx.position(toe)
     ahead = (t_pos - a_pos) - np.dot(t_pos - a_pos, ctx.up) * ctx.up
@@ -55,7 +59,8 @@ def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, ban
         return aim_frame(ctx.position(role), ctx.up, ahead)
 
     control = ctx.control(goal_name, "ik_goal", frame(ankle), size, ("translate", "rotate"), space)
-    attrs = {name: ctx.attr(control, name, 0.0) for name in ("roll", "ankleRoll", "toeLift", "ballLift", "bank")}
+    names = ("roll", "ankleRoll", "toeLift", "ballLift", "bank") if ankle != ball else ("roll", "toeLift", "bank")
+    attrs = {name: ctx.attr(control, name, 0.0) for name in names}
     tag = goal_name.removeprefix("ik_")  # pivot names stay unique per limb: piv_foot_heel_L
 
     def pivot(kind, rest, parent):
@@ -65,10 +70,10 @@ def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, ban
     toe_p = pivot("toe", frame(toe), heel_p)
     out_p = pivot("bank_out", frame(bank_out), toe_p)
     in_p = pivot("bank_in", frame(bank_in), out_p)
-    ball_p = pivot("ball", frame(ball), in_p)
-    ankle_p = pivot("ankle", frame(ankle), ball_p)
-    ankle_goal = ctx.pivot(f"goal_{tag}_ankle", ctx.bind(ankle), ankle_p)
-    lift_p = pivot("toe_lift", frame(ball), in_p)
+    ankle_p = pivot("ankle", frame(ankle), in_p)
+    ball_p = pivot("ball", frame(ball), ankle_p)
+    ankle_goal = ctx.pivot(f"goal_{tag}_ankle", ctx.bind(ankle), ball_p)
+    lift_p = pivot("toe_lift", frame(ball), ankle_p)
     ball_goal = ctx.pivot(f"goal_{tag}_ball", ctx.bind(toe_role or ball), lift_p)
     # Roll: back on the heel below 0, onto the ball up to 30, then onto the toe tip.
     for name, attr, target, channel, keys in (
@@ -81,7 +86,8 @@ def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, ban
         ("bank_out", "bank", out_p, "rotateZ", [(-90, 0), (0, 0), (90, -90)]),
         ("bank_in", "bank", in_p, "rotateZ", [(-90, 90), (0, 0), (90, 0)]),
     ):
-        ctx.driven_key(f"{tag}_{name}", attrs[attr], target, channel, keys)
+        if attr in attrs:
+            ctx.driven_key(f"{tag}_{name}", attrs[attr], target, channel, keys)
     return control, ankle_goal, ball_goal, attrs
 
 
