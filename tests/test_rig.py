@@ -398,6 +398,36 @@ def test_right_offsets_mirror_left(biped):
 # --------------------------------------------------------------------------- schema details
 
 @pytest.mark.parametrize("plan", ["biped", "quadruped"])
+def test_the_neck_stays_on_the_chest(default_rigs, plan):
+    """Whatever the neck's orientation space and the spine's IK/FK blend, neck_01 stays where
+    the chest joint carries it (rooted spline), and followChest 0 turns it to world."""
+    posed = Posed(default_rigs[plan] / "rig.usda")
+    posed.translate("ctl_cog_C", (0.1, -0.05, 0.2))
+    posed.rotate("ctl_cog_C", (20.0, 35.0, -15.0))
+    posed.rotate("ctl_chest_C", (25.0, -30.0, 10.0))
+    posed.rotate("ctl_hips_C", (-10.0, 15.0, 5.0))
+    posed.rotate("fk_chest_C", (15.0, 20.0, 5.0))
+    posed.rotate("ctl_neck_C", (20.0, 10.0, -10.0))
+    rest = rest_positions(posed)
+    gap = np.linalg.norm(rest["neck_01_C"] - rest["chest_C"])
+    settings = next(n for n in posed.controls if n.startswith("settings_spine"))
+    orientations = {}
+    for follow, ikfk in ((1.0, 1.0), (0.5, 1.0), (0.0, 1.0), (1.0, 0.5), (1.0, 0.0)):
+        posed.set("ctl_neck_C", "followChest", follow)
+        posed.set(settings, "ikFk", ikfk)
+        world = posed.world()
+        assert np.linalg.norm(world["neck_01_C"][3, :3] - world["chest_C"][3, :3]) == pytest.approx(gap, abs=1e-6)
+        orientations[(follow, ikfk)] = posed.control_world("ctl_neck_C")[:3, :3]
+    assert not np.allclose(orientations[(0.0, 1.0)], orientations[(1.0, 1.0)], atol=1e-3)
+    posed.set(settings, "ikFk", 1.0)
+    posed.set("ctl_neck_C", "followChest", 0.0)
+    posed.rotate("ctl_cog_C", (-25.0, 5.0, 30.0))  # the body turns: a world-oriented neck does not
+    assert np.allclose(posed.control_world("ctl_neck_C")[:3, :3], orientations[(0.0, 1.0)], atol=1e-9)
+    posed.set("ctl_neck_C", "followChest", 1.0)
+    assert not np.allclose(posed.control_world("ctl_neck_C")[:3, :3], orientations[(1.0, 1.0)], atol=1e-3)
+
+
+@pytest.mark.parametrize("plan", ["biped", "quadruped"])
 @pytest.mark.parametrize("ik", [0.0, 1.0])
 def test_the_world_control_carries_the_whole_character(default_rigs, plan, ik):
     """Moving, turning and scaling the world control moves every joint rigidly, IK limbs,

@@ -16,11 +16,13 @@ _QUADRUPED = (
 )
 
 def _rig(ctx) -> None:
-    """Neck control following the chest (followChest), head control under it with an orient
-    space switch (followNeck / followBody; both 0 = world), a neck spline and head FK."""
+    """Neck control on the chest, its orientation following the chest (followChest; 0 = world),
+    head control under it with an orient space switch (followNeck / followBody; both 0 =
+    world), a neck spline rooted on the chest joint, and head FK."""
     from ..rig import POST_IK_ORDER
 
-    space = ctx.space("neck_space", ["chest_follow_C"])
+    anchor = ctx.space("neck_anchor", ["chest_follow_C"])  # the neck base stays on the chest
+    space = ctx.space("neck_space", ["chest_follow_C"], kind="orient", parent=anchor)
     neck = ctx.control("ctl_neck", "neck", ctx.bind("neck_01"), 0.1, ("translate", "rotate"), space)
     ctx.bind_weights(space, [ctx.attr(neck, "followChest", 1.0, 0.0, 1.0)])
     head_space = ctx.space("head_space", ["ctl_neck_C", "ctl_cog_C"], kind="orient", parent=neck)

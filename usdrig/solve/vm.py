@@ -545,6 +545,16 @@ def spline_ik(sp, i, v, controls, pose, influence, scratch, chain, work):
         for k in (1, 2):
             for c in range(3):
                 pts[k, c] += shift[c]
+    jt, local, world, valid, stack = pose
+    first = sp.joints[sp.first[i]]
+    if jt.parent[first] >= 0:  # rooted: the curve starts where the first joint's parent carries it
+        p = jt.parent[first]
+        world_of(jt, local, world, valid, stack, p)
+        carried = add3(rotate_row(translation(local[first]), world[p], 1.0), translation(world[p]))
+        shift = sub3(carried, row3(pts, 0))
+        for k in (0, 1):
+            for c in range(3):
+                pts[k, c] += shift[c]
     xs, xe = row3(sp.x_start, i), row3(sp.x_end, i)
     start_normal = (dot3(xs, (d_start[0, 0], d_start[1, 0], d_start[2, 0])),
                     dot3(xs, (d_start[0, 1], d_start[1, 1], d_start[2, 1])),
@@ -558,7 +568,6 @@ def spline_ik(sp, i, v, controls, pose, influence, scratch, chain, work):
     length = curve_frames(pts, start_normal, end_normal, sp.fractions[a:b], at, frames, work.arc, work.normals)
     cs = 1.0  # the world scale of the chain's parent over its bind scale: the character's scale
     if sp.carrier[i] >= 0:
-        jt, local, world, valid, stack = pose
         world_of(jt, local, world, valid, stack, sp.carrier[i])
         cs = scale_of(world[sp.carrier[i]]) / sp.carrier_scale[i]
     scale = cs * (1.0 + clip(v[sp.stretch[i]], 0.0, 1.0) * (length / (sp.rest_length[i] * cs) - 1.0))
