@@ -23,7 +23,8 @@ from .shot import relative_asset
 from .solve import Evaluator
 from .solve.vm import decompose
 
-CHUNK = 250  # frames evaluated per step (progress granularity; memory stays small)
+CHUNK = 250  # frames evaluated per step (progress granularity)
+MAX_FRAMES = 200_000  # about 2.3 hours at 24 fps; the layer holds every sample in memory (~1 KB a frame)
 
 
 @dataclass
@@ -46,6 +47,9 @@ def frame_range(stage: Usd.Stage, file: str, start, end, step) -> np.ndarray:
     if not (step and step > 0):
         raise UsdrigError(f"--step must be positive, not {step}")
     count = int(np.floor((end - start) / step + 1e-9)) + 1
+    if count > MAX_FRAMES:
+        raise UsdrigError(f"{file}: {start:g}..{end:g} step {step:g} is {count} frames, more than a SkelAnimation "
+                          f"of {MAX_FRAMES} (bake a shorter range, or a larger --step)")
     return start + step * np.arange(count)
 
 

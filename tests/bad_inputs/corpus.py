@@ -186,6 +186,7 @@ CASES: list[Case] = [
     Case("zero-scale-eval", lambda f: _shot_edit(f, _zero_scale), lambda f: ["eval", f / "shot.usda", "--time", "6"], ("shot.usda", "ctl_world_C", "degenerate")),
     Case("zero-scale-bake", lambda f: _shot_edit(f, _zero_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "ctl_world_C", "time 5")),
     Case("uneven-scale-bake", lambda f: _shot_edit(f, _uneven_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "scales unevenly")),
+    Case("bake-huge-range", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--end", "1e9"], ("shot.usda", "frames")),
     Case("bake-no-range", lambda f: shot(f, ranged=False), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "no time range")),
     Case("bake-reversed-range", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--start", "9", "--end", "2"], ("bad time range",)),
     Case("bake-zero-step", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--step", "0"], ("--step",)),
