@@ -24,7 +24,7 @@ from .solve import Evaluator
 from .solve.vm import decompose
 
 CHUNK = 250  # frames evaluated per step (progress granularity)
-MAX_FRAMES = 200_000  # about 2.3 hours at 24 fps; the layer holds every sample in memory (~1 KB a frame)
+MAX_FRAMES = 100_000  # over an hour at 24 fps; a baked frame of the biped holds ~15 KB in memory until written
 
 
 @dataclass
