@@ -212,11 +212,14 @@ def test_pose_mirror_twice_is_identity_and_mirrors_joints(biped, tmp_path, cli, 
         assert np.allclose(q[partner], M @ p[name], atol=1e-6), name
 
 
-@pytest.mark.parametrize("part,fk_controls,ik_control", [
-    ("arm_L", {"fk_upperarm_L": (20, 10, 30), "fk_forearm_L": (50, 0, 0), "fk_hand_L": (10, 20, 0)}, None),
-    ("leg_R", {"fk_thigh_R": (30, -10, 5), "fk_knee_R": (40, 0, 0), "fk_ankle_R": (10, 0, 5)}, None),
+@pytest.mark.parametrize("part,fk_controls,tolerance", [
+    ("arm_L", {"fk_upperarm_L": (20, 10, 30), "fk_forearm_L": (50, 0, 0), "fk_hand_L": (10, 20, 0)}, 1e-5),
+    ("leg_R", {"fk_thigh_R": (30, -10, 5), "fk_knee_R": (40, 0, 0), "fk_ankle_R": (10, 0, 5)}, 1e-5),
+    # a bent FK toe becomes toeLift; the toe-lift pivot's axis is within a degree of the toe
+    # joint's bend axis, so the toe tip lands within 0.2 mm (it was 39 mm off before)
+    ("leg_L", {"fk_thigh_L": (20, 5, 0), "fk_knee_L": (30, 0, 0), "fk_ball_L": (30, 0, 0)}, 2e-4),
 ])
-def test_match_fk_to_ik_and_back(default_rigs, tmp_path, cli, part, fk_controls, ik_control):
+def test_match_fk_to_ik_and_back(default_rigs, tmp_path, cli, part, fk_controls, tolerance):
     shot = write_shot(tmp_path, rig=str(default_rigs["biped"] / "rig.usda"))
     stage = Usd.Stage.Open(str(shot))
     ctl = {p.GetName(): p for p in stage.Traverse() if "UsdrigControlAPI" in p.GetAppliedSchemas()}
@@ -231,7 +234,7 @@ def test_match_fk_to_ik_and_back(default_rigs, tmp_path, cli, part, fk_controls,
     after = Evaluator(Usd.Stage.Open(str(tmp_path / "ik.usda"))).evaluate([10.0]).world[0, :, 3, :3]
     assert Usd.Stage.Open(str(tmp_path / "ik.usda")).GetPrimAtPath(settings.GetPath()).GetAttribute(
         "usdrig:attr:ikFk").Get(10) == 1.0
-    assert np.abs(after - before).max() < 1e-5
+    assert np.abs(after - before).max() < tolerance
     # and back: IK -> FK with the FK controls cleared first
     stage = Usd.Stage.Open(str(tmp_path / "ik.usda"))
     for name in fk_controls:
@@ -241,7 +244,7 @@ def test_match_fk_to_ik_and_back(default_rigs, tmp_path, cli, part, fk_controls,
     stage.GetRootLayer().Save()
     run_ok(cli, "match", tmp_path / "ik.usda", "--part", part, "--to", "fk", "--time", "10", "-o", tmp_path / "fk.usda")
     back = Evaluator(Usd.Stage.Open(str(tmp_path / "fk.usda"))).evaluate([10.0]).world[0, :, 3, :3]
-    assert np.abs(back - before).max() < 1e-5
+    assert np.abs(back - before).max() < tolerance
 
 
 def test_pose_apply_reports_missing_controls(default_rigs, fresh, cli, tmp_path):

@@ -3,8 +3,9 @@
 to='fk': every FK control of the part is set (parents first) so that its FK driver
 reproduces the joint's current world rotation; then ikFk = 0. to='ik': the IK goal control
 is placed so the goal (through any pivots under it) lands on the end joint, the pole on the
-current bend plane, stretch and lock keep the current segment lengths out of the way
-(stretch is kept, lock set to 0); then ikFk = 1. Values are written at one time, into a
+current bend plane, the toe lift so the toe keeps its bend (its rotation about the toe-lift
+pivot's axis), stretch and lock keep the current segment lengths out of the way (stretch is
+kept, lock set to 0); then ikFk = 1. Values are written at one time, into a
 copy of the shot's root layer.
 """
 from __future__ import annotations
@@ -115,11 +116,42 @@ def match(shot_file: str | os.PathLike, part: str, to: str, time: float, out: st
         pole_target = evaluation.controls[pole.GetPath()][0].copy()
         pole_target[3, :3] = pole_pos
         _set_transform(copy, evaluation, pole, pole_target, time, evaluator)
+        _match_toe(stage, ops, evaluator, evaluation, world, index, control, control_target, copy, time)
         lock = ik.GetRelationship("usdrig:lockAttr").GetTargets()
         if lock:
             copy.set(stage.GetPrimAtPath(lock[0].GetPrimPath()).GetName(), lock[0].name, (0.0,), time)
         copy.set(switch_prim.GetName(), switch_attr, (1.0,), time)
     copy.save()
+
+
+def _match_toe(stage, ops, evaluator, evaluation, world, index, control, control_target, copy, time) -> None:
+    """The IK ball/toe joint follows a goal under the toe-lift pivot: set the attribute that
+    drives that pivot (toeLift) so the goal takes the FK toe's rotation about the pivot's X
+    (the one axis the IK foot gives the toe)."""
+    ball_op = next((p for p in ops if p.GetTypeName() == "UsdrigFkDriver"
+                    and int(p.GetAttribute("usdrig:order").Get()) >= 200), None)
+    goal = target_prim(stage, ball_op, "usdrig:control") if ball_op is not None else None
+    if goal is None:
+        return
+    lift = goal.GetParent()
+    key = next((p for p in stage.Traverse() if p.GetTypeName() == "UsdrigDrivenKey"
+                and (t := target_prim(stage, p, "usdrig:driven")) is not None and t.GetPath() == lift.GetPath()
+                and p.GetAttribute("usdrig:drivenChannel").Get() == "rotateX"), None)
+    driver = key.GetRelationship("usdrig:driver").GetTargets() if key is not None else []
+    if not driver or driver[0].GetPrimPath() != control.GetPath():
+        return
+    xs, ys = key.GetAttribute("usdrig:driverValues").Get(), key.GetAttribute("usdrig:drivenValues").Get()
+    slope = (ys[-1] - ys[0]) / (xs[-1] - xs[0])  # degrees of pivot turn per unit (linear keys)
+    joint = index[str(ball_op.GetAttribute("usdrig:joint").Get())]
+    wanted_goal = evaluator.rest_world(goal.GetPath()) @ np.linalg.inv(evaluator.rig.bind_world[joint]) @ world[joint]
+    lift_now, goal_now = evaluation.controls[lift.GetPath()][0], evaluation.controls[goal.GetPath()][0]
+    lift_moved = lift_now @ np.linalg.inv(evaluation.controls[control.GetPath()][0]) @ control_target
+    lift_wanted = np.linalg.inv(goal_now @ np.linalg.inv(lift_now)) @ wanted_goal
+    turn = lift_wanted @ np.linalg.inv(lift_moved)  # about the pivot's own X (row vectors: local first)
+    q = mathx.quat_from_rows(mathx.decompose(turn[None])[1])[0]
+    delta = np.degrees(2.0 * np.arctan2(q[0], q[3]))  # its twist about X (swing-twist)
+    attr = stage.GetPrimAtPath(driver[0].GetPrimPath()).GetAttribute(driver[0].name)
+    copy.set(control.GetName(), driver[0].name, (float(attr.Get(time) or 0.0) + delta / slope,), time)
 
 
 def _goal_control(goal: Usd.Prim) -> Usd.Prim:
