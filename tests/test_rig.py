@@ -98,6 +98,30 @@ def test_ik_out_of_reach_is_straight_and_stretch_reaches(biped):
     assert np.linalg.norm(world["upperarm_L"][0, :3]) == pytest.approx(k, rel=1e-9)  # segment scale
 
 
+def test_soft_ik_eases_into_full_extension(biped):
+    """Softness: no snap at full reach; the end falls short smoothly; stretch 1 still reaches."""
+    rest = rest_positions(biped)
+    reach = np.linalg.norm(rest["forearm_L"] - rest["upperarm_L"]) + np.linalg.norm(rest["hand_L"] - rest["forearm_L"])
+    arm_ik(biped)
+    biped.set("settings_arm_L", "softness", 20.0)
+    shoulder = biped.pos()["upperarm_L"]
+    hand0 = biped.control_world("ik_hand_L")[3, :3]
+    away = mathx.unit(hand0 - shoulder)
+    solved, goals = [], np.linspace(0.6, 1.2, 61) * reach
+    for d in goals:  # pull the goal straight out through full reach
+        place_at(biped, "ik_hand_L", shoulder + away * d)
+        p = biped.pos()
+        solved.append(np.linalg.norm(p["hand_L"] - p["upperarm_L"]))
+    solved, w = np.array(solved), 0.2 * reach
+    eased = np.where(goals <= reach - w, goals, reach - w + w * (1 - np.exp(-(goals - reach + w) / w)))
+    assert np.allclose(solved, eased, atol=1e-6)  # the schema's formula
+    steps = np.diff(solved)
+    assert np.all(steps > 0) and steps.max() < 1.001 * (0.6 * reach / 60)  # monotone, never a jump
+    assert solved[-1] < reach
+    biped.set("settings_arm_L", "stretch", 1.0)
+    assert np.linalg.norm(biped.pos()["hand_L"] - biped.control_world("ik_hand_L")[3, :3]) < 1e-5
+
+
 def test_ik_elbow_lock_pins_elbow_to_pole(biped):
     arm_ik(biped, offset=(-0.1, -0.05, 0.1), lock=1.0)
     p = biped.pos()

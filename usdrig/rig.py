@@ -220,7 +220,8 @@ class PartContext:
 
     def two_bone_ik(self, roles: tuple[str, str, str], goal: Sdf.Path, pole: Sdf.Path,
                     influence_attr: Sdf.Path | None, stretch_attr: Sdf.Path | None = None,
-                    lock_attr: Sdf.Path | None = None, lock_target: Sdf.Path | None = None) -> None:
+                    lock_attr: Sdf.Path | None = None, lock_target: Sdf.Path | None = None,
+                    softness_attr: Sdf.Path | None = None) -> None:
         op = self._operator("UsdrigTwoBoneIk", f"ik_{self.instance}", IK_ORDER, influence_attr)
         op.CreateAttribute("usdrig:joints", Sdf.ValueTypeNames.TokenArray, variability=Sdf.VariabilityUniform).Set(
             Vt.TokenArray([self.joint(r).token for r in roles]))
@@ -229,6 +230,7 @@ class PartContext:
         self._float_input(op, "twist", None)
         self._float_input(op, "stretch", stretch_attr)
         self._float_input(op, "lock", lock_attr)
+        self._float_input(op, "softness", softness_attr)
         op.CreateRelationship("usdrig:lockTarget", custom=False).SetTargets([lock_target or pole])
 
     def spline(self, roles: list[str], start: Sdf.Path, end: Sdf.Path, mid: Sdf.Path | None = None,

@@ -34,10 +34,11 @@ def pole_position(ctx, root: str, mid: str, end: str) -> np.ndarray:
 
 
 def settings(ctx, name: str, at, space, ik_default: float):
-    """The limb's one switch control: ikFk, stretch and lock."""
+    """The limb's one switch control: ikFk, stretch, lock (blend weights, 0..1) and softness
+    (soft IK: 0 off to 100, the whole reach; a curl-style attribute in the usual +-180 range)."""
     ctl = ctx.control(name, "settings", ctx.upright(at), 0.025, (), space)
     return (ctx.attr(ctl, "ikFk", ik_default, 0.0, 1.0), ctx.attr(ctl, "stretch", 0.0, 0.0, 1.0),
-            ctx.attr(ctl, "lock", 0.0, 0.0, 1.0))
+            ctx.attr(ctl, "lock", 0.0, 0.0, 1.0), ctx.attr(ctl, "softness", 0.0))
 
 
 def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, bank_in: str, bank_out: str,
@@ -96,8 +97,8 @@ def two_bone(ctx, roles, goal, pole_name: str, pole_size: float, ik_space, switc
     """Pole control, the two-bone IK operator and, for feet, the ball joint's IK orientation."""
     pole = ctx.control(pole_name, "pole", ctx.upright(pole_position(ctx, *roles)), pole_size, ("translate",),
                        ik_space)
-    ikfk, stretch, lock = switches
-    ctx.two_bone_ik(roles, goal, pole, ikfk, stretch, lock)
+    ikfk, stretch, lock, softness = switches
+    ctx.two_bone_ik(roles, goal, pole, ikfk, stretch, lock, softness_attr=softness)
     if ball_role is not None:
         ctx.fk(ball_role, ball_goal, order=IK_ORDER, influence_attr=ikfk, name=f"drive_ik_{ctx.joint(ball_role).name}")
     return pole

@@ -299,6 +299,7 @@ def _operator_tables(operators, index):
     ik_table = P.TwoBoneIks(
         P.ints(ik("joints"), 3), P.ints(ik("goal")), P.ints(ik("pole")), P.ints(ik("lock_target")),
         P.floats(ik("goal_offset"), (4, 4)), P.ints(ik("stretch")), P.ints(ik("lock")), P.ints(ik("twist")),
+        P.ints(ik("softness")),
         P.floats(ik("lengths"), (2,)), P.ints(ik("carrier")), P.floats(ik("carrier_scale")),
         P.floats(ik("rest_dir"), (3,)),
         P.floats(ik("rest_bend"), (3,)),

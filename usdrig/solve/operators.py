@@ -128,6 +128,7 @@ class TwoBoneIk(JointOperator):
         self.stretch = input_slot(ev, self.prim, "stretch")
         self.lock = input_slot(ev, self.prim, "lock")
         self.twist = input_slot(ev, self.prim, "twist")
+        self.softness = input_slot(ev, self.prim, "softness")
 
     def row(self, index) -> dict:
         """This chain's fields of program.TwoBoneIks."""
@@ -146,7 +147,7 @@ class TwoBoneIk(JointOperator):
             rest_dir, rest_bend = rest_dir @ rows.T, rest_bend @ rows.T  # into its bind frame
         return dict(joints=self.joints, goal=index[self.goal], pole=index[self.pole],
                     lock_target=index[self.lock_target], goal_offset=goal_offset, stretch=self.stretch,
-                    lock=self.lock, twist=self.twist, lengths=lengths, carrier=carrier, carrier_scale=carrier_scale, rest_dir=rest_dir,
+                    lock=self.lock, twist=self.twist, softness=self.softness, lengths=lengths, carrier=carrier, carrier_scale=carrier_scale, rest_dir=rest_dir,
                     rest_bend=rest_bend, signs=signs)
 
 

@@ -104,6 +104,7 @@ class TwoBoneIks(NamedTuple):
     stretch: np.ndarray  # slot
     lock: np.ndarray  # slot
     twist: np.ndarray  # slot
+    softness: np.ndarray  # slot, 0..100
     lengths: np.ndarray  # (n, 2)
     carrier: np.ndarray  # the root joint's parent: carries the rest bend plane and the scale; -1: none
     carrier_scale: np.ndarray  # its bind scale

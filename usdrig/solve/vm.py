@@ -422,11 +422,17 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     d_vec = sub3(g, a)
     d = norm3(d_vec)
     reach = (l1 + l2) * cs
-    f = 1.0 + stretch * (max(1.0, d / reach) - 1.0)
+    soft = reach * clip(v[ik.softness[i]], 0.0, 100.0) / 100.0
+    solved = d
+    if soft > 0.0 and d > reach - soft:  # eases into full extension
+        solved = reach - soft + soft * (1.0 - math.exp(-(d - reach + soft) / soft))
+    elif soft <= 0.0:
+        solved = min(d, reach)
+    f = 1.0 + stretch * (d / solved - 1.0) if solved > 0.0 else 1.0
     L1, L2 = l1 * cs * f, l2 * cs * f
     at_root = d < 1e-9 * reach
     g_hat = rest_dir if at_root else scale3(d_vec, 1.0 / d)
-    dc = clip(d, abs(L1 - L2) + 1e-12 * reach, L1 + L2)
+    dc = clip(solved * f, abs(L1 - L2) + 1e-12 * reach, L1 + L2)
     b = reject3(sub3(pole, a), g_hat)
     if at_root or norm3(b) < 1e-9 * reach:  # goal at the root, or pole on the root-goal line
         b = reject3(rest_bend, g_hat)
