@@ -129,6 +129,17 @@ def test_ik_elbow_lock_pins_elbow_to_pole(biped):
     assert np.allclose(p["hand_L"], biped.control_world("ik_hand_L")[3, :3], atol=1e-6)
 
 
+def test_ik_lock_onto_the_shoulder_is_ignored(biped):
+    """A lock target on the root joint would collapse the upper arm: the chain stays unlocked."""
+    arm_ik(biped, offset=(-0.1, -0.05, 0.15))
+    place_at(biped, "pole_arm_L", biped.pos()["upperarm_L"])
+    free = biped.pos()
+    biped.set("settings_arm_L", "lock", 1.0)
+    locked = biped.pos()
+    assert all(np.all(np.isfinite(v)) for v in locked.values())
+    assert np.allclose(locked["forearm_L"], free["forearm_L"], atol=1e-9)
+
+
 def test_ikfk_blend(biped):
     biped.rotate("fk_upperarm_L", (30, 10, -20))
     biped.rotate("fk_forearm_L", (50, 0, 0))

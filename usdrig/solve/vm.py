@@ -444,8 +444,10 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     sin_a = math.sqrt(1.0 - cos_a * cos_a)
     mid = add3(a, scale3(add3(scale3(g_hat, cos_a), scale3(b_hat, sin_a)), L1))
     end = add3(a, scale3(g_hat, dc))
-    mid = add3(mid, scale3(sub3(lock_pos, mid), lock))
-    end = add3(end, scale3(sub3(g, end), lock))
+    locked_mid = add3(mid, scale3(sub3(lock_pos, mid), lock))
+    locked_end = add3(end, scale3(sub3(g, end), lock))
+    if norm3(sub3(locked_mid, a)) > 1e-9 * reach and norm3(sub3(locked_end, locked_mid)) > 1e-9 * reach:
+        mid, end = locked_mid, locked_end  # else a segment would vanish: the lock is ignored
     normal = unit3(cross3(b_hat, g_hat))
     upper, lower = sub3(mid, a), sub3(end, mid)
     frame_rows(chain[0], scale3(normal, ik.signs[i, 0]), upper, norm3(upper) / l1, a)
