@@ -44,13 +44,16 @@ def thread_count() -> int:
 
 
 def _announce_compiling() -> None:
-    """One line on stderr before the first, silent ~20 s compile on a machine."""
-    if not _ANNOUNCED and needs_compiling(run, curve_frames, decompose):
-        _ANNOUNCED.append(True)
+    """One line on stderr before the first, otherwise silent ~20 s compile on a machine
+    (checked once per process)."""
+    if _CHECKED:
+        return
+    _CHECKED.append(True)
+    if needs_compiling(run, curve_frames, decompose):
         print("usdrig: compiling the evaluator for this machine (once, about 20 s)", file=sys.stderr, flush=True)
 
 
-_ANNOUNCED: list[bool] = []
+_CHECKED: list[bool] = []
 
 
 def _pool(threads: int) -> ThreadPoolExecutor:
