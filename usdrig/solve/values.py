@@ -1,10 +1,11 @@
-"""Reading attribute values over many times at once, with a cache that USD keeps honest.
+"""Reading attribute values for many times at once, with a cache that USD keeps honest.
 
-An attribute's time samples are read once and interpolated with numpy (USD's linear
-interpolation, held before the first and after the last sample), so evaluating a
-thousand frames costs one read per sample, not one per frame. Tracks stay cached until
-USD reports a change to that attribute (Usd.Notice.ObjectsChanged), so evaluating again
-after editing a control re-reads only what changed.
+An attribute's time samples are read once (a Track) and flattened into the slots the
+compiled evaluator interpolates (USD's linear interpolation, held before the first and
+after the last sample), so evaluating a thousand frames costs one read per sample, not one
+per frame. Tracks stay cached until USD reports a change to that attribute
+(Usd.Notice.ObjectsChanged), so evaluating again after editing a control re-reads only
+what changed.
 """
 from __future__ import annotations
 
@@ -38,7 +39,6 @@ class Track:
                 values = np.array([_as_array(attr.Get(t)) for t in samples])
                 self.times = np.array(samples, float)
                 self.values = values.reshape(len(samples), -1)
-                self.shape = values.shape[1:]
                 if not np.all(np.isfinite(values)):
                     raise UsdrigError(f"{path}: time samples are not finite")
                 return
@@ -59,14 +59,6 @@ class Track:
     @property
     def animated(self) -> bool:
         return self.times is not None
-
-    def at(self, times: np.ndarray) -> np.ndarray:
-        if self.times is None:
-            return np.broadcast_to(self.constant, (len(times),) + self.constant.shape)
-        out = np.empty((len(times), self.values.shape[1]))
-        for k in range(self.values.shape[1]):
-            out[:, k] = np.interp(times, self.times, self.values[:, k])
-        return out.reshape((len(times),) + self.shape)
 
 
 class TrackCache:
