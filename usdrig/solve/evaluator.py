@@ -20,11 +20,12 @@ from pxr import Sdf, Usd, UsdGeom
 
 from ..errors import UsdrigError
 from . import program as P
+from .frame_joints import curve_frames
+from .jit import needs_compiling
 from .operators import JOINT_OPERATORS, Constraint, input_slot
 from .rigdata import read, target_attr, target_prim
 from .values import SlotTable, TrackCache
-from .jit import needs_compiling
-from .vm import curve_frames, decompose, run
+from .vm import decompose, run
 from .xforms import ROTATE_ORDERS, SINGLE_AXIS
 
 FRAMES_PER_CHUNK = 64  # below this, handing frames to a thread costs more than it saves

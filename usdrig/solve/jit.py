@@ -16,7 +16,7 @@ from pathlib import Path
 from numba import njit
 from numba.core import caching
 
-KERNEL_SOURCES = ("jit.py", "linalg.py", "program.py", "vm.py")
+KERNEL_SOURCES = ("jit.py", "linalg.py", "program.py", "frame_controls.py", "frame_joints.py", "vm.py")
 _HERE = Path(__file__).resolve().parent
 FINGERPRINT = hashlib.sha256(b"".join((_HERE / name).read_bytes() for name in KERNEL_SOURCES)).digest()
 

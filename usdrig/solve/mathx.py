@@ -1,5 +1,5 @@
 """Rotation maths in numpy over leading axes (row-vector 4x4, as USD): for work done once,
-at load, in match and in tests; the per-frame maths is compiled (linalg.py, vm.py)."""
+at load, in match and in tests; the per-frame maths is compiled (linalg.py, frame_*.py, vm.py)."""
 from __future__ import annotations
 
 import numpy as np

@@ -2,9 +2,10 @@
 
 Resolution follows relationships, turns every input into a slot (its driving attribute,
 its authored value, or its default) and derives what depends only on the rest pose. The
-maths that runs per frame is in vm.py; the schema's doc strings specify both. A target
-that is gone (a deleted or deactivated part) makes its operator inactive, or its
-constraint target or weight driver drop out, which is what isolation requires.
+maths that runs per frame is in frame_joints.py and frame_controls.py; the schema's doc
+strings specify both. A target that is gone (a deleted or deactivated part) makes its
+operator inactive, or its constraint target or weight driver drop out, which is what
+isolation requires.
 """
 from __future__ import annotations
 
@@ -13,9 +14,9 @@ from pxr import Usd
 
 from ..errors import UsdrigError
 from . import mathx
+from .frame_joints import curve_frames
 from .program import ORIENT_ONLY, PARENT, POINT, SPLINE_SAMPLES
 from .rigdata import resolve_attr, target_attr, target_prim
-from .vm import curve_frames
 
 CONSTRAINT_KINDS = {"parent": PARENT, "orient": ORIENT_ONLY, "point": POINT}
 
@@ -147,8 +148,8 @@ class TwoBoneIk(JointOperator):
             rest_dir, rest_bend = rest_dir @ rows.T, rest_bend @ rows.T  # into its bind frame
         return dict(joints=self.joints, goal=index[self.goal], pole=index[self.pole],
                     lock_target=index[self.lock_target], goal_offset=goal_offset, stretch=self.stretch,
-                    lock=self.lock, twist=self.twist, softness=self.softness, lengths=lengths, carrier=carrier, carrier_scale=carrier_scale, rest_dir=rest_dir,
-                    rest_bend=rest_bend, signs=signs)
+                    lock=self.lock, twist=self.twist, softness=self.softness, lengths=lengths, carrier=carrier,
+                    carrier_scale=carrier_scale, rest_dir=rest_dir, rest_bend=rest_bend, signs=signs)
 
 
 class SplineIk(JointOperator):

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-# xformOp kinds, in the order vm.op_matrix knows them
+# xformOp kinds, in the order frame_controls.op_matrix knows them
 TRANSLATE, SCALE, ROTATE_X, ROTATE_Y, ROTATE_Z = 0, 1, 2, 3, 4
 ROTATE_XYZ, ROTATE_XZY, ROTATE_YXZ, ROTATE_YZX, ROTATE_ZXY, ROTATE_ZYX = 5, 6, 7, 8, 9, 10
 ORIENT, TRANSFORM = 11, 12

@@ -1,4 +1,4 @@
-"""The xformOps of control-rig Xforms, as read from USD (their maths is in vm.op_matrix).
+"""The xformOps of control-rig Xforms, as read from USD (their maths is in frame_controls.op_matrix).
 
 Supports the op types usdrig writes and the common ones a DCC adds: translate (with
 suffixes such as 'pivot'), scale, rotateX/Y/Z, the six rotateABC orders, orient and

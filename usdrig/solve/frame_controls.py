@@ -1,0 +1,263 @@
+"""Compiled control side of a frame (schema: UsdrigDrivenKey, UsdrigConstraint, xformOps):
+sampling the slots, driven keys, every control-rig Xform's world and its constraint.
+"""
+from __future__ import annotations
+
+import math
+
+from .jit import kernel
+from .linalg import (
+    affine_inverse,
+    axis_rotation,
+    blend,
+    clip,
+    copy4,
+    identity,
+    mul,
+    quat_from_rows,
+    scale_of,
+    set_quat,
+    slerp,
+    translation,
+)
+from .program import (
+    ORIENT,
+    ORIENT_ONLY,
+    PARENT,
+    POINT,
+    ROTATE_X,
+    ROTATE_XYZ,
+    ROTATE_XZY,
+    ROTATE_YXZ,
+    ROTATE_YZX,
+    ROTATE_Z,
+    ROTATE_ZXY,
+    ROTATE_ZYX,
+    SCALE,
+    TRANSFORM,
+    TRANSLATE,
+)
+
+
+@kernel
+def constant_slots(slots, out):
+    for s in range(slots.constant.shape[0]):
+        out[s] = slots.constant[s]
+
+
+@kernel
+def _segment(times, a, b, t):
+    """lo with times[lo] <= t < times[lo + 1], for times[a] < t < times[b - 1]."""
+    lo, hi = a, b - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if times[mid] <= t:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@kernel
+def sample_slots(slots, t, out):
+    """The animated slots at time t (constant ones were written once, constant_slots):
+    linear between samples, held outside them; orient values slerp on the shorter arc."""
+    for n in range(slots.animated.shape[0]):
+        s = slots.animated[n]
+        a, b = slots.first[s], slots.first[s + 1]
+        if t <= slots.times[a]:
+            out[s] = slots.values[a]
+        elif t >= slots.times[b - 1]:
+            out[s] = slots.values[b - 1]
+        else:
+            lo = _segment(slots.times, a, b, t)
+            t0, t1 = slots.times[lo], slots.times[lo + 1]
+            out[s] = slots.values[lo] + (slots.values[lo + 1] - slots.values[lo]) * (t - t0) / (t1 - t0)
+    for n in range(slots.quaternions.shape[0]):
+        s = slots.quaternions[n]
+        a, b = slots.first[s], slots.first[s + 1]
+        if t <= slots.times[a] or t >= slots.times[b - 1]:
+            continue  # held: the sample itself
+        lo = _segment(slots.times, a, b, t)
+        w = (t - slots.times[lo]) / (slots.times[lo + 1] - slots.times[lo])
+        q = slerp(_sample_quaternion(slots, s, lo - a), _sample_quaternion(slots, s, lo - a + 1), w)
+        out[s], out[s + 1], out[s + 2], out[s + 3] = q
+
+
+@kernel
+def _sample_quaternion(slots, s, k):
+    """The k-th sample of the orient value in slots s..s+3, made unit length."""
+    v, f = slots.values, slots.first
+    x, y, z, w = v[f[s] + k], v[f[s + 1] + k], v[f[s + 2] + k], v[f[s + 3] + k]
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    return (x / n, y / n, z / n, w / n) if n > 0.0 else (0.0, 0.0, 0.0, 1.0)
+
+
+@kernel
+def driven_key_curve(xs, ys, x):
+    """Piecewise linear through the keys, extrapolated with the end segments' slopes."""
+    n = xs.shape[0]
+    if n == 1:
+        return ys[0]
+    if x < xs[0]:
+        return ys[0] + (x - xs[0]) * (ys[1] - ys[0]) / (xs[1] - xs[0])
+    if x > xs[n - 1]:
+        return ys[n - 1] + (x - xs[n - 1]) * (ys[n - 1] - ys[n - 2]) / (xs[n - 1] - xs[n - 2])
+    i = 0
+    while i < n - 2 and x > xs[i + 1]:
+        i += 1
+    return ys[i] + (ys[i + 1] - ys[i]) * (x - xs[i]) / (xs[i + 1] - xs[i])
+
+
+@kernel
+def apply_driven_keys(keys, slots, values, outputs):
+    """All outputs (times each key's influence) from the undriven values first, then added
+    to the op attributes' values: keys do not chain."""
+    for k in range(keys.driver.shape[0]):
+        d = keys.driven[k]
+        if slots.first[d] == slots.first[d + 1]:
+            values[d] = slots.constant[d]  # undo the last frame's addition
+    for k in range(keys.driver.shape[0]):
+        a, b = keys.first[k], keys.first[k + 1]
+        influence = clip(values[keys.influence[k]], 0.0, 1.0)
+        outputs[k] = influence * driven_key_curve(keys.xs[a:b], keys.ys[a:b], values[keys.driver[k]])
+    for k in range(keys.driver.shape[0]):
+        values[keys.driven[k]] += outputs[k]
+
+
+@kernel
+def op_matrix(kind, v, s, out, tmp):
+    """The matrix of one xformOp whose value starts at v[s]."""
+    if kind == TRANSLATE:
+        identity(out)
+        out[3, 0], out[3, 1], out[3, 2] = v[s], v[s + 1], v[s + 2]
+    elif kind == SCALE:
+        identity(out)
+        out[0, 0], out[1, 1], out[2, 2] = v[s], v[s + 1], v[s + 2]
+    elif kind <= ROTATE_Z:
+        axis_rotation(out, kind - ROTATE_X, v[s])
+    elif kind <= ROTATE_ZYX:
+        if kind == ROTATE_XYZ:
+            a0, a1, a2 = 0, 1, 2
+        elif kind == ROTATE_XZY:
+            a0, a1, a2 = 0, 2, 1
+        elif kind == ROTATE_YXZ:
+            a0, a1, a2 = 1, 0, 2
+        elif kind == ROTATE_YZX:
+            a0, a1, a2 = 1, 2, 0
+        elif kind == ROTATE_ZXY:
+            a0, a1, a2 = 2, 0, 1
+        else:
+            a0, a1, a2 = 2, 1, 0
+        axis_rotation(out, a0, v[s + a0])  # the first axis applies first (row vectors)
+        axis_rotation(tmp, a1, v[s + a1])
+        mul(out, tmp, out)
+        axis_rotation(tmp, a2, v[s + a2])
+        mul(out, tmp, out)
+    elif kind == ORIENT:
+        n = math.sqrt(v[s] ** 2 + v[s + 1] ** 2 + v[s + 2] ** 2 + v[s + 3] ** 2)
+        if n == 0.0:
+            n = 1.0
+        set_quat(out, (v[s] / n, v[s + 1] / n, v[s + 2] / n, v[s + 3] / n), 1.0, (0.0, 0.0, 0.0))
+    elif kind == TRANSFORM:
+        for i in range(4):
+            for j in range(4):
+                out[i, j] = v[s + 4 * i + j]
+
+
+@kernel
+def control_worlds(p, v, worlds, rest, scratch, weights):
+    """World of every Xform (rest: channels at identity and constraints off)."""
+    xf = p.xforms
+    local, m, tmp = scratch[0], scratch[1], scratch[2]
+    for x in range(xf.parent.shape[0]):
+        identity(local)
+        for k in range(xf.op_first[x], xf.op_first[x + 1]):
+            if rest and xf.op_channel[k]:
+                continue
+            op_matrix(xf.op_kind[k], v, xf.op_slot[k], m, tmp)
+            if xf.op_inverse[k]:
+                affine_inverse(m, tmp)
+                copy4(tmp, m)
+            mul(m, local, local)  # op[0] is outermost: local = op[k] * ... * op[0]
+        if xf.parent[x] >= 0:
+            mul(local, worlds[xf.parent[x]], worlds[x])
+        else:
+            copy4(local, worlds[x])
+        if not rest and xf.constraint[x] >= 0:
+            constrain(p.constraints, xf.constraint[x], v, worlds, worlds[x], scratch, weights)
+
+
+@kernel
+def constrain(c, i, v, worlds, out, scratch, weights):
+    """Blend the constrained Xform's rest-relative target motions (schema: UsdrigConstraint),
+    then blend that over its hierarchy world by the constraint's influence."""
+    influence = clip(v[c.influence[i]], 0.0, 1.0)
+    if influence <= 0.0:
+        return
+    result, motion, hierarchy = scratch[3], scratch[4], scratch[10]
+    copy4(out, hierarchy)
+    a, b = c.first[i], c.first[i + 1]
+    total, live, last = 0.0, 0, -1
+    for k in range(a, b):
+        w = v[c.weight[k]]
+        w = clip(1.0 - w if c.inverted[k] else w, 0.0, 1.0)
+        weights[k - a] = w
+        if w > 0.0:
+            total += w
+            live += 1
+            last = k
+    base = scratch[4]
+    if c.base[i] >= 0:  # what the weights' remainder follows: the world control's motion
+        mul(c.inverse_base_rest[i], worlds[c.base[i]], base)
+    else:  # or the stage's world
+        identity(base)
+    if live == 0:  # every weight zero: 'world' space
+        mul(c.rest[i], base, result)
+    elif live == 1 and weights[last - a] >= 1.0:  # one full target: a plain parent
+        mul(c.inverse_rest[last], worlds[c.target[last]], result)
+        mul(c.rest[i], result, result)
+    else:
+        norm = max(1.0, total)
+        base_w = 1.0 - total / norm
+        base_s = scale_of(base)
+        base_q, base_t = quat_from_rows(base, base_s), translation(base)
+        motion = scratch[4]  # the base is read out: reuse its matrix
+        qx = qy = qz = qw = 0.0
+        tx = ty = tz = 0.0
+        sb = 0.0
+        first = True
+        ref = (0.0, 0.0, 0.0, 1.0)
+        for k in range(a, b):
+            if weights[k - a] <= 0.0:
+                continue
+            w = weights[k - a] / norm
+            mul(c.inverse_rest[k], worlds[c.target[k]], motion)
+            s = scale_of(motion)
+            q = quat_from_rows(motion, s)
+            if first:
+                ref, first = q, False
+            elif q[0] * ref[0] + q[1] * ref[1] + q[2] * ref[2] + q[3] * ref[3] < 0.0:
+                q = (-q[0], -q[1], -q[2], -q[3])
+            qx, qy, qz, qw = qx + w * q[0], qy + w * q[1], qz + w * q[2], qw + w * q[3]
+            tx, ty, tz = tx + w * motion[3, 0], ty + w * motion[3, 1], tz + w * motion[3, 2]
+            sb += w * s
+        if base_q[0] * ref[0] + base_q[1] * ref[1] + base_q[2] * ref[2] + base_q[3] * ref[3] < 0.0:
+            base_q = (-base_q[0], -base_q[1], -base_q[2], -base_q[3])
+        qx, qy, qz, qw = qx + base_w * base_q[0], qy + base_w * base_q[1], qz + base_w * base_q[2], \
+            qw + base_w * base_q[3]
+        tx, ty, tz = tx + base_w * base_t[0], ty + base_w * base_t[1], tz + base_w * base_t[2]
+        n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        set_quat(motion, (qx / n, qy / n, qz / n, qw / n), sb + base_w * base_s, (tx, ty, tz))
+        mul(c.rest[i], motion, result)
+    kind = c.kind[i]
+    if kind == PARENT:
+        copy4(result, out)
+    elif kind == ORIENT_ONLY:
+        for r in range(3):
+            for col in range(3):
+                out[r, col] = result[r, col]
+    elif kind == POINT:
+        out[3, 0], out[3, 1], out[3, 2] = result[3, 0], result[3, 1], result[3, 2]
+    if influence < 1.0:
+        blend(hierarchy, out, influence, out)
