@@ -129,15 +129,23 @@ def test_ik_elbow_lock_pins_elbow_to_pole(biped):
     assert np.allclose(p["hand_L"], biped.control_world("ik_hand_L")[3, :3], atol=1e-6)
 
 
-def test_ik_lock_onto_the_shoulder_is_ignored(biped):
-    """A lock target on the root joint would collapse the upper arm: the chain stays unlocked."""
+def test_ik_lock_fades_out_near_the_shoulder(biped):
+    """A lock target on the root joint would collapse the upper arm: the lock fades out as
+    the target nears it, continuously (no jump beside the root)."""
     arm_ik(biped, offset=(-0.1, -0.05, 0.15))
-    place_at(biped, "pole_arm_L", biped.pos()["upperarm_L"])
-    free = biped.pos()
+    shoulder = biped.pos()["upperarm_L"]
+    place_at(biped, "pole_arm_L", shoulder)
+    free = biped.pos()["forearm_L"]
     biped.set("settings_arm_L", "lock", 1.0)
-    locked = biped.pos()
-    assert all(np.all(np.isfinite(v)) for v in locked.values())
-    assert np.allclose(locked["forearm_L"], free["forearm_L"], atol=1e-9)
+    assert np.allclose(biped.pos()["forearm_L"], free, atol=1e-9)
+    toward = mathx.unit(free - shoulder)  # in the bend plane, so only the lock changes
+    elbows = []
+    for offset in np.linspace(0.0, 0.01, 201):  # the target leaves the shoulder, 0.05 mm a step
+        place_at(biped, "pole_arm_L", shoulder + toward * offset)
+        elbows.append(biped.pos()["forearm_L"])
+    jumps = np.linalg.norm(np.diff(elbows, axis=0), axis=1)
+    assert np.all(np.isfinite(elbows)) and jumps.max() < 0.01
+    assert np.linalg.norm(elbows[-1] - (shoulder + toward * 0.01)) < 1e-6  # fully locked beyond 1 %
 
 
 def test_ikfk_blend(biped):

@@ -33,6 +33,8 @@ from .linalg import (
 )
 from .program import SPLINE_SAMPLES
 
+LOCK_FADE = 0.01  # of the reach: a lock target this near the root or the goal fades the lock
+
 
 @kernel(inline="always")
 def world_of(jt, local, world, valid, stack, j):
@@ -184,10 +186,12 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     sin_a = math.sqrt(1.0 - cos_a * cos_a)
     mid = add3(a, scale3(add3(scale3(g_hat, cos_a), scale3(b_hat, sin_a)), L1))
     end = add3(a, scale3(g_hat, dc))
-    locked_mid = add3(mid, scale3(sub3(lock_pos, mid), lock))
-    locked_end = add3(end, scale3(sub3(g, end), lock))
-    if norm3(sub3(locked_mid, a)) > 1e-9 * reach and norm3(sub3(locked_end, locked_mid)) > 1e-9 * reach:
-        mid, end = locked_mid, locked_end  # else a segment would vanish: the lock is ignored
+    # a lock target near the root or the goal would collapse a segment: the lock fades out
+    near = min(norm3(sub3(lock_pos, a)), norm3(sub3(g, lock_pos))) / (LOCK_FADE * reach)
+    near = clip(near, 0.0, 1.0)
+    lock *= near * near * (3.0 - 2.0 * near)
+    mid = add3(mid, scale3(sub3(lock_pos, mid), lock))
+    end = add3(end, scale3(sub3(g, end), lock))
     normal = unit3(cross3(b_hat, g_hat))
     upper, lower = sub3(mid, a), sub3(end, mid)
     frame_rows(chain[0], scale3(normal, ik.signs[i, 0]), upper, norm3(upper) / l1, a)
