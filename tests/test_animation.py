@@ -212,6 +212,23 @@ def test_pose_mirror_twice_is_identity_and_mirrors_joints(biped, tmp_path, cli, 
         assert np.allclose(q[partner], M @ p[name], atol=1e-6), name
 
 
+def match_fk_to_ik(rig, tmp_path, cli, part, settings, rotations, time):
+    """A shot with the part in FK, its FK controls rotated at time, matched to IK: the
+    shot, and joint world positions (before, after)."""
+    shot = write_shot(tmp_path, rig=str(rig))
+    stage = Usd.Stage.Open(str(shot))
+    ctl = {p.GetName(): p for p in stage.Traverse() if "UsdrigControlAPI" in p.GetAppliedSchemas()}
+    ctl[settings].GetAttribute("usdrig:attr:ikFk").Set(0.0, time)
+    for name, rot in rotations:
+        op = next(o for o in UsdGeom.Xformable(ctl[name]).GetOrderedXformOps() if "rotate" in o.GetName())
+        op.Set(Gf.Vec3f(*rot), time)
+    stage.GetRootLayer().Save()
+    before = Evaluator(Usd.Stage.Open(str(shot))).evaluate([time]).world[0, :, 3, :3]
+    run_ok(cli, "match", shot, "--part", part, "--to", "ik", "--time", str(time), "-o", tmp_path / "ik.usda")
+    after = Evaluator(Usd.Stage.Open(str(tmp_path / "ik.usda"))).evaluate([time]).world[0, :, 3, :3]
+    return shot, before, after
+
+
 @pytest.mark.parametrize("part,fk_controls,tolerance", [
     ("arm_L", {"fk_upperarm_L": (20, 10, 30), "fk_forearm_L": (50, 0, 0), "fk_hand_L": (10, 20, 0)}, 1e-5),
     ("leg_R", {"fk_thigh_R": (30, -10, 5), "fk_knee_R": (40, 0, 0), "fk_ankle_R": (10, 0, 5)}, 1e-5),
@@ -220,19 +237,12 @@ def test_pose_mirror_twice_is_identity_and_mirrors_joints(biped, tmp_path, cli, 
     ("leg_L", {"fk_thigh_L": (20, 5, 0), "fk_knee_L": (30, 0, 0), "fk_ball_L": (30, 0, 0)}, 2e-4),
 ])
 def test_match_fk_to_ik_and_back(default_rigs, tmp_path, cli, part, fk_controls, tolerance):
-    shot = write_shot(tmp_path, rig=str(default_rigs["biped"] / "rig.usda"))
+    settings = f"settings_{part.split('_')[0]}_{part[-1]}"
+    shot, before, after = match_fk_to_ik(default_rigs["biped"] / "rig.usda", tmp_path, cli, part, settings,
+                                         fk_controls.items(), 10.0)
     stage = Usd.Stage.Open(str(shot))
-    ctl = {p.GetName(): p for p in stage.Traverse() if "UsdrigControlAPI" in p.GetAppliedSchemas()}
-    settings = ctl["settings_" + part.replace("_", "_", 1).split("_")[0] + "_" + part[-1]]
-    settings.GetAttribute("usdrig:attr:ikFk").Set(0.0, 10)
-    for name, rot in fk_controls.items():
-        op = next(o for o in UsdGeom.Xformable(ctl[name]).GetOrderedXformOps() if "rotate" in o.GetName())
-        op.Set(Gf.Vec3f(*rot), 10)
-    stage.GetRootLayer().Save()
-    before = Evaluator(Usd.Stage.Open(str(shot))).evaluate([10.0]).world[0, :, 3, :3]
-    run_ok(cli, "match", shot, "--part", part, "--to", "ik", "--time", "10", "-o", tmp_path / "ik.usda")
-    after = Evaluator(Usd.Stage.Open(str(tmp_path / "ik.usda"))).evaluate([10.0]).world[0, :, 3, :3]
-    assert Usd.Stage.Open(str(tmp_path / "ik.usda")).GetPrimAtPath(settings.GetPath()).GetAttribute(
+    settings_path = next(p for p in stage.Traverse() if p.GetName() == settings).GetPath()
+    assert Usd.Stage.Open(str(tmp_path / "ik.usda")).GetPrimAtPath(settings_path).GetAttribute(
         "usdrig:attr:ikFk").Get(10) == 1.0
     assert np.abs(after - before).max() < tolerance
     # and back: IK -> FK with the FK controls cleared first
@@ -288,17 +298,8 @@ def test_pose_for_another_template_is_refused(default_rigs, tmp_path, cli):
      ("thigh_R", "shin_R", "metatarsus_R")),
 ])
 def test_match_quadruped_legs(default_rigs, tmp_path, cli, part, settings, rotations, joints):
-    shot = write_shot(tmp_path, rig=str(default_rigs["quadruped"] / "rig.usda"))
-    stage = Usd.Stage.Open(str(shot))
-    ctl = {p.GetName(): p for p in stage.Traverse() if "UsdrigControlAPI" in p.GetAppliedSchemas()}
-    ctl[settings].GetAttribute("usdrig:attr:ikFk").Set(0.0, 3)
-    for name, rot in rotations:
-        op = next(o for o in UsdGeom.Xformable(ctl[name]).GetOrderedXformOps() if "rotate" in o.GetName())
-        op.Set(Gf.Vec3f(*rot), 3)
-    stage.GetRootLayer().Save()
-    before = Evaluator(Usd.Stage.Open(str(shot))).evaluate([3.0]).world[0, :, 3, :3]
-    run_ok(cli, "match", shot, "--part", part, "--to", "ik", "--time", "3", "-o", tmp_path / "ik.usda")
-    after = Evaluator(Usd.Stage.Open(str(tmp_path / "ik.usda"))).evaluate([3.0]).world[0, :, 3, :3]
+    shot, before, after = match_fk_to_ik(default_rigs["quadruped"] / "rig.usda", tmp_path, cli, part, settings,
+                                         rotations, 3.0)
     tokens = Evaluator(Usd.Stage.Open(str(shot))).rig.tokens
     leg = [i for i, t in enumerate(tokens) if t.rsplit("/", 1)[-1] in joints]
     assert len(leg) == 3 and np.abs(after[leg] - before[leg]).max() < 1e-5

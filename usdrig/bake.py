@@ -21,7 +21,7 @@ from .layers import AtomicWriter, open_stage
 from .progress import Progress
 from .shot import relative_asset
 from .solve import Evaluator
-from .solve.vm import decompose
+from .solve.vm import decompose_into
 
 CHUNK = 250  # frames evaluated per step (progress granularity)
 MAX_FRAMES = 100_000  # over an hour at 24 fps; a baked frame of the biped holds ~15 KB in memory until written
@@ -94,7 +94,7 @@ def decompose_locals(local: np.ndarray):
     local = np.ascontiguousarray(local, dtype=np.float64)
     translation, quat, scale = np.empty(local.shape[:2] + (3,)), np.empty(local.shape[:2] + (4,)), \
         np.empty(local.shape[:2])
-    decompose(local, translation, quat, scale)
+    decompose_into(local, translation, quat, scale)
     return translation, quat, scale
 
 

@@ -25,7 +25,7 @@ from .jit import needs_compiling
 from .operators import JOINT_OPERATORS, Constraint, input_slot
 from .rigdata import read, target_attr, target_prim
 from .values import SlotTable, TrackCache
-from .vm import decompose, run
+from .vm import decompose_into, run
 from .xforms import ROTATE_ORDERS, SINGLE_AXIS
 
 FRAMES_PER_CHUNK = 64  # below this, handing frames to a thread costs more than it saves
@@ -50,7 +50,7 @@ def _announce_compiling() -> None:
     if _CHECKED:
         return
     _CHECKED.append(True)
-    if needs_compiling(run, curve_frames, decompose):
+    if needs_compiling(run, curve_frames, decompose_into):
         print("usdrig: compiling the evaluator for this machine (once, about 20 s)", file=sys.stderr, flush=True)
 
 

@@ -28,6 +28,7 @@ from .linalg import (
     set_rows,
     similarity_inverse,
     sub3,
+    transform_point,
     translation,
     unit3,
 )
@@ -284,15 +285,11 @@ def spline_ik(sp, i, v, controls, pose, influence, scratch, chain, work):
     mul(sp.inverse_start[i], controls[sp.start[i]], d_start)
     mul(sp.inverse_end[i], controls[sp.end[i]], d_end)
     for k in range(4):
-        d = d_start if k < 2 else d_end
-        for c in range(3):
-            pts[k, c] = (sp.rest_points[i, k, 0] * d[0, c] + sp.rest_points[i, k, 1] * d[1, c]
-                         + sp.rest_points[i, k, 2] * d[2, c] + d[3, c])
+        pts[k, 0], pts[k, 1], pts[k, 2] = transform_point(sp.rest_points[i, k], d_start if k < 2 else d_end)
     if sp.mid[i] >= 0:  # its own displacement: from where its parent carries its rest position
         carried = row3(sp.mid_rest, i)
         if sp.mid_parent[i] >= 0:
-            m = controls[sp.mid_parent[i]]
-            carried = add3(rotate_row(carried, m, 1.0), translation(m))
+            carried = transform_point(carried, controls[sp.mid_parent[i]])
         shift = sub3(translation(controls[sp.mid[i]]), carried)
         for k in (1, 2):
             for c in range(3):
@@ -302,18 +299,13 @@ def spline_ik(sp, i, v, controls, pose, influence, scratch, chain, work):
     if jt.parent[first] >= 0:  # rooted: the curve starts where the first joint's parent carries it
         p = jt.parent[first]
         world_of(jt, local, world, valid, stack, p)
-        carried = add3(rotate_row(translation(local[first]), world[p], 1.0), translation(world[p]))
+        carried = transform_point(translation(local[first]), world[p])
         shift = sub3(carried, row3(pts, 0))
         for k in (0, 1):
             for c in range(3):
                 pts[k, c] += shift[c]
-    xs, xe = row3(sp.x_start, i), row3(sp.x_end, i)
-    start_normal = (dot3(xs, (d_start[0, 0], d_start[1, 0], d_start[2, 0])),
-                    dot3(xs, (d_start[0, 1], d_start[1, 1], d_start[2, 1])),
-                    dot3(xs, (d_start[0, 2], d_start[1, 2], d_start[2, 2])))
-    end_normal = (dot3(xe, (d_end[0, 0], d_end[1, 0], d_end[2, 0])),
-                  dot3(xe, (d_end[0, 1], d_end[1, 1], d_end[2, 1])),
-                  dot3(xe, (d_end[0, 2], d_end[1, 2], d_end[2, 2])))
+    start_normal = rotate_row(row3(sp.x_start, i), d_start, 1.0)  # the rest +X axes, moved
+    end_normal = rotate_row(row3(sp.x_end, i), d_end, 1.0)
     a, b = sp.first[i], sp.first[i + 1]
     count = b - a
     at, frames = work.at[:count], work.frames[:count]

@@ -157,6 +157,12 @@ def rotate_row(v, m, s):
 
 
 @kernel
+def transform_point(p, m):
+    """Row-vector point p through the affine matrix m (rotation block, then translation)."""
+    return add3(rotate_row(p, m, 1.0), translation(m))
+
+
+@kernel
 def scale_of(m):
     """Uniform scale of a rotation-times-scale matrix: the length of its first row."""
     return norm3(row3(m, 0))

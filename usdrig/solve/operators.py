@@ -177,6 +177,7 @@ class SplineIk(JointOperator):
         length = curve_frames(rest_pts, tuple(x_start), tuple(x_end), fractions, at, frames,
                               np.zeros(SPLINE_SAMPLES), np.zeros((SPLINE_SAMPLES, 3)))
         mid = index[self.mid] if self.mid is not None else -1
+        carrier, carrier_scale = carrier_of(bind, ev.rig.parents, self.joints[0])
         mid_parent, mid_rest = -1, np.zeros(3)
         if self.mid is not None:  # the mid control's rest position in its parent's rest frame
             parent = ev.rig.xform_parent.get(self.mid)
@@ -189,8 +190,8 @@ class SplineIk(JointOperator):
                     inverse_start=np.linalg.inv(ev.rest_world(self.start)),
                     inverse_end=np.linalg.inv(ev.rest_world(self.end)), mid_parent=mid_parent, mid_rest=mid_rest,
                     stretch=self.stretch,
-                    rest_points=rest_pts, x_start=x_start, x_end=x_end, rest_length=length,
-                    **dict(zip(("carrier", "carrier_scale"), carrier_of(bind, ev.rig.parents, self.joints[0]))))
+                    rest_points=rest_pts, x_start=x_start, x_end=x_end, rest_length=length, carrier=carrier,
+                    carrier_scale=carrier_scale)
 
 
 class TwistDistribution(JointOperator):

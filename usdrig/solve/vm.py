@@ -68,7 +68,7 @@ def run(p, times, work, controls_out, local_out, world_out, rest):
 
 
 @kernel
-def decompose(local, translations, quats, scales):
+def decompose_into(local, translations, quats, scales):
     """Translations, unit quaternions (x, y, z, w; w >= 0) and uniform scales of a
     (T, n, 4, 4) stack of similarity transforms: what a SkelAnimation stores."""
     for f in range(local.shape[0]):
