@@ -16,7 +16,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom
+from pxr import Sdf, Usd
 
 from ..errors import UsdrigError
 from . import program as P
@@ -26,7 +26,7 @@ from .operators import JOINT_OPERATORS, Constraint, input_slot
 from .rigdata import read, target_attr, target_prim
 from .values import SlotTable, TrackCache
 from .vm import decompose_into, run
-from .xforms import ROTATE_ORDERS, SINGLE_AXIS
+from .xforms import OP_KINDS, SINGLE_AXIS
 
 FRAMES_PER_CHUNK = 64  # below this, handing frames to a thread costs more than it saves
 CHUNKS_PER_THREAD = 4
@@ -63,14 +63,7 @@ def _pool(threads: int) -> ThreadPoolExecutor:
     return _POOLS[threads]
 
 
-_T = UsdGeom.XformOp
-OP_KINDS = {_T.TypeTranslate: P.TRANSLATE, _T.TypeScale: P.SCALE, _T.TypeOrient: P.ORIENT,
-            _T.TypeTransform: P.TRANSFORM,
-            **{kind: P.ROTATE_X + axis for kind, axis in SINGLE_AXIS.items()},
-            _T.TypeRotateXYZ: P.ROTATE_XYZ, _T.TypeRotateXZY: P.ROTATE_XZY, _T.TypeRotateYXZ: P.ROTATE_YXZ,
-            _T.TypeRotateYZX: P.ROTATE_YZX, _T.TypeRotateZXY: P.ROTATE_ZXY, _T.TypeRotateZYX: P.ROTATE_ZYX}
 OP_DEFAULTS = {P.SCALE: (1.0, 1.0, 1.0), P.ORIENT: (0.0, 0.0, 0.0, 1.0), P.TRANSFORM: np.eye(4)}
-assert set(ROTATE_ORDERS) <= set(OP_KINDS)
 
 
 class ControlWorlds(Mapping):
@@ -114,14 +107,14 @@ class Evaluator:
         self.program = P.Program(self.slots.arrays(), xforms, _constraint_table([], {}, None), driven_keys,
                                  self._joints(), _stack([]), *_operator_tables([], self.index))
         self._rest_worlds = self._run(np.zeros(1), rest=True)[0][0]
+        fk, ik, spline, twist = _operator_tables(operators, self.index)
         constraint_of = np.full(len(self.index), -1, np.int64)
         for row, path in enumerate(constraints):
             constraint_of[self.index[path]] = row
         self.program = self.program._replace(
             xforms=xforms._replace(constraint=constraint_of),
             constraints=_constraint_table(list(constraints.values()), self.index, self.rest_world),
-            stack=_stack(operators), **dict(zip(("fk", "ik", "spline", "twist"),
-                                                _operator_tables(operators, self.index))))
+            stack=_stack(operators), fk=fk, ik=ik, spline=spline, twist=twist)
 
     # ----------------------------------------------------------------------- loading
 
@@ -191,10 +184,11 @@ class Evaluator:
 
     # ----------------------------------------------------------------------- evaluation
 
-    def _run(self, times: np.ndarray, rest: bool = False, keep_controls: bool = True):
+    def _run(self, times: np.ndarray, rest: bool = False, keep_controls: bool = True, finite: bool = True):
         """Run the compiled frame loop. A long batch is cut into chunks that the threads take
         in turn, so a core busy with something else delays only its chunk, not half the
-        batch; frames are independent, so the result is the same bit for bit."""
+        batch; frames are independent, so the result is the same bit for bit. A frame whose
+        joints are not finite is an error, unless finite=False (looking for its cause)."""
         program = self.program._replace(slots=self.slots.arrays())
         count = len(times)
         joints = 0 if rest else len(self.rig.tokens)
@@ -214,7 +208,7 @@ class Evaluator:
             return -1 if work.bad[0] < 0 else s.start + int(work.bad[0])
 
         bad = [chunk(0)] if len(chunks) == 1 else list(_pool(threads).map(chunk, range(len(chunks))))
-        if any(f >= 0 for f in bad):
+        if finite and any(f >= 0 for f in bad):
             self._not_finite(times, world, min(f for f in bad if f >= 0))
         return controls if keep_controls else None, local, world
 
@@ -222,10 +216,7 @@ class Evaluator:
         """One line naming the cause: the first control-rig Xform whose world is degenerate
         (scaled to zero, or not finite) at that time, else the first joint affected."""
         time = float(times[frame])
-        program = self.program._replace(slots=self.slots.arrays())
-        controls = np.empty((1, len(self.index), 4, 4))
-        scratch = np.empty((1, len(self.rig.tokens), 4, 4))
-        run(program, np.array([time]), P.work_for(program), controls, scratch, scratch.copy(), False)
+        controls = self._run(np.array([time]), finite=False)[0]
         rot = controls[0, :, :3, :3]
         degenerate = ~np.isfinite(controls[0]).all(axis=(1, 2)) | (np.abs(np.linalg.det(np.nan_to_num(rot))) < 1e-12)
         if np.any(degenerate):

@@ -11,12 +11,16 @@ from dataclasses import dataclass
 
 from pxr import Usd, UsdGeom
 
+from . import program as P
+
 _T = UsdGeom.XformOp
-ROTATE_ORDERS = {
-    _T.TypeRotateXYZ: (0, 1, 2), _T.TypeRotateXZY: (0, 2, 1), _T.TypeRotateYXZ: (1, 0, 2),
-    _T.TypeRotateYZX: (1, 2, 0), _T.TypeRotateZXY: (2, 0, 1), _T.TypeRotateZYX: (2, 1, 0),
-}
 SINGLE_AXIS = {_T.TypeRotateX: 0, _T.TypeRotateY: 1, _T.TypeRotateZ: 2}
+THREE_AXIS = {_T.TypeRotateXYZ: P.ROTATE_XYZ, _T.TypeRotateXZY: P.ROTATE_XZY, _T.TypeRotateYXZ: P.ROTATE_YXZ,
+              _T.TypeRotateYZX: P.ROTATE_YZX, _T.TypeRotateZXY: P.ROTATE_ZXY, _T.TypeRotateZYX: P.ROTATE_ZYX}
+# every op type the evaluator composes, as the Program's op kind codes
+OP_KINDS = {_T.TypeTranslate: P.TRANSLATE, _T.TypeScale: P.SCALE, _T.TypeOrient: P.ORIENT,
+            _T.TypeTransform: P.TRANSFORM, **{kind: P.ROTATE_X + axis for kind, axis in SINGLE_AXIS.items()},
+            **THREE_AXIS}
 
 
 @dataclass
@@ -52,6 +56,6 @@ class LocalXform:
                 continue
             if kind_prefix == "translate" and op.kind == _T.TypeTranslate:
                 return op
-            if kind_prefix == "rotate" and (op.kind in ROTATE_ORDERS or op.kind in SINGLE_AXIS):
+            if kind_prefix == "rotate" and (op.kind in THREE_AXIS or op.kind in SINGLE_AXIS):
                 return op
         return None
