@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-SHARED = next((p for p in (HERE.parents[1] / "shared" / "data", Path("/work/shared/data")) if p.is_dir()), None)
+DATA = HERE.parent / "tests" / "data"  # the repository's copies of the shared meshes
 
 CASE = r'''
 import json, resource, sys, time
@@ -67,8 +67,6 @@ def subdivided(source: Path, levels: int, target: Path) -> Path:
 
 
 def main() -> None:
-    if SHARED is None:
-        sys.exit("the shared test meshes are not beside this checkout")
     from usdrig.build import build
     from usdrig.widgets import init, set_positions
 
@@ -82,11 +80,11 @@ def main() -> None:
             set_positions(folder / f"{name}.usda", json.loads((fits / f"{name}.json").read_text()))
             build(folder / f"{name}.usda", folder / f"{name}.rig.usda")
             rigs[name] = folder / f"{name}.rig.usda"
-        cases = [("cesiumman", rigs["cesiumman"], SHARED / "cesiumman_body.usda"),
-                 ("fox", rigs["fox"], SHARED / "fox_body.usda"),
-                 ("cesiumman x4 (~10k)", rigs["cesiumman"], subdivided(SHARED / "cesiumman_body.usda", 1, folder / "c10k.usda")),
-                 ("cesiumman x16 (~40k)", rigs["cesiumman"], subdivided(SHARED / "cesiumman_body.usda", 2, folder / "c40k.usda")),
-                 ("cesiumman x64 (~150k)", rigs["cesiumman"], subdivided(SHARED / "cesiumman_body.usda", 3, folder / "c150k.usda"))]
+        cases = [("cesiumman", rigs["cesiumman"], DATA / "cesiumman_body.usda"),
+                 ("fox", rigs["fox"], DATA / "fox_body.usda"),
+                 ("cesiumman x4 (~10k)", rigs["cesiumman"], subdivided(DATA / "cesiumman_body.usda", 1, folder / "c10k.usda")),
+                 ("cesiumman x16 (~40k)", rigs["cesiumman"], subdivided(DATA / "cesiumman_body.usda", 2, folder / "c40k.usda")),
+                 ("cesiumman x64 (~150k)", rigs["cesiumman"], subdivided(DATA / "cesiumman_body.usda", 3, folder / "c150k.usda"))]
         print(f"{'mesh':24} {'points':>8} {'bind s':>8} {'laplacian s':>12} {'ratio':>7} {'peak MiB':>9}  solver / visibility")
         for name, rig, mesh in cases:
             run = subprocess.run([sys.executable, "-c", CASE, str(rig), str(mesh), str(folder / "out.usda")],

@@ -87,13 +87,16 @@ def quadruped(default_rigs):
     return Posed(default_rigs["quadruped"] / "rig.usda")
 
 
-def shared_data(name: str) -> Path:
-    """A file of the shared test data (../shared/data beside the checkout)."""
-    here = Path(__file__).resolve().parents[1]
-    for folder in (here.parent / "shared" / "data", Path("/work/shared/data")):
-        if (folder / name).is_file():
-            return folder / name
-    pytest.skip(f"shared test data {name} is not beside this checkout")
+DATA = Path(__file__).resolve().parent / "data"
+
+
+def data_file(name: str) -> Path:
+    """A file of the repository's test data (tests/data: the character meshes and the
+    artists' rigs, with their licences); a missing file is an error, never a skip."""
+    path = DATA / name
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: test data missing from the checkout")
+    return path
 
 
 def skeleton_of(path: Path):

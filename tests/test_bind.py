@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pxr import Usd, UsdGeom, UsdSkel, UsdValidation
 
-from conftest import shared_data
+from conftest import data_file
 from rigtools import Posed
 from usdrig.bind import bind
 from usdrig.bind.quality import dominant_is_nearest, edge_jump, edges, skin, vertex_jump
@@ -38,7 +38,7 @@ def characters(tmp_path_factory):
                 main([str(a) for a in args])
             except SystemExit as exc:
                 assert exc.code in (0, None)
-        result = bind(folder / "rig.usda", shared_data(mesh), folder / "character.usda")
+        result = bind(folder / "rig.usda", data_file(mesh), folder / "character.usda")
         out[name] = (folder, result)
     return out
 
@@ -77,7 +77,7 @@ def test_weights_are_well_formed(characters, name):
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_rest_skinning_equals_input_and_bake_deforms(characters, name, tmp_path):
     folder, result = characters[name]
-    mesh_file = shared_data(CASES[name][0])
+    mesh_file = data_file(CASES[name][0])
     source = Usd.Stage.Open(str(mesh_file))
     original_prim = next(p for p in source.Traverse() if p.IsA(UsdGeom.Mesh))
     original = np.array(UsdGeom.Mesh(original_prim).GetPointsAttr().Get())
@@ -181,7 +181,7 @@ def test_bind_bad_inputs(default_rigs, tmp_path, cli):
     (tmp_path / "empty.usda").write_text('#usda 1.0\ndef Xform "X" {}\n')
     result = cli("bind", rig, "--mesh", tmp_path / "empty.usda", "-o", tmp_path / "c.usda")
     assert result.code == 2 and "no Mesh" in result.err
-    result = cli("bind", rig, "--mesh", shared_data("fox_body.usda"), "-o", tmp_path / "c.usda", "--max-influences", "9")
+    result = cli("bind", rig, "--mesh", data_file("fox_body.usda"), "-o", tmp_path / "c.usda", "--max-influences", "9")
     assert result.code == 2 and "max-influences" in result.err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.usda"]
 

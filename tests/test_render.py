@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from conftest import run_ok, shared_data
+from conftest import run_ok, data_file
 from usdrig.render import picture
 
 
@@ -88,6 +88,6 @@ def test_frames_strip(default_rigs, tmp_path, cli):
 
 def test_mesh_silhouette(default_rigs, tmp_path):
     bare = picture(default_rigs["biped"] / "w.usda", size="600x600")
-    with_mesh = picture(default_rigs["biped"] / "w.usda", size="600x600", mesh=shared_data("cesiumman_body.usda"))
+    with_mesh = picture(default_rigs["biped"] / "w.usda", size="600x600", mesh=data_file("cesiumman_body.usda"))
     grey = lambda img: (np.abs(img[..., :3].astype(int) - 217).max(axis=-1) < 3).sum()  # noqa: E731
     assert grey(with_mesh.image) > grey(bare.image) + 5000
