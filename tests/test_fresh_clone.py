@@ -49,10 +49,10 @@ def test_readme_commands_work_on_a_fresh_clone(tmp_path):
     for command in readme_commands():
         run = subprocess.run(["bash", "-c", command], cwd=clone, env=env, capture_output=True, text=True,
                              timeout=1500)
-        outputs.append(run.stdout + run.stderr)
-        assert run.returncode == 0, f"`{command}` failed ({run.returncode}):\n{outputs[-1][-4000:]}"
+        outputs.append(run.stdout)
+        assert run.returncode == 0, f"`{command}` failed ({run.returncode}):\n{(run.stdout + run.stderr)[-4000:]}"
     assert (clone / "rig.usda").is_file()
-    summary = outputs[1].strip().splitlines()[-1]
+    summary = outputs[1].strip().splitlines()[-1]  # pytest's last line: "N passed, 1 skipped in ..."
     assert re.search(r"\d+ passed", summary), summary
     skipped = re.findall(r"^SKIPPED \[\d+\] (.*)$", outputs[1], re.M)
     assert len(skipped) == 1 and "fresh clone" in skipped[0], skipped

@@ -14,10 +14,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pxr import Sdf, Usd, UsdSkel, Vt
+from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
 
+from .bounds import corners
 from .errors import UsdrigError
-from .layers import AtomicWriter, open_stage
+from .layers import AtomicWriter, apply_metadata, new_layer, open_stage, stage_metadata
 from .progress import Progress
 from .shot import relative_asset
 from .solve import Evaluator
@@ -98,17 +99,59 @@ def decompose_locals(local: np.ndarray):
     return translation, quat, scale
 
 
+def joint_worlds(local: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """(T, n, 4, 4) joint locals -> skeleton-space worlds (parents precede children)."""
+    world = np.empty_like(local)
+    for i, parent in enumerate(parents):
+        world[:, i] = local[:, i] if parent < 0 else local[:, i] @ world[:, parent]
+    return world
+
+
+def posed_extents(rig, times, local) -> tuple[Sdf.Path | None, list]:
+    """The SkelRoot's path and, per frame, the float3 corners of everything it holds posed:
+    the joints, and every mesh this skeleton skins (UsdSkel's own skinning of its points)."""
+    skel_prim = rig.skeleton.GetPrim()
+    root = UsdSkel.Root.Find(skel_prim)
+    if not root:
+        return None, []
+    world = joint_worlds(local, rig.parents)
+    skinning = np.linalg.inv(rig.bind_world)[None] @ world  # UsdSkel's skinning transforms
+    cache = UsdSkel.Cache()
+    cache.Populate(root, Usd.PrimDefaultPredicate)
+    targets = [q for binding in cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate)
+               if binding.GetSkeleton().GetPrim() == skel_prim for q in binding.GetSkinningTargets()
+               if q.GetPrim().IsA(UsdGeom.PointBased)]
+    rest_points = [UsdGeom.PointBased(q.GetPrim()).GetPointsAttr().Get() for q in targets]
+    to_root, _ = UsdGeom.XformCache().ComputeRelativeTransform(skel_prim, root.GetPrim())
+    to_root = np.array(to_root, float)
+    lo, hi = world[:, :, 3, :3].min(axis=1), world[:, :, 3, :3].max(axis=1)  # (T, 3)
+    for f, t in enumerate(times if targets else ()):
+        xforms = Vt.Matrix4dArray.FromNumpy(skinning[f])
+        for query, rest in zip(targets, rest_points):
+            points = Vt.Vec3fArray(rest)
+            if rest and query.ComputeSkinnedPoints(xforms, points, float(t)):
+                pts = np.array(points, float)
+                lo[f], hi[f] = np.minimum(lo[f], pts.min(axis=0)), np.maximum(hi[f], pts.max(axis=0))
+    pick = np.stack(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij"), -1).reshape(8, 3).astype(bool)
+    # Padded by a millionth of the size: other applications skin in float32 and land a few
+    # ulps away from pxr's points.
+    pad = 1e-6 * (hi - lo).max(axis=1, keepdims=True)
+    lo, hi = lo - pad, hi + pad
+    box = np.where(pick[None], hi[:, None], lo[:, None])  # (T, 8, 3): every corner, into the SkelRoot's space
+    low, high = corners(box @ to_root[:3, :3] + to_root[3, :3], axis=1)
+    return root.GetPath(), list(zip(low, high))
+
+
 def anim_layer(stage: Usd.Stage, evaluator: Evaluator, times, local, out: Path, shot_file) -> Sdf.Layer:
     skel = evaluator.rig.skeleton
     skel_path = skel.GetPath()
     anim_path = skel_path.GetParentPath().AppendChild("Animation")
-    layer = Sdf.Layer.CreateAnonymous(out.name)
-    for key in ("upAxis", "metersPerUnit", "timeCodesPerSecond", "framesPerSecond"):
-        if key in ("upAxis", "metersPerUnit") or stage.GetRootLayer().pseudoRoot.HasInfo(key):
-            layer.pseudoRoot.SetInfo(key, stage.GetMetadata(key))
+    layer = new_layer(out)
+    apply_metadata(layer, stage_metadata(stage))  # the shot's, else its rig's: never USD's fallback
     layer.startTimeCode, layer.endTimeCode = float(times[0]), float(times[-1])
     layer.defaultPrim = skel_path.pathString.strip("/").split("/")[0]  # the character's SkelRoot
     translation, quat, scale = decompose_locals(local)
+    root_path, extents = posed_extents(evaluator.rig, times, local)
     with Sdf.ChangeBlock():
         anim = Sdf.CreatePrimInLayer(layer, anim_path)
         anim.specifier = Sdf.SpecifierDef
@@ -128,6 +171,10 @@ def anim_layer(stage: Usd.Stage, evaluator: Evaluator, times, local, out: Path, 
         skel_spec.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkelBindingAPI"]))
         rel = Sdf.RelationshipSpec(skel_spec, UsdSkel.Tokens.skelAnimationSource, custom=False)
         rel.targetPathList.explicitItems = [anim_path]
+        if root_path is not None:  # the SkelRoot's extent holds the posed character at every frame
+            extent = Sdf.AttributeSpec(Sdf.CreatePrimInLayer(layer, root_path), "extent", Sdf.ValueTypeNames.Float3Array)
+            for t, (lo, hi) in zip(times, extents):
+                layer.SetTimeSample(extent.path, float(t), Vt.Vec3fArray.FromNumpy(np.stack([lo, hi])))
     if shot_file is not None:
         layer.subLayerPaths.append(relative_asset(str(Path(shot_file).resolve()), out))
     return layer

@@ -13,11 +13,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from . import __version__, schema, widgets
+from .bounds import extent as extent_of
 from .errors import UsdrigError
-from .layers import AtomicWriter, apply_conventions
+from .layers import AtomicWriter, apply_metadata, stage_metadata
 from .rig import RigBuilder
 from .skeleton import JointPlan, author_skeleton, plan_joints, skeleton_path
 
@@ -77,12 +78,12 @@ def build(widget_file: str | os.PathLike, out: str | os.PathLike, keep_asymmetry
     controls_file, ops_file = sublayer_path(out, "controls"), sublayer_path(out, "operators")
 
     root_layer, root_stage = _new_layer(out.name)
-    apply_conventions(root_layer, ws.conv)
+    metadata = stage_metadata(ws.stage)  # every layer says its units, up axis and time codes
+    for layer in (root_layer, skel_layer, rig.controls_layer, rig.ops_layer):
+        apply_metadata(layer, metadata)
     root = UsdSkel.Root.Define(root_stage, f"/{character}")
     root_stage.SetDefaultPrim(root.GetPrim())
-    pts = np.array([j.position for j in joints.joints])
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    root.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
+    root.CreateExtentAttr(extent_of(np.array([j.position for j in joints.joints])))
     root_layer.customLayerData = {"usdrig": {
         "version": __version__, "template": ws.plan, "input": Path(widget_file).name,
         "inputHash": ws.input_hash(), "keepAsymmetry": bool(keep_asymmetry)}}

@@ -112,6 +112,7 @@ def author_shape(stage: Usd.Stage, path: Sdf.Path, shape: str, size: float, rgb)
     curves.CreateCurveVertexCountsAttr(Vt.IntArray(counts))
     curves.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(*(round(c, 7) + 0.0 for c in p)) for p in points]))
     curves.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*rgb)]))
+    curves.CreatePurposeAttr(UsdGeom.Tokens.guide)  # drawn in viewers, never rendered
     extent = UsdGeom.Boundable.ComputeExtentFromPlugins(curves, Usd.TimeCode.Default())
     curves.CreateExtentAttr(extent)
 

@@ -38,6 +38,8 @@ def _ring(radius: float, axis: int) -> list[Gf.Vec3f]:
 
 
 def _set_extent(gprim: UsdGeom.Boundable) -> None:
+    """Extent, and purpose guide: widget geometry shows in viewers and is never rendered."""
+    gprim.CreatePurposeAttr(UsdGeom.Tokens.guide)
     extent = UsdGeom.Boundable.ComputeExtentFromPlugins(gprim, Usd.TimeCode.Default())
     if extent:
         gprim.CreateExtentAttr(extent)
@@ -48,6 +50,7 @@ def author_display(stage: Usd.Stage, widget_path: Sdf.Path, side: str, kind: str
     """Create the widget's display geometry (sphere, two rings, link)."""
     colour = Vt.Vec3fArray([widget_colour(side, kind)])
     scope = UsdGeom.Scope.Define(stage, widget_path.AppendChild(DISPLAY))
+    scope.CreatePurposeAttr(UsdGeom.Tokens.guide)
     sphere = UsdGeom.Sphere.Define(stage, scope.GetPath().AppendChild("sphere"))
     sphere.CreateRadiusAttr(radius * (0.6 if kind == "pivot" else 1.0))
     sphere.CreateDisplayColorAttr(colour)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import contextlib
+import itertools
 import os
 import tempfile
 from dataclasses import dataclass
@@ -148,7 +149,9 @@ class Conventions:
 
     @staticmethod
     def of_stage(stage: Usd.Stage) -> "Conventions":
-        return Conventions(str(UsdGeom.GetStageUpAxis(stage)), float(UsdGeom.GetStageMetersPerUnit(stage)))
+        """The conventions the stage's layers author (see stage_metadata)."""
+        meta = stage_metadata(stage)
+        return Conventions(str(meta["upAxis"]), float(meta["metersPerUnit"]))
 
     @staticmethod
     def of_layer(layer: Sdf.Layer) -> "Conventions | None":
@@ -160,6 +163,51 @@ class Conventions:
         up = data("upAxis") if "upAxis" in fields else "Y"
         mpu = data("metersPerUnit") if "metersPerUnit" in fields else 0.01
         return Conventions(str(up), float(mpu))
+
+
+_LAYER_IDS = itertools.count()
+
+
+def new_layer(out: str | os.PathLike) -> Sdf.Layer:
+    """An empty in-memory layer for the output `out`, anchored at the output's folder.
+
+    Relative asset paths in it (sublayers, references) resolve as they will in the written
+    file; an anonymous layer would resolve them against the working directory and make USD
+    warn about assets it cannot open. It is never saved under its own name: AtomicWriter
+    exports it.
+    """
+    out = Path(out).absolute()
+    suffix = out.suffix if out.suffix.lower() in USD_EXTENSIONS else ".usda"
+    fmt = Sdf.FileFormat.FindByExtension(suffix.lstrip("."))
+    return Sdf.Layer.New(fmt, str(out.with_name(f".{out.stem}.usdrig-{os.getpid()}-{next(_LAYER_IDS)}{suffix}")))
+
+
+STAGE_METADATA = ("upAxis", "metersPerUnit", "timeCodesPerSecond", "framesPerSecond")
+
+
+def stage_metadata(stage: Usd.Stage) -> dict:
+    """upAxis, metersPerUnit, timeCodesPerSecond (and framesPerSecond where any layer has it)
+    as the stage's layers author them: the root layer's, else the strongest sublayer's.
+
+    USD reads stage metadata from the root layer alone, so a shot written without any (like
+    the README's) would fall back to centimetres and Y-up although its rig says otherwise;
+    every layer usdrig writes carries these values explicitly instead.
+    """
+    out = {}
+    stack = stage.GetLayerStack(includeSessionLayers=False)
+    for key in STAGE_METADATA:
+        layer = next((lay for lay in stack if lay.pseudoRoot.HasInfo(key)), None)
+        if layer is not None:
+            out[key] = layer.pseudoRoot.GetInfo(key)
+        elif key != "framesPerSecond":
+            out[key] = stage.GetMetadata(key)  # USD's fallback
+    return out
+
+
+def apply_metadata(layer: Sdf.Layer, metadata: dict) -> None:
+    """Author stage metadata (a stage_metadata() dict) on a layer."""
+    for key, value in metadata.items():
+        layer.pseudoRoot.SetInfo(key, value)
 
 
 def apply_conventions(target: Usd.Stage | Sdf.Layer, conv: Conventions) -> None:

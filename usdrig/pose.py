@@ -17,7 +17,7 @@ from pxr import Sdf, Usd
 
 from . import naming, schema
 from .errors import UsdrigError
-from .layers import AtomicWriter, open_stage
+from .layers import STAGE_METADATA, AtomicWriter, apply_metadata, new_layer, open_stage, stage_metadata
 from .shot import ShotCopy, channels, controls, value_at
 from .solve.rigdata import find_skeleton
 
@@ -47,7 +47,8 @@ def part_sizes(stage: Usd.Stage, file: str) -> dict[str, float]:
 def save(shot_file: str | os.PathLike, time: float, out: str | os.PathLike) -> int:
     """Write the non-rest control values at a time; returns how many channels."""
     stage = open_stage(shot_file)
-    layer = Sdf.Layer.CreateAnonymous(Path(out).name)
+    layer = new_layer(out)
+    apply_metadata(layer, stage_metadata(stage))
     count = 0
     for name, prim in sorted(controls(stage).items()):
         for ch in channels(prim):
@@ -175,7 +176,8 @@ def mirror(pose_file: str | os.PathLike, out: str | os.PathLike) -> int:
     pose_path = Path(pose_file)
     pose = read(pose_file)
     source = Sdf.Layer.FindOrOpen(str(pose_path))  # read() above opened it safely
-    layer = Sdf.Layer.CreateAnonymous(Path(out).name)
+    layer = new_layer(out)
+    apply_metadata(layer, {k: source.pseudoRoot.GetInfo(k) for k in STAGE_METADATA if source.pseudoRoot.HasInfo(k)})
     layer.customLayerData = source.customLayerData
     for pv in pose.values:
         path = pv.path

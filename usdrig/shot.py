@@ -11,11 +11,11 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from pxr import Gf, Sdf, Usd, UsdGeom
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdUtils
 
 from . import schema
 from .errors import UsdrigError
-from .layers import AtomicWriter, open_stage
+from .layers import AtomicWriter, apply_metadata, new_layer, open_stage, stage_metadata
 
 
 @dataclass(frozen=True)
@@ -85,9 +85,10 @@ class ShotCopy:
         source = open_stage(shot_file)
         self.inputs = [l.realPath for l in source.GetLayerStack(includeSessionLayers=False) if l.realPath]
         root = source.GetRootLayer()
-        self.layer = Sdf.Layer.CreateAnonymous(self.out.name)
+        self.layer = new_layer(self.out)
         self.layer.TransferContent(root)
-        self.layer.subLayerPaths = [root.ComputeAbsolutePath(p) for p in root.subLayerPaths]
+        rebase_assets(self.layer, root, self.out)
+        apply_metadata(self.layer, stage_metadata(source))  # explicit, as the rig has them
         self.stage = Usd.Stage.Open(self.layer)
         self.controls = controls(self.stage)
 
@@ -96,9 +97,20 @@ class ShotCopy:
         a.Set(typed_value(a, value), Usd.TimeCode(time))
 
     def save(self) -> None:
-        self.layer.subLayerPaths = [relative_asset(p, self.out) for p in self.layer.subLayerPaths]
         with AtomicWriter(protected=self.inputs) as writer:
             writer.add_layer(self.out, self.layer)
+
+
+def rebase_assets(layer: Sdf.Layer, source: Sdf.Layer, out: Path) -> None:
+    """Relative asset paths copied from `source` (sublayers, references, payloads, asset
+    values) rewritten to resolve the same from the folder of `out`."""
+    def rebase(asset: str) -> str:
+        if not asset or os.path.isabs(asset) or ":" in asset:
+            return asset  # absolute or resolver-specific: unchanged
+        anchored = source.ComputeAbsolutePath(asset)
+        return relative_asset(anchored, out) if os.path.exists(anchored) else asset
+
+    UsdUtils.ModifyAssetPaths(layer, rebase)
 
 
 def relative_asset(path: str, out: Path) -> str:

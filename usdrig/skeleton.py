@@ -18,6 +18,7 @@ import numpy as np
 from pxr import Gf, Sdf, Usd, UsdSkel, Vt
 
 from . import naming
+from .bounds import extent as extent_of
 from .errors import UsdrigError
 from .parts import REGISTRY
 from .widgets import WidgetStage, part_instances, resolved_bends, resolved_positions
@@ -229,7 +230,5 @@ def author_skeleton(stage: Usd.Stage, plan: JointPlan, character: str) -> UsdSke
     deform = skel.GetPrim().CreateAttribute(DEFORM_ATTR, Sdf.ValueTypeNames.BoolArray, custom=True,
                                             variability=Sdf.VariabilityUniform)
     deform.Set(Vt.BoolArray([bool(j.deform and j.parent is not None) for j in plan.joints]))
-    pts = np.array([j.position for j in plan.joints])
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    skel.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
+    skel.CreateExtentAttr(extent_of(np.array([j.position for j in plan.joints])))
     return skel

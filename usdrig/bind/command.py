@@ -17,7 +17,8 @@ import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from ..errors import UsdrigError
-from ..layers import AtomicWriter, Conventions, apply_conventions, open_stage
+from ..bounds import extent as extent_of
+from ..layers import AtomicWriter, Conventions, apply_metadata, new_layer, open_stage, stage_metadata
 from ..progress import Progress
 from ..shot import relative_asset
 from ..solve.rigdata import find_skeleton
@@ -101,19 +102,26 @@ def _write(rig: Usd.Stage, rig_file, mesh_stage: Usd.Stage, mesh_file, mesh, ske
                                   if inner.GetParentPath() != Sdf.Path.absoluteRootPath else Sdf.Path())
 
     # The character layer: metadata, the referenced mesh under the SkelRoot, unit conversion.
-    root = Sdf.Layer.CreateAnonymous(out.name)
-    apply_conventions(root, Conventions.of_stage(rig))
+    root = new_layer(out)
+    apply_metadata(root, stage_metadata(rig))
     root.defaultPrim = character
     stage = Usd.Stage.Open(root)
-    stage.OverridePrim(f"/{character}")
+    skel_root = stage.OverridePrim(f"/{character}")
+    # The SkelRoot's extent holds the skeleton (the rig's extent) and the bound mesh at rest
+    # (points in the SkelRoot's space), so viewers that frame or cull by extent see it all.
+    extent = UsdGeom.Boundable(rig.GetPrimAtPath(f"/{character}")).GetExtentAttr().Get()
+    held = np.concatenate([np.array(extent, float) if extent else mesh.points[:1], mesh.points])
+    skel_root.CreateAttribute("extent", Sdf.ValueTypeNames.Float3Array, custom=False).Set(extent_of(held))
     body_prim = UsdGeom.Xform.Define(stage, body)
     body_prim.GetPrim().GetReferences().AddReference(reference)
     if not np.allclose(mesh.conversion, np.eye(4), atol=1e-12):  # other units or up axis
         body_prim.AddTransformOp().Set(Gf.Matrix4d(*mesh.conversion.reshape(-1).tolist()))
+    skel_root.SetSpecifier(Sdf.SpecifierOver)  # the rig defines the SkelRoot; Define made it a def
     del stage
 
     # The binding layer: UsdSkelBindingAPI on the mesh.
-    binding = Sdf.Layer.CreateAnonymous(binding_file.name)
+    binding = new_layer(binding_file)
+    apply_metadata(binding, stage_metadata(rig))
     bstage = Usd.Stage.Open(binding)
     prim = bstage.OverridePrim(mesh_path)
     api = UsdSkel.BindingAPI.Apply(prim)
