@@ -131,6 +131,7 @@ def test_tail_fk_and_ik_blend(quadruped):
     fk = quadruped.evaluator.evaluate([0.0]).local[0].copy()
     quadruped.translate("ctl_tail_tip_C", (0.1, 0.1, 0.0))
     quadruped.set("settings_tail_C", "ikFk", 1.0)
+    quadruped.set("settings_tail_C", "stretch", 1.0)  # the tip joint on its control (0: at rest lengths)
     ik = quadruped.evaluator.evaluate([0.0]).local[0].copy()
     assert np.allclose(quadruped.pos()["tail_end_C"], quadruped.control_world("ctl_tail_tip_C")[3, :3], atol=1e-9)
     quadruped.set("settings_tail_C", "ikFk", 0.5)

@@ -87,6 +87,7 @@ def test_random_control_values_evaluate_finite(default_rigs, plan, seed):
        side=st.sampled_from("LR"))
 def test_ik_within_reach_tolerance(biped, offset, stretch, side):
     biped.set(f"settings_arm_{side}", "ikFk", 1.0)
+    biped.set(f"settings_arm_{side}", "softness", 0.0)  # plain IK: reaches exactly
     biped.set(f"settings_arm_{side}", "stretch", stretch)
     biped.translate(f"ik_hand_{side}", offset)
     p = biped.pos()
@@ -106,6 +107,7 @@ def test_ik_within_reach_tolerance(biped, offset, stretch, side):
 def test_singular_ik_cases_are_stable(biped):
     """Goal at the shoulder, pole on the root-goal line, goal exactly at reach: no NaN."""
     biped.set("settings_arm_L", "ikFk", 1.0)
+    biped.set("settings_arm_L", "softness", 0.0)
     rest = {n: biped.evaluator.rig.bind_world[i, 3, :3] for i, n in enumerate(biped.names)}
     hand_rest = biped.control_world("ik_hand_L")
     # 1. goal at the shoulder: the chain folds along its rest direction, finite.

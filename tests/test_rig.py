@@ -50,8 +50,10 @@ def test_xform_ops_match_pxr(biped):
 
 # --------------------------------------------------------------------------- two-bone IK
 
-def arm_ik(posed: Posed, side="L", offset=(0.0, 0.0, 0.0), stretch=0.0, lock=0.0):
+def arm_ik(posed: Posed, side="L", offset=(0.0, 0.0, 0.0), stretch=0.0, lock=0.0, softness=0.0):
+    """The arm in IK (plain IK unless softness is given: the default eases near full reach)."""
     posed.set(f"settings_arm_{side}", "ikFk", 1.0)
+    posed.set(f"settings_arm_{side}", "softness", softness)
     posed.set(f"settings_arm_{side}", "stretch", stretch)
     posed.set(f"settings_arm_{side}", "lock", lock)
     posed.translate(f"ik_hand_{side}", offset)
@@ -95,7 +97,9 @@ def test_ik_out_of_reach_is_straight_and_stretch_reaches(biped):
     k = d / (l1 + l2)
     assert np.linalg.norm(p["forearm_L"] - p["upperarm_L"]) == pytest.approx(k * l1, rel=1e-9)
     assert np.linalg.norm(p["hand_L"] - p["forearm_L"]) == pytest.approx(k * l2, rel=1e-9)
-    assert np.linalg.norm(world["upperarm_L"][0, :3]) == pytest.approx(k, rel=1e-9)  # segment scale
+    # length rides on the translations; the segments' scale is their girth, keeping the volume
+    assert np.linalg.norm(world["upperarm_L"][0, :3]) == pytest.approx(k ** -0.5, rel=1e-3)
+    assert np.linalg.norm(world["hand_L"][0, :3]) == pytest.approx(1.0, rel=1e-3)
 
 
 def test_soft_ik_eases_into_full_extension(biped):
@@ -112,11 +116,13 @@ def test_soft_ik_eases_into_full_extension(biped):
         place_at(biped, "ik_hand_L", shoulder + away * d)
         p = biped.pos()
         solved.append(np.linalg.norm(p["hand_L"] - p["upperarm_L"]))
-    solved, w = np.array(solved), 0.2 * reach
-    eased = np.where(goals <= reach - w, goals, reach - w + w * (1 - np.exp(-(goals - reach + w) / w)))
+    # the soft zone: 20 % of the reach, but starting no nearer than the rest extension
+    start = max(0.8 * reach, np.linalg.norm(rest["hand_L"] - rest["upperarm_L"]))
+    solved, w = np.array(solved), reach - start
+    eased = np.where(goals <= start, goals, start + w * (1 - np.exp(-(goals - start) / w)))
     assert np.allclose(solved, eased, atol=1e-6)  # the schema's formula
     steps = np.diff(solved)
-    assert np.all(steps > 0) and steps.max() < 1.001 * (0.6 * reach / 60)  # monotone, never a jump
+    assert np.all(steps >= -1e-12) and steps.max() < 1.001 * (0.6 * reach / 60)  # monotone, never a jump
     assert solved[-1] < reach
     biped.set("settings_arm_L", "stretch", 1.0)
     assert np.linalg.norm(biped.pos()["hand_L"] - biped.control_world("ik_hand_L")[3, :3]) < 1e-5
@@ -205,11 +211,20 @@ def test_ik_pole_on_the_line_bends_in_the_rest_plane_carried_by_the_parent(biped
 # --------------------------------------------------------------------------- spline IK
 
 def test_spline_chest_control_moves_last_joint(biped):
-    biped.translate("ctl_chest_C", (0.05, -0.03, 0.08))
+    """Stretch 1: the chest joint sits on its control; stretch 0: the bones keep their rest
+    lengths and the chest falls short of a control pulled away."""
+    biped.translate("ctl_chest_C", (0.05, 0.03, 0.08))
+    biped.set("settings_spine_C", "stretch", 1.0)
     p = biped.pos()
     chest_ctl = biped.control_world("ctl_chest_C")
     assert np.allclose(p["chest_C"], chest_ctl[3, :3], atol=1e-9)
     assert np.allclose(p["spine_01_C"], rest_positions(biped)["spine_01_C"], atol=1e-9)  # hips unmoved
+    biped.set("settings_spine_C", "stretch", 0.0)
+    p, rest = biped.pos(), rest_positions(biped)
+    names = ["hips_C", "spine_01_C", "spine_02_C", "spine_03_C", "chest_C"]
+    for a, b in zip(names, names[1:]):
+        assert np.linalg.norm(p[b] - p[a]) == pytest.approx(np.linalg.norm(rest[b] - rest[a]), rel=1e-9)
+    assert np.linalg.norm(p["chest_C"] - chest_ctl[3, :3]) > 0.01
 
 
 def test_spline_stretch_scales_joints_by_arc_length(biped):
@@ -221,10 +236,13 @@ def test_spline_stretch_scales_joints_by_arc_length(biped):
     names = ["spine_01_C", "spine_02_C", "spine_03_C", "chest_C"]
     rest_len = sum(np.linalg.norm(rest[b] - rest[a]) for a, b in zip(names, names[1:]))
     posed_len = sum(np.linalg.norm(w[b][3, :3] - w[a][3, :3]) for a, b in zip(names, names[1:]))
-    scale = np.linalg.norm(w["spine_02_C"][0, :3])
-    assert scale > 1.05
-    assert scale == pytest.approx(posed_len / rest_len, rel=2e-3)  # chord vs arc: the spine is near straight
-    assert np.linalg.norm(w["chest_C"][0, :3]) == pytest.approx(1.0)
+    assert posed_len / rest_len > 1.05
+    for a, b in zip(names, names[1:]):  # every bone by arc length over rest length (near straight: chords)
+        ratio = np.linalg.norm(w[b][3, :3] - w[a][3, :3]) / np.linalg.norm(rest[b] - rest[a])
+        assert ratio == pytest.approx(posed_len / rest_len, rel=2e-3)
+        # girth keeps the volume: the cross-section scales by ratio^(-1/2) (volume 1)
+        assert np.linalg.norm(w[a][0, :3]) == pytest.approx(ratio ** -0.5, rel=2e-3)
+    assert np.linalg.norm(w["chest_C"][0, :3]) == pytest.approx(1.0, rel=1e-3)
 
 
 def test_spline_twist_is_distributed(biped):
@@ -392,10 +410,13 @@ def test_deactivating_a_part_leaves_the_rest_working(default_rigs, part):
 def test_controls_zero_at_rest_and_purposes_unique(biped):
     seen = {}
     for name, prim in biped.controls.items():
-        for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
+        xformable = UsdGeom.Xformable(prim)
+        assert np.allclose(np.array(xformable.GetLocalTransformation(0)), np.eye(4), atol=1e-12), name
+        pivots = {op.GetName() for op in xformable.GetOrderedXformOps() if op.IsInverseOp()}  # fixed pivots
+        for op in xformable.GetOrderedXformOps():
             value = np.array(op.Get(), float)
             expected = 1.0 if op.GetOpType() == UsdGeom.XformOp.TypeScale else 0.0
-            assert np.allclose(value, expected), (name, op.GetName())
+            assert op.GetName() in pivots or np.allclose(value, expected), (name, op.GetName())
         parent = prim.GetParent()
         if parent.GetName() == f"{name}_driven":  # an attribute layer between offset and control
             parent = parent.GetParent()
@@ -416,7 +437,7 @@ def test_no_redundant_drivers_and_attribute_ranges(biped):
             assert key not in slots, key
             slots.add(key)
     assert len(slots) > 20
-    blend = ("ikFk", "stretch", "lock", "follow", "neckStretch")
+    blend = ("ikFk", "stretch", "lock", "follow", "neckStretch", "volume", "neckVolume")
     for name, prim in biped.controls.items():
         for attr in prim.GetAttributes():
             if not attr.GetName().startswith("usdrig:attr:"):

@@ -44,7 +44,7 @@ def test_user_layer_is_sparse_and_self_contained(default_rigs):
     )
     out = subprocess.run([sys.executable, "-c", code, str(folder / "w.usda"), str(folder)],
                          capture_output=True, text=True, check=True).stdout.split()
-    assert float(out[0]) == pytest.approx(0.52) and out[1] == "True"
+    assert float(out[0]) == pytest.approx(0.519) and out[1] == "True"
 
 
 def test_widget_has_api_schema_and_display_geometry(default_rigs):
@@ -200,7 +200,7 @@ def test_height_scales_the_character(tmp_path, cli):
     run_ok(cli, "build", tmp_path / "w.usda", "-o", tmp_path / "rig.usda")
     joints = joint_positions(tmp_path / "rig.usda")
     assert joints["head_end_C"][1] == pytest.approx(1.5)
-    assert joints["knee_L"][1] == pytest.approx(0.52 * 1.5 / 1.8)
+    assert joints["knee_L"][1] == pytest.approx(0.519 * 1.5 / 1.8)
 
 
 def test_z_up_centimetres(tmp_path, cli, default_rigs):

@@ -127,6 +127,7 @@ class ControlSpec:
     size: float
     channels: tuple[str, ...] = ("rotate",)
     driven: bool = False  # an attribute layer (driven-key group) between offset and control
+    pivot: tuple[float, float, float] | None = None  # a fixed rotate pivot, in the control's rest frame
 
 
 def add_attribute(prim: Usd.Prim, name: str, default: float, lo: float, hi: float) -> Usd.Attribute:
@@ -159,6 +160,9 @@ def author_control(stage: Usd.Stage, parent: Sdf.Path, parent_world: np.ndarray,
         pivot = ctrl.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble, "pivot")
         pivot.Set(Gf.Vec3d(0, 0, 0))
         channels.append(pivot.GetName())
+    elif spec.pivot is not None:  # a fixed one (not a channel): the chest turns about the mid-spine
+        pivot = ctrl.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble, "pivot")
+        pivot.Set(Gf.Vec3d(*(round(float(c), 9) + 0.0 for c in spec.pivot)))
     if "rotate" in spec.channels:
         order = ROTATION_ORDERS[spec.purpose]
         op = ctrl.AddXformOp(getattr(UsdGeom.XformOp, f"TypeRotate{order}"), UsdGeom.XformOp.PrecisionFloat)

@@ -121,6 +121,11 @@ class PartContext:
         part_type, side = self.builder.plan.parts[parent.part]
         return naming.full_name(short, side, naming.prefix_of_instance(parent.part, part_type, side))
 
+    def parent_joint(self) -> Joint:
+        """The joint of another part that this part hangs from (the hand's: the arm's hand)."""
+        first = min((self.builder.plan.index(j.name) for j in self.joints().values()))
+        return self.builder.plan.joints[self.builder.plan.joints[first].parent]
+
     def find(self, name: str) -> Sdf.Path | None:
         """A control of any part by its full name, or None where that part is absent."""
         return self.builder.names.get(name)
@@ -130,12 +135,17 @@ class PartContext:
 
     # ------------------------------------------------------------------ controls
     def control(self, short: str, purpose: str, rest: np.ndarray, size: float,
-                channels=("rotate",), parent: Sdf.Path | None = None, driven: bool = False) -> Sdf.Path:
+                channels=("rotate",), parent: Sdf.Path | None = None, driven: bool = False,
+                pivot: np.ndarray | None = None) -> Sdf.Path:
         """A control under an offset; driven=True puts a '<name>_driven' Xform between them
-        whose rotate op takes driven keys (an attribute layer under the animator's control)."""
+        whose rotate op takes driven keys (an attribute layer under the animator's control);
+        pivot: a world position it rotates about (fixed; default its own origin)."""
         parent = parent or self.controls_group
         rest = mirrored_rest(rest, self.side)
-        spec = ControlSpec(self.name(short), purpose, rest, size * self.scale, tuple(channels), driven)
+        local_pivot = None
+        if pivot is not None:  # into the control's rest frame (row vectors)
+            local_pivot = tuple((np.append(np.asarray(pivot, float), 1.0) @ np.linalg.inv(rest))[:3])
+        spec = ControlSpec(self.name(short), purpose, rest, size * self.scale, tuple(channels), driven, local_pivot)
         path = controls.author_control(self.builder.controls, parent, self.builder.rest[parent], spec,
                                        self.instance, self.side)
         for ancestor in (path.GetParentPath(), path.GetParentPath().GetParentPath()):
@@ -169,21 +179,40 @@ class PartContext:
     def space(self, short: str, targets: list[str], weights: list[float] | None = None, kind: str = "parent",
               parent: Sdf.Path | None = None) -> Sdf.Path:
         """A group whose transform follows targets (by control name) through a constraint."""
+        path = self._space_group(short, parent)
+        found = [(self.find(t), i) for i, t in enumerate(targets) if t is not None and self.find(t) is not None]
+        self._space_targets[path] = [self.find(t) for t in targets]
+        w = weights or [1.0] * len(targets)
+        self._constraint(short, path, kind, [p for p, _ in found], [""] * len(found), [w[i] for _, i in found])
+        return path
+
+    def joint_space(self, short: str, joint: Joint, kind: str = "parent", parent: Sdf.Path | None = None) -> Sdf.Path:
+        """A group that rides on a skeleton joint: its posed world as the joint operators leave
+        it, so what hangs below follows the blended skeleton (FK, IK or between)."""
+        path = self._space_group(short, parent)
+        self._space_targets[path] = [skeleton_path(self.builder.character)]
+        self._constraint(short, path, kind, [skeleton_path(self.builder.character)], [joint.token], [1.0])
+        return path
+
+    def _space_group(self, short: str, parent: Sdf.Path | None) -> Sdf.Path:
         parent = parent or self.controls_group
         path = controls.author_group(self.builder.controls, parent.AppendChild(self.name(short)))
         self.builder.rest[path] = self.builder.rest[parent]
         self.builder.names[self.name(short)] = path  # other parts may follow a space too
-        found = [(self.find(t), i) for i, t in enumerate(targets) if t is not None and self.find(t) is not None]
-        self._space_targets[path] = [self.find(t) for t in targets]
+        return path
+
+    def _constraint(self, short: str, path: Sdf.Path, kind: str, targets: list[Sdf.Path], joints: list[str],
+                    weights: list[float]) -> None:
         op = self._operator("UsdrigConstraint", f"{self.name(short)}_constraint")
         op.CreateAttribute("usdrig:kind", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(kind)
         op.CreateRelationship("usdrig:constrained", custom=False).SetTargets([path])
-        op.CreateRelationship("usdrig:targets", custom=False).SetTargets([p for p, _ in found])
-        w = weights or [1.0] * len(targets)
-        op.CreateAttribute("usdrig:weights", Sdf.ValueTypeNames.FloatArray).Set(Vt.FloatArray([w[i] for _, i in found]))
+        op.CreateRelationship("usdrig:targets", custom=False).SetTargets(targets)
+        if any(joints):
+            op.CreateAttribute("usdrig:targetJoints", Sdf.ValueTypeNames.TokenArray,
+                               variability=Sdf.VariabilityUniform).Set(Vt.TokenArray(joints))
+        op.CreateAttribute("usdrig:weights", Sdf.ValueTypeNames.FloatArray).Set(Vt.FloatArray(weights))
         if self.builder.world_control is not None:  # 'world' space follows the world control
             op.CreateRelationship("usdrig:base", custom=False).SetTargets([self.builder.world_control])
-        return path
 
     # ------------------------------------------------------------------ operators
     def _operator(self, type_name: str, name: str, order: int | None = None,
@@ -221,7 +250,7 @@ class PartContext:
     def two_bone_ik(self, roles: tuple[str, str, str], goal: Sdf.Path, pole: Sdf.Path,
                     influence_attr: Sdf.Path | None, stretch_attr: Sdf.Path | None = None,
                     lock_attr: Sdf.Path | None = None, lock_target: Sdf.Path | None = None,
-                    softness_attr: Sdf.Path | None = None) -> None:
+                    softness_attr: Sdf.Path | None = None, volume_attr: Sdf.Path | None = None) -> None:
         op = self._operator("UsdrigTwoBoneIk", f"ik_{self.instance}", IK_ORDER, influence_attr)
         op.CreateAttribute("usdrig:joints", Sdf.ValueTypeNames.TokenArray, variability=Sdf.VariabilityUniform).Set(
             Vt.TokenArray([self.joint(r).token for r in roles]))
@@ -231,11 +260,12 @@ class PartContext:
         self._float_input(op, "stretch", stretch_attr)
         self._float_input(op, "lock", lock_attr)
         self._float_input(op, "softness", softness_attr)
+        self._float_input(op, "volume", volume_attr, 1.0)
         op.CreateRelationship("usdrig:lockTarget", custom=False).SetTargets([lock_target or pole])
 
     def spline(self, roles: list[str], start: Sdf.Path, end: Sdf.Path, mid: Sdf.Path | None = None,
                influence_attr: Sdf.Path | None = None, stretch_attr: Sdf.Path | None = None,
-               stretch: float = 0.0) -> None:
+               stretch: float = 0.0, volume_attr: Sdf.Path | None = None) -> None:
         op = self._operator("UsdrigSplineIk", f"spline_{self.instance}", IK_ORDER, influence_attr)
         op.CreateAttribute("usdrig:joints", Sdf.ValueTypeNames.TokenArray, variability=Sdf.VariabilityUniform).Set(
             Vt.TokenArray([self.joint(r).token for r in roles]))
@@ -244,6 +274,7 @@ class PartContext:
         if mid is not None:
             op.CreateRelationship("usdrig:midControl", custom=False).SetTargets([mid])
         self._float_input(op, "stretch", stretch_attr, stretch)
+        self._float_input(op, "volume", volume_attr, 1.0)
 
     def driven_key(self, name: str, driver: Sdf.Path, driven: Sdf.Path, channel: str,
                    keys: list[tuple[float, float]]) -> None:

@@ -16,7 +16,7 @@ from . import schema
 from .errors import UsdrigError
 from .layers import open_stage
 
-BLEND_PREFIXES = ("ikFk", "stretch", "lock", "follow", "neckStretch")
+BLEND_PREFIXES = ("ikFk", "stretch", "lock", "follow", "neckStretch", "volume", "neckVolume")
 REST_TOLERANCE = 1e-6
 
 RULES: dict[str, tuple[str, str]] = {
@@ -190,13 +190,17 @@ def _control_rules(stage, controls, report) -> None:
             if other[0] != purpose:
                 report.add("control.unique-look", path, f"purpose {purpose} looks like {other[0]} ({other[1]})")
         has_rotation = False
-        for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
+        xformable = UsdGeom.Xformable(prim)
+        if not np.allclose(np.array(xformable.GetLocalTransformation(Usd.TimeCode.Default())), np.eye(4), atol=1e-9):
+            report.add("control.zero", path, "its own transform is not the identity at rest")
+        pivots = {op.GetName() for op in xformable.GetOrderedXformOps() if op.IsInverseOp()}
+        for op in xformable.GetOrderedXformOps():
             if op.GetOpType() == UsdGeom.XformOp.TypeTransform:
                 report.add("control.zero", path, f"{op.GetName()}: a control holds no rest matrix (offsets do)")
                 continue
             value = np.array(op.Get(Usd.TimeCode.Default()) if op.Get() is not None else 0.0, float)
             expected = 1.0 if op.GetOpType() == UsdGeom.XformOp.TypeScale else 0.0
-            if not np.allclose(value, expected, atol=1e-9):
+            if op.GetName() not in pivots and not np.allclose(value, expected, atol=1e-9):  # a pivot pair cancels
                 report.add("control.zero", path, f"{op.GetName()} is {value.tolist()} at rest")
             if op.GetOpType().name.startswith("TypeRotate"):
                 has_rotation = True

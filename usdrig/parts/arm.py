@@ -9,7 +9,7 @@ from .base import DOWN, FORWARD, PartType, WidgetSpec
 _BIPED = (
     WidgetSpec("clavicle", (0.02, 1.48, 0.03), bend=FORWARD),
     WidgetSpec("upperarm", (0.18, 1.47, -0.01), parent="clavicle", bend=FORWARD, twist=2),
-    WidgetSpec("forearm", (0.402, 1.284, -0.035), parent="upperarm", bend=FORWARD, twist=2),
+    WidgetSpec("forearm", (0.402, 1.284, -0.056), parent="upperarm", bend=FORWARD, twist=2),
     WidgetSpec("hand", (0.601, 1.117, 0.0), parent="forearm", bend=DOWN),
 )
 

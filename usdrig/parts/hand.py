@@ -92,13 +92,9 @@ def _rig(ctx) -> None:
     finger joints follow their controls relative to the hand joint, so they never leave
     the hand, whichever of the arm's FK or IK moves it."""
     joints = ctx.joints()
-    space = ctx.space("hand_space", [ctx.parent_part_name("fk_hand"), ctx.parent_part_name("ik_hand")])
+    space = ctx.joint_space("hand_space", ctx.parent_joint())  # the hand joint, FK, IK or between
     holder = ctx.control("settings_hand", "settings", ctx.bind("middle_meta"), 0.012, (), space)
     attrs = {name: ctx.attr(holder, name, 0.0) for name in hand_poses()}
-    ikfk = ctx.find(ctx.parent_part_name("settings_arm"))
-    if ikfk is not None:
-        ikfk_attr = ikfk.AppendProperty("usdrig:attr:ikFk")
-        ctx.bind_weights(space, [ikfk_attr, ikfk_attr], invert=[True, False])
     driven: dict[str, object] = {}
     for chain in ("thumb",) + _FINGER_NAMES:
         parent = space

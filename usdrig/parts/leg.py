@@ -8,7 +8,7 @@ from .base import BACKWARD, DOWN, FORWARD, PartType, WidgetSpec
 
 _BIPED = (
     WidgetSpec("thigh", (0.09, 0.95, 0.0), bend=FORWARD, twist=2),
-    WidgetSpec("knee", (0.10, 0.52, 0.025), parent="thigh", bend=BACKWARD),
+    WidgetSpec("knee", (0.10, 0.519, 0.07), parent="thigh", bend=BACKWARD),
     WidgetSpec("ankle", (0.11, 0.09, -0.02), parent="knee", bend=DOWN),
     WidgetSpec("ball", (0.12, 0.02, 0.115), parent="ankle", bend=DOWN),
     WidgetSpec("toe", (0.125, 0.01, 0.19), parent="ball", bend=DOWN, deform=False),

@@ -12,6 +12,9 @@ from ..frames import aim_frame
 from ..rig import IK_ORDER
 
 
+SOFTNESS = 2.0  # the default soft-IK zone, % of the reach (it starts no nearer than the rest pose)
+
+
 def fk_chain(ctx, roles_and_sizes, parent):
     """FK controls nested down the chain, each driving its joint in parent space (its motion
     relative to the control above it), so a parent joint moved later in the stack (by a
@@ -34,11 +37,13 @@ def pole_position(ctx, root: str, mid: str, end: str) -> np.ndarray:
 
 
 def settings(ctx, name: str, at, space, ik_default: float):
-    """The limb's one switch control: ikFk, stretch, lock (blend weights, 0..1) and softness
-    (soft IK: 0 off to 100, the whole reach; a curl-style attribute in the usual +-180 range)."""
+    """The limb's one switch control: ikFk, stretch, lock, volume (blend weights, 0..1) and
+    softness (soft IK: 0 off to 100, the whole reach; a curl-style attribute in the usual
+    +-180 range)."""
     ctl = ctx.control(name, "settings", ctx.upright(at), 0.025, (), space)
     return (ctx.attr(ctl, "ikFk", ik_default, 0.0, 1.0), ctx.attr(ctl, "stretch", 0.0, 0.0, 1.0),
-            ctx.attr(ctl, "lock", 0.0, 0.0, 1.0), ctx.attr(ctl, "softness", 0.0))
+            ctx.attr(ctl, "lock", 0.0, 0.0, 1.0), ctx.attr(ctl, "softness", SOFTNESS),
+            ctx.attr(ctl, "volume", 1.0, 0.0, 1.0))
 
 
 def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, bank_in: str, bank_out: str,
@@ -97,8 +102,8 @@ def two_bone(ctx, roles, goal, pole_name: str, pole_size: float, ik_space, switc
     """Pole control, the two-bone IK operator and, for feet, the ball joint's IK orientation."""
     pole = ctx.control(pole_name, "pole", ctx.upright(pole_position(ctx, *roles)), pole_size, ("translate",),
                        ik_space)
-    ikfk, stretch, lock, softness = switches
-    ctx.two_bone_ik(roles, goal, pole, ikfk, stretch, lock, softness_attr=softness)
+    ikfk, stretch, lock, softness, volume = switches
+    ctx.two_bone_ik(roles, goal, pole, ikfk, stretch, lock, softness_attr=softness, volume_attr=volume)
     if ball_role is not None:
         ctx.fk(ball_role, ball_goal, order=IK_ORDER, influence_attr=ikfk, name=f"drive_ik_{ctx.joint(ball_role).name}")
     return pole

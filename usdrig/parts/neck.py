@@ -30,7 +30,8 @@ def _rig(ctx) -> None:
     ctx.bind_weights(head_space, [ctx.attr(head, "followNeck", 1.0, 0.0, 1.0),
                                   ctx.attr(head, "followBody", 0.0, 0.0, 1.0)])
     stretch = ctx.attr(head, "neckStretch", 0.0, 0.0, 1.0)
-    ctx.spline(["neck_01", "neck_02", "head"], neck, head, stretch_attr=stretch)
+    volume = ctx.attr(head, "neckVolume", 1.0, 0.0, 1.0)
+    ctx.spline(["neck_01", "neck_02", "head"], neck, head, stretch_attr=stretch, volume_attr=volume)
     ctx.fk("head", head, order=POST_IK_ORDER)
 
 

@@ -21,31 +21,37 @@ def _rig(ctx) -> None:
     """Hips and chest controls (spline ends), a mid control, an FK chain and an IK/FK switch.
 
     The hips joint follows the hips control. Spine joints follow their FK controls (stack
-    100) and the spline through hips, mid and chest (stack 200, influence = ikFk). Other parts
-    follow 'chest_follow_C', which blends the two chests by the same ikFk.
+    100), which hang from the body (cog) space, so the hips turn alone in FK as in spline
+    mode, and the spline through hips, mid and chest (stack 200, influence = ikFk). Other
+    parts follow 'chest_follow_C', which rides on the chest joint whatever the blend.
     """
     joints = ctx.joints()
     chain = sorted(joints.values(), key=lambda j: ctx.builder.plan.index(j.name))
     hips, spine, chest = chain[0].role, [j.role for j in chain[1:]], chain[-1].role
     space = ctx.space("spine_space", ["ctl_cog_C"])
-    hips_ctl = ctx.control("ctl_hips", "spline", ctx.upright(ctx.position(hips)), 0.2, ("translate", "rotate"), space)
-    chest_ctl = ctx.control("ctl_chest", "spline", ctx.upright(ctx.position(chest)), 0.2, ("translate", "rotate"), space)
+    # The hips turn about the base of the spine, as a pelvis does, so the spine (and all above
+    # it) stays put; the chest turns about the middle of the spine, so turning it bends the
+    # spine the same way all along (about its own origin the curve would have to S-bend).
+    hips_ctl = ctx.control("ctl_hips", "spline", ctx.upright(ctx.position(hips)), 0.2, ("translate", "rotate"), space,
+                           pivot=ctx.position(spine[0]))
+    middle = 0.5 * (ctx.position(spine[0]) + ctx.position(chest))
+    chest_ctl = ctx.control("ctl_chest", "spline", ctx.upright(ctx.position(chest)), 0.2, ("translate", "rotate"), space,
+                            pivot=middle)
     mid_role = spine[len(spine) // 2 - 1] if len(spine) > 2 else spine[0]
     mid_ctl = ctx.control("ctl_spine_mid", "spline_mid", ctx.upright(ctx.position(mid_role)), 0.1, ("translate",), space)
     settings = ctx.control("settings_spine", "settings",
                            ctx.upright(ctx.position(hips) - ctx.forward * 0.25 * ctx.scale), 0.03, (), space)
     ikfk = ctx.attr(settings, "ikFk", 1.0, 0.0, 1.0)
     stretch = ctx.attr(settings, "stretch", 0.0, 0.0, 1.0)
+    volume = ctx.attr(settings, "volume", 1.0, 0.0, 1.0)
     ctx.fk(hips, hips_ctl, "transform")
-    parent = hips_ctl
+    parent = space
     for role in spine:
         parent = ctx.control(f"fk_{role}", "fk", ctx.bind(role), 0.15, ("rotate",), parent)
         ctx.fk(role, parent)
-    ctx.spline(spine, hips_ctl, chest_ctl, mid_ctl, influence_attr=ikfk, stretch_attr=stretch)
-    # What the neck and arms follow: the chest as the spine's ikFk blends it (spline chest
-    # control at 1, FK chest control at 0), so switching the spine to FK carries them along.
-    follow = ctx.space("chest_follow", ["ctl_chest_C", parent.name])
-    ctx.bind_weights(follow, [ikfk, ikfk], invert=[False, True])
+    ctx.spline(spine, hips_ctl, chest_ctl, mid_ctl, influence_attr=ikfk, stretch_attr=stretch, volume_attr=volume)
+    # What the neck and arms follow: the chest joint itself, as the spine's ikFk blends it.
+    ctx.joint_space("chest_follow", ctx.joint(chest))
 
 
 

@@ -20,6 +20,7 @@ def _rig(ctx) -> None:
                            0.02, (), space)
     ikfk = ctx.attr(settings, "ikFk", 0.0, 0.0, 1.0)
     stretch = ctx.attr(settings, "stretch", 0.0, 0.0, 1.0)
+    volume = ctx.attr(settings, "volume", 1.0, 0.0, 1.0)
     curl, wave = ctx.attr(settings, "curl", 0.0), ctx.attr(settings, "wave", 0.0, mirror_sign=-1.0)
     parent, previous = space, space
     for i, role in enumerate(roles):
@@ -35,7 +36,8 @@ def _rig(ctx) -> None:
                       ("translate", "rotate"), base)
     mid = ctx.control("ctl_tail_mid", "spline_mid", ctx.upright(ctx.position(roles[len(roles) // 2])), 0.04,
                       ("translate",), base)
-    ctx.spline([j.role for j in joints], base, tip, mid, influence_attr=ikfk, stretch_attr=stretch)
+    ctx.spline([j.role for j in joints], base, tip, mid, influence_attr=ikfk, stretch_attr=stretch,
+               volume_attr=volume)
 
 
 PART = PartType(

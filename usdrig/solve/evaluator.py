@@ -24,6 +24,7 @@ from .frame_joints import curve_frames
 from .jit import needs_compiling
 from .operators import JOINT_OPERATORS, Constraint, input_slot
 from .rigdata import read, target_attr, target_prim
+from .schedule import joint_dependencies, schedule
 from .values import SlotTable, TrackCache
 from .vm import decompose_into, run
 from .xforms import OP_KINDS, SINGLE_AXIS
@@ -99,12 +100,13 @@ class Evaluator:
         _announce_compiling()
         self.values = TrackCache(stage)
         self.slots = SlotTable(self.values)
-        self.index = {path: i for i, path in enumerate(self.rig.xform_order)}
-        xforms, op_slots = self._xforms()
-        driven_keys = self._driven_keys(op_slots)
         constraints = {path: Constraint(self, prim, path) for path, prim in self.rig.constraints.items()}
         operators = [op for op in (JOINT_OPERATORS[d.type_name](self, d) for d in self.rig.operators) if op.active]
-        self.program = P.Program(self.slots.arrays(), xforms, _constraint_table([], {}, None), driven_keys,
+        operators, phases = self._schedule(constraints, operators)
+        self.index = {path: i for i, path in enumerate(self.rig.xform_order)}
+        xforms, op_slots = self._xforms(phases, len(operators))
+        driven_keys = self._driven_keys(op_slots)
+        self.program = P.Program(self.slots.arrays(), xforms, _constraint_table([], {}, None, None), driven_keys,
                                  self._joints(), _stack([]), *_operator_tables([], self.index))
         self._rest_worlds = self._run(np.zeros(1), rest=True)[0][0]
         fk, ik, spline, twist = _operator_tables(operators, self.index)
@@ -113,12 +115,25 @@ class Evaluator:
             constraint_of[self.index[path]] = row
         self.program = self.program._replace(
             xforms=xforms._replace(constraint=constraint_of),
-            constraints=_constraint_table(list(constraints.values()), self.index, self.rest_world),
+            constraints=_constraint_table(list(constraints.values()), self.index, self.rest_world,
+                                          self.rig.bind_world),
             stack=_stack(operators), fk=fk, ik=ik, spline=spline, twist=twist)
+
+    def _schedule(self, constraints, operators):
+        """Operators in run order, and the control-rig Xforms sorted by phase (parents and
+        targets still first), for controls that ride on joints (schedule.py)."""
+        rig = self.rig
+        joint_targets = {path: [j for *_, j in c.targets if j >= 0] for path, c in constraints.items()}
+        xform_targets = {path: [t for t, *_ in c.targets if t is not None] + ([c.base] if c.base else [])
+                         for path, c in constraints.items()}
+        deps = joint_dependencies(rig.xform_order, rig.xform_parent, joint_targets, xform_targets)
+        operators, phases = schedule(operators, rig.parents, deps, rig.file)
+        rig.xform_order = sorted(rig.xform_order, key=lambda path: phases[path])  # stable: still topological
+        return operators, phases
 
     # ----------------------------------------------------------------------- loading
 
-    def _xforms(self):
+    def _xforms(self, phases, operators: int):
         first, kinds, inverse, channel, slots = [0], [], [], [], []
         op_slots = {}
         for path in self.rig.xform_order:
@@ -136,8 +151,10 @@ class Evaluator:
             first.append(len(kinds))
         parent = [self.index[p] if (p := self.rig.xform_parent[path]) is not None else -1
                   for path in self.rig.xform_order]
+        phase_counts = np.bincount(np.array([phases[path] for path in self.rig.xform_order], np.int64),
+                                   minlength=operators + 1)
         return P.Xforms(P.ints(parent), P.ints(first), P.ints(kinds), P.bools(inverse), P.bools(channel),
-                        P.ints(slots), P.ints(np.full(len(parent), -1))), op_slots
+                        P.ints(slots), P.ints(np.full(len(parent), -1)), P.ranges(phase_counts)), op_slots
 
     def _driven_keys(self, op_slots) -> P.DrivenKeys:
         drivers, driven, counts, xs_all, ys_all, influences = [], [], [], [], [], []
@@ -241,8 +258,9 @@ class Evaluator:
         return Evaluation(times, local, world, ControlWorlds(worlds, self.index) if controls else None)
 
 
-def _constraint_table(constraints, index, rest_world) -> P.Constraints:
+def _constraint_table(constraints, index, rest_world, bind_world) -> P.Constraints:
     kinds, rests, counts, targets, inverse_rests, weights, inverted = [], [], [], [], [], [], []
+    joints = []
     influences, bases, inverse_base_rests = [], [], []
     for c in constraints:
         kinds.append(c.kind)
@@ -251,13 +269,14 @@ def _constraint_table(constraints, index, rest_world) -> P.Constraints:
         inverse_base_rests.append(np.linalg.inv(rest_world(c.base)) if c.base is not None else np.eye(4))
         rests.append(rest_world(c.constrained))
         counts.append(len(c.targets))
-        for path, slot, inv in c.targets:
-            targets.append(index[path])
-            inverse_rests.append(np.linalg.inv(rest_world(path)))
+        for path, slot, inv, joint in c.targets:
+            targets.append(index[path] if path is not None else -1)
+            joints.append(joint)
+            inverse_rests.append(np.linalg.inv(rest_world(path) if path is not None else bind_world[joint]))
             weights.append(slot)
             inverted.append(inv)
     return P.Constraints(P.ints(kinds), P.floats(rests, (4, 4)), P.ranges(counts), P.ints(targets),
-                         P.floats(inverse_rests, (4, 4)), P.ints(weights), P.bools(inverted), P.ints(influences),
+                         P.ints(joints), P.floats(inverse_rests, (4, 4)), P.ints(weights), P.bools(inverted), P.ints(influences),
                          P.ints(bases), P.floats(inverse_base_rests, (4, 4)))
 
 
@@ -294,7 +313,7 @@ def _operator_tables(operators, index):
     ik_table = P.TwoBoneIks(
         P.ints(ik("joints"), 3), P.ints(ik("goal")), P.ints(ik("pole")), P.ints(ik("lock_target")),
         P.floats(ik("goal_offset"), (4, 4)), P.ints(ik("stretch")), P.ints(ik("lock")), P.ints(ik("twist")),
-        P.ints(ik("softness")),
+        P.ints(ik("softness")), P.ints(ik("volume")), P.floats(ik("rest_reach")),
         P.floats(ik("lengths"), (2,)), P.ints(ik("carrier")), P.floats(ik("carrier_scale")),
         P.floats(ik("rest_dir"), (3,)),
         P.floats(ik("rest_bend"), (3,)),
@@ -303,10 +322,11 @@ def _operator_tables(operators, index):
     first, joints = ragged(sp("joints"))
     sp_table = P.SplineIks(
         first, P.ints(joints), P.floats(ragged(sp("fractions"))[1]), P.floats(ragged(sp("offsets"))[1], (3,)),
+        P.floats(ragged(sp("lengths"))[1]),
         P.floats(ragged(sp("rest_frame_t"))[1], (3, 3)), P.floats(ragged(sp("rest_rot"))[1], (3, 3)),
         P.ints(sp("start")), P.ints(sp("end")), P.ints(sp("mid")), P.floats(sp("inverse_start"), (4, 4)),
         P.floats(sp("inverse_end"), (4, 4)), P.ints(sp("mid_parent")), P.floats(sp("mid_rest"), (3,)),
-        P.ints(sp("stretch")),
+        P.ints(sp("stretch")), P.ints(sp("volume")),
         P.floats(sp("rest_points"), (4, 3)), P.floats(sp("x_start"), (3,)), P.floats(sp("x_end"), (3,)),
         P.floats(sp("rest_length")), P.ints(sp("carrier")), P.floats(sp("carrier_scale")))
     tw = columns(P.TWIST)

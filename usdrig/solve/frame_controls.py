@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+from .frame_joints import world_of
 from .jit import kernel
 from .linalg import (
     affine_inverse,
@@ -166,11 +167,12 @@ def op_matrix(kind, v, s, out, tmp):
 
 
 @kernel
-def control_worlds(p, v, worlds, rest, scratch, weights):
-    """World of every Xform (rest: channels at identity and constraints off)."""
+def control_worlds(p, v, worlds, rest, scratch, weights, lo, hi, pose):
+    """World of the Xforms lo..hi-1 (rest: channels at identity and constraints off); a
+    constraint target that is a joint reads the pose as the operators so far left it."""
     xf = p.xforms
     local, m, tmp = scratch[0], scratch[1], scratch[2]
-    for x in range(xf.parent.shape[0]):
+    for x in range(lo, hi):
         identity(local)
         for k in range(xf.op_first[x], xf.op_first[x + 1]):
             if rest and xf.op_channel[k]:
@@ -185,11 +187,22 @@ def control_worlds(p, v, worlds, rest, scratch, weights):
         else:
             copy4(local, worlds[x])
         if not rest and xf.constraint[x] >= 0:
-            constrain(p.constraints, xf.constraint[x], v, worlds, worlds[x], scratch, weights)
+            constrain(p.constraints, xf.constraint[x], v, worlds, worlds[x], scratch, weights, pose)
+
+
+@kernel(inline="always")
+def target_world(c, k, worlds, pose):
+    """The current world of constraint target k: a control-rig Xform's, or a joint's."""
+    j = c.target_joint[k]
+    if j < 0:
+        return worlds[c.target[k]]
+    jt, local, world, valid, stack = pose
+    world_of(jt, local, world, valid, stack, j)
+    return world[j]
 
 
 @kernel
-def constrain(c, i, v, worlds, out, scratch, weights):
+def constrain(c, i, v, worlds, out, scratch, weights, pose):
     """Blend the constrained Xform's rest-relative target motions (schema: UsdrigConstraint),
     then blend that over its hierarchy world by the constraint's influence."""
     influence = clip(v[c.influence[i]], 0.0, 1.0)
@@ -215,7 +228,7 @@ def constrain(c, i, v, worlds, out, scratch, weights):
     if live == 0:  # every weight zero: 'world' space
         mul(c.rest[i], base, result)
     elif live == 1 and weights[last - a] >= 1.0:  # one full target: a plain parent
-        mul(c.inverse_rest[last], worlds[c.target[last]], result)
+        mul(c.inverse_rest[last], target_world(c, last, worlds, pose), result)
         mul(c.rest[i], result, result)
     else:
         norm = max(1.0, total)
@@ -232,7 +245,7 @@ def constrain(c, i, v, worlds, out, scratch, weights):
             if weights[k - a] <= 0.0:
                 continue
             w = weights[k - a] / norm
-            mul(c.inverse_rest[k], worlds[c.target[k]], motion)
+            mul(c.inverse_rest[k], target_world(c, k, worlds, pose), motion)
             s = scale_of(motion)
             q = quat_from_rows(motion, s)
             if first:

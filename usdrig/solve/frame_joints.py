@@ -165,10 +165,13 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     d_vec = sub3(g, a)
     d = norm3(d_vec)
     reach = (l1 + l2) * cs
-    soft = reach * clip(v[ik.softness[i]], 0.0, 100.0) / 100.0
+    # soft IK eases into full extension over `soft` of the reach, starting no nearer than the
+    # rest extension, so the rest pose stays the bind pose whatever the softness
+    start = max(reach * (1.0 - clip(v[ik.softness[i]], 0.0, 100.0) / 100.0), ik.rest_reach[i] * cs)
+    soft = reach - start
     solved = d
-    if soft > 0.0 and d > reach - soft:  # eases into full extension
-        solved = reach - soft + soft * (1.0 - math.exp(-(d - reach + soft) / soft))
+    if soft > 0.0 and d > start:
+        solved = start + soft * (1.0 - math.exp(-(d - start) / soft))
     elif soft <= 0.0:
         solved = min(d, reach)
     f = 1.0 + stretch * (d / solved - 1.0) if solved > 0.0 else 1.0
@@ -195,11 +198,16 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     end = add3(end, scale3(sub3(g, end), lock))
     normal = unit3(cross3(b_hat, g_hat))
     upper, lower = sub3(mid, a), sub3(end, mid)
-    frame_rows(chain[0], scale3(normal, ik.signs[i, 0]), upper, norm3(upper) / l1, a)
-    frame_rows(chain[1], scale3(normal, ik.signs[i, 1]), lower, norm3(lower) / l2, mid)
+    # lengths ride on the joints' translations; the segments' scale is their girth (uniform,
+    # on the half-float grid), the end joint's the character's again
+    volume = clip(v[ik.volume[i]], 0.0, 1.0)
+    g1 = to_half(girth(norm3(upper) / (l1 * cs), volume))
+    g2 = g1 * to_half(girth(norm3(lower) / (l2 * cs), volume) / g1)
+    frame_rows(chain[0], scale3(normal, ik.signs[i, 0]), upper, cs * g1, a)
+    frame_rows(chain[1], scale3(normal, ik.signs[i, 1]), lower, cs * g2, mid)
     s = scale_of(goal_world)
     set_rows(chain[2], scale3(row3(goal_world, 0), 1.0 / s), scale3(row3(goal_world, 1), 1.0 / s),
-             scale3(row3(goal_world, 2), 1.0 / s), cs, end)  # the goal's rotation, the character's scale
+             scale3(row3(goal_world, 2), 1.0 / s), cs * g2 * to_half(1.0 / g2), end)  # the goal's rotation
     set_chain(pose, ik.joints[i], chain, influence, scratch)
 
 
@@ -213,12 +221,17 @@ def bezier(p, u):
 
 
 @kernel
-def bezier_tangent(p, u):
+def bezier_derivative(p, u):
     w = 1.0 - u
     c0, c1, c2 = 3.0 * w * w, 6.0 * w * u, 3.0 * u * u
-    return unit3((c0 * (p[1, 0] - p[0, 0]) + c1 * (p[2, 0] - p[1, 0]) + c2 * (p[3, 0] - p[2, 0]),
-                  c0 * (p[1, 1] - p[0, 1]) + c1 * (p[2, 1] - p[1, 1]) + c2 * (p[3, 1] - p[2, 1]),
-                  c0 * (p[1, 2] - p[0, 2]) + c1 * (p[2, 2] - p[1, 2]) + c2 * (p[3, 2] - p[2, 2])))
+    return (c0 * (p[1, 0] - p[0, 0]) + c1 * (p[2, 0] - p[1, 0]) + c2 * (p[3, 0] - p[2, 0]),
+            c0 * (p[1, 1] - p[0, 1]) + c1 * (p[2, 1] - p[1, 1]) + c2 * (p[3, 1] - p[2, 1]),
+            c0 * (p[1, 2] - p[0, 2]) + c1 * (p[2, 2] - p[1, 2]) + c2 * (p[3, 2] - p[2, 2]))
+
+
+@kernel
+def bezier_tangent(p, u):
+    return unit3(bezier_derivative(p, u))
 
 
 @kernel
@@ -236,10 +249,9 @@ def _interp_index(xp, x):
 
 
 @kernel
-def curve_frames(points, start_normal, end_normal, fractions, at, frames, arc, normals):
-    """Points and frames (columns: normal, tangent, binormal) at arc-length fractions of a
-    cubic Bezier; normals parallel-transported from start_normal and twisted linearly in
-    the curve parameter to meet end_normal. Returns the curve's length."""
+def curve_setup(points, start_normal, end_normal, arc, normals):
+    """Arc lengths and normals (parallel-transported from start_normal) at the curve's
+    samples; returns the curve's length and the twist (radians) that meets end_normal."""
     S = SPLINE_SAMPLES
     arc[0] = 0.0
     prev = bezier(points, 0.0)
@@ -247,7 +259,6 @@ def curve_frames(points, start_normal, end_normal, fractions, at, frames, arc, n
         pt = bezier(points, k / (S - 1))
         arc[k] = arc[k - 1] + norm3(sub3(pt, prev))
         prev = pt
-    length = arc[S - 1]
     n = unit3(reject3(start_normal, bezier_tangent(points, 0.0)))
     normals[0, 0], normals[0, 1], normals[0, 2] = n
     for k in range(1, S):  # parallel transport by projection
@@ -255,17 +266,46 @@ def curve_frames(points, start_normal, end_normal, fractions, at, frames, arc, n
         normals[k, 0], normals[k, 1], normals[k, 2] = n
     t_end = bezier_tangent(points, 1.0)
     target = unit3(reject3(end_normal, t_end))
-    twist = math.atan2(dot3(cross3(n, target), t_end), dot3(n, target))
+    return arc[S - 1], math.atan2(dot3(cross3(n, target), t_end), dot3(n, target))
+
+
+@kernel
+def curve_at(points, u, normals, twist):
+    """Point and frame (normal, tangent, binormal) at parameter u; beyond u = 1 the curve
+    goes on straight along its end derivative, with the end's frame."""
+    S = SPLINE_SAMPLES
+    uc = clip(u, 0.0, 1.0)
+    pos, tan = bezier(points, uc), bezier_tangent(points, uc)
+    if u > 1.0:
+        pos = add3(pos, scale3(bezier_derivative(points, 1.0), u - 1.0))
+    k, w = _interp_index_uniform(uc, S)
+    nrm = add3(scale3(row3(normals, k), 1.0 - w), scale3(row3(normals, k + 1), w))
+    nrm = unit3(reject3(nrm, tan))
+    ang = twist * uc
+    nrm = add3(scale3(nrm, math.cos(ang)), scale3(cross3(tan, nrm), math.sin(ang)))
+    return pos, nrm, tan, cross3(nrm, tan)
+
+
+@kernel
+def parameter_at(points, arc, s):
+    """The parameter at arc length s (beyond the end: along the straight continuation)."""
+    S = SPLINE_SAMPLES
+    length = arc[S - 1]
+    if s > length:
+        speed = norm3(bezier_derivative(points, 1.0))
+        return 1.0 + (s - length) / speed if speed > 0.0 else 1.0
+    k, w = _interp_index(arc, s)
+    return (k + w) / (S - 1)  # grid parameters are uniform
+
+
+@kernel
+def curve_frames(points, start_normal, end_normal, fractions, at, frames, arc, normals):
+    """Points and frames (columns: normal, tangent, binormal) at arc-length fractions of a
+    cubic Bezier; normals parallel-transported from start_normal and twisted linearly in
+    the curve parameter to meet end_normal. Returns the curve's length."""
+    length, twist = curve_setup(points, start_normal, end_normal, arc, normals)
     for i in range(fractions.shape[0]):
-        k, w = _interp_index(arc, fractions[i] * length)
-        u = (k + w) / (S - 1)  # grid parameters are uniform
-        pos, tan = bezier(points, u), bezier_tangent(points, u)
-        k, w = _interp_index_uniform(u, S)
-        nrm = add3(scale3(row3(normals, k), 1.0 - w), scale3(row3(normals, k + 1), w))
-        nrm = unit3(reject3(nrm, tan))
-        ang = twist * u
-        nrm = add3(scale3(nrm, math.cos(ang)), scale3(cross3(tan, nrm), math.sin(ang)))
-        bin_ = cross3(nrm, tan)
+        pos, nrm, tan, bin_ = curve_at(points, parameter_at(points, arc, fractions[i] * length), normals, twist)
         at[i, 0], at[i, 1], at[i, 2] = pos
         for r in range(3):
             frames[i, r, 0], frames[i, r, 1], frames[i, r, 2] = nrm[r], tan[r], bin_[r]
@@ -279,8 +319,66 @@ def _interp_index_uniform(u, samples):
 
 
 @kernel
+def _carried(sp, m, points, u, normals, twist, cs):
+    """Where joint m sits at curve parameter u: the curve point plus its rest offset turned
+    with the curve's frame (and the character's scale)."""
+    pos, nrm, tan, bin_ = curve_at(points, u, normals, twist)
+    out = pos
+    for c in range(3):
+        # g = frame @ rest_frame^T maps the rest frame to this one (columns); offset in it
+        gx = nrm[0] * sp.rest_frame_t[m, 0, c] + tan[0] * sp.rest_frame_t[m, 1, c] + bin_[0] * sp.rest_frame_t[m, 2, c]
+        gy = nrm[1] * sp.rest_frame_t[m, 0, c] + tan[1] * sp.rest_frame_t[m, 1, c] + bin_[1] * sp.rest_frame_t[m, 2, c]
+        gz = nrm[2] * sp.rest_frame_t[m, 0, c] + tan[2] * sp.rest_frame_t[m, 1, c] + bin_[2] * sp.rest_frame_t[m, 2, c]
+        out = add3(out, scale3((gx, gy, gz), cs * sp.offsets[m, c]))
+    return out
+
+
+@kernel
+def _chord_step(sp, m, points, normals, twist, cs, u0, previous, length):
+    """The first parameter after u0 where joint m sits `length` from the previous joint
+    (bisection on a bracket found along the curve's sample grid, then its continuation)."""
+    S = SPLINE_SAMPLES
+    du = 1.0 / (S - 1)
+    lo, hi = u0, u0
+    found = False
+    for k in range(8 * S):
+        hi = u0 + (k + 1) * du
+        if norm3(sub3(_carried(sp, m, points, hi, normals, twist, cs), previous)) >= length:
+            found = True
+            break
+        lo = hi
+    if not found:
+        return hi
+    for _ in range(48):
+        mid = 0.5 * (lo + hi)
+        if norm3(sub3(_carried(sp, m, points, mid, normals, twist, cs), previous)) >= length:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+@kernel(inline="always")
+def to_half(x):
+    """x rounded to the nearest half-precision float (11 significant bits, ties to even):
+    a SkelAnimation stores joint scales as half3, so the rig's scales live on that grid and
+    a baked animation reproduces the evaluator exactly."""
+    m, e = math.frexp(x)
+    return math.ldexp(float(round(m * 2048.0)) / 2048.0, e)
+
+
+@kernel(inline="always")
+def girth(ratio, volume):
+    """Cross-section scale that keeps a fraction `volume` of the volume when a segment's
+    length changes by ratio: ratio^(-volume/2)."""
+    return math.exp(-0.5 * volume * math.log(max(ratio, 1e-6)))
+
+
+@kernel
 def spline_ik(sp, i, v, controls, pose, influence, scratch, chain, work):
-    """UsdrigSplineIk: joints ride a Bezier from the start to the end control."""
+    """UsdrigSplineIk: joints ride a Bezier from the start to the end control, at their
+    rest lengths (stretch 0) or spanning it (stretch 1); the last joint takes the end
+    control's orientation; girth keeps the volume."""
     d_start, d_end, pts = scratch[7], scratch[8], work.points
     mul(sp.inverse_start[i], controls[sp.start[i]], d_start)
     mul(sp.inverse_end[i], controls[sp.end[i]], d_end)
@@ -308,31 +406,76 @@ def spline_ik(sp, i, v, controls, pose, influence, scratch, chain, work):
     end_normal = rotate_row(row3(sp.x_end, i), d_end, 1.0)
     a, b = sp.first[i], sp.first[i + 1]
     count = b - a
-    at, frames = work.at[:count], work.frames[:count]
-    length = curve_frames(pts, start_normal, end_normal, sp.fractions[a:b], at, frames, work.arc, work.normals)
+    at, params = work.at[:count], work.arc_params[:count]
+    length, twist = curve_setup(pts, start_normal, end_normal, work.arc, work.normals)
     cs = 1.0  # the world scale of the chain's parent over its bind scale: the character's scale
     if sp.carrier[i] >= 0:
         world_of(jt, local, world, valid, stack, sp.carrier[i])
         cs = scale_of(world[sp.carrier[i]]) / sp.carrier_scale[i]
-    scale = cs * (1.0 + clip(v[sp.stretch[i]], 0.0, 1.0) * (length / (sp.rest_length[i] * cs) - 1.0))
+    stretch = clip(v[sp.stretch[i]], 0.0, 1.0)
+    u_keep = 0.0
+    for n in range(count):  # joint positions: at rest lengths along the curve, or spanning it
+        m = a + n
+        u_span = parameter_at(pts, work.arc, sp.fractions[m] * length)
+        if n > 0:
+            u_keep = _chord_step(sp, m, pts, work.normals, twist, cs, u_keep, row3(work.kept, n - 1),
+                                 sp.lengths[m - 1] * cs)
+        kept = _carried(sp, m, pts, u_keep, work.normals, twist, cs)
+        work.kept[n, 0], work.kept[n, 1], work.kept[n, 2] = kept
+        spanned = _carried(sp, m, pts, u_span, work.normals, twist, cs)
+        pos = add3(kept, scale3(sub3(spanned, kept), stretch))
+        at[n, 0], at[n, 1], at[n, 2] = pos
+        params[n] = u_keep + (u_span - u_keep) * stretch
+    volume = clip(v[sp.volume[i]], 0.0, 1.0)
+    held = 1.0  # the girth so far along the chain (its parent: 1), on the half-float grid
     g = work.g
     for n in range(count):
         m = a + n
+        out = chain[n]
+        if n == count - 1:  # the end joint: the end control's orientation, no girth
+            s = scale_of(d_end)
+            step = to_half(1.0 / held)
+            for r in range(3):
+                for c in range(3):
+                    out[r, c] = cs * held * step * (sp.rest_rot[m, r, 0] * d_end[0, c] + sp.rest_rot[m, r, 1]
+                                                    * d_end[1, c] + sp.rest_rot[m, r, 2] * d_end[2, c]) / s
+            set_rows(out, row3(out, 0), row3(out, 1), row3(out, 2), 1.0, row3(at, n))
+            break
+        pos, nrm, tan, bin_ = curve_at(pts, params[n], work.normals, twist)
         for r in range(3):  # g = frame @ rest frame^T: rest frame -> posed frame (columns)
             for c in range(3):
-                g[r, c] = frames[n, r, 0] * sp.rest_frame_t[m, 0, c] + frames[n, r, 1] * sp.rest_frame_t[m, 1, c] \
-                    + frames[n, r, 2] * sp.rest_frame_t[m, 2, c]
-        s = scale if n < count - 1 else cs
-        out = chain[n]
+                g[r, c] = nrm[r] * sp.rest_frame_t[m, 0, c] + tan[r] * sp.rest_frame_t[m, 1, c] \
+                    + bin_[r] * sp.rest_frame_t[m, 2, c]
         for r in range(3):
             for c in range(3):
-                out[r, c] = s * (sp.rest_rot[m, r, 0] * g[c, 0] + sp.rest_rot[m, r, 1] * g[c, 1]
-                                 + sp.rest_rot[m, r, 2] * g[c, 2])
-            out[r, 3] = 0.0
-            out[3, r] = at[n, r] + cs * (g[r, 0] * sp.offsets[m, 0] + g[r, 1] * sp.offsets[m, 1]
-                                         + g[r, 2] * sp.offsets[m, 2])
-        out[3, 3] = 1.0
+                out[r, c] = sp.rest_rot[m, r, 0] * g[c, 0] + sp.rest_rot[m, r, 1] * g[c, 1] \
+                    + sp.rest_rot[m, r, 2] * g[c, 2]
+        bone = sub3(row3(at, n + 1), row3(at, n))
+        ratio = norm3(bone) / (sp.lengths[m] * cs)
+        held_next = held * to_half(girth(ratio, volume) / held)
+        aim_rows(out, bone)  # +Y down the bone, at its child
+        set_rows(out, row3(out, 0), row3(out, 1), row3(out, 2), cs * held_next, row3(at, n))
+        held = held_next
     set_chain(pose, sp.joints[a:b], chain[:count], influence, scratch)
+
+
+@kernel
+def aim_rows(out, direction):
+    """Turn the rotation rows of out (unit, orthogonal) by the smallest rotation that takes
+    its +Y row onto direction."""
+    y = row3(out, 1)
+    d = unit3(direction)
+    axis = cross3(y, d)
+    s, c = norm3(axis), dot3(y, d)
+    if s < 1e-15:
+        return
+    axis = scale3(axis, 1.0 / s)
+    for r in range(3):  # Rodrigues on each row
+        x = row3(out, r)
+        k = cross3(axis, x)
+        kk = dot3(axis, x)
+        for col in range(3):
+            out[r, col] = x[col] * c + k[col] * s + axis[col] * kk * (1.0 - c)
 
 
 @kernel

@@ -57,9 +57,19 @@ class Constraint:
             if prim.GetAttribute("usdrig:invertWeights") else []
         entries = prim.GetAttribute("usdrig:weightAttrIndices")
         entry_of = list(entries.Get() or []) if entries else list(range(len(targets)))
-        self.targets = []  # (path, weight slot, inverted)
+        joint_tokens = list(prim.GetAttribute("usdrig:targetJoints").Get() or []) \
+            if prim.GetAttribute("usdrig:targetJoints") else []
+        skeleton = ev.rig.skeleton.GetPath()
+        self.targets = []  # (Xform path or None, weight slot, inverted, joint index or -1)
         for i, target in enumerate(targets):
-            if target not in ev.rig.xforms:
+            token = str(joint_tokens[i]) if i < len(joint_tokens) else ""
+            joint = -1
+            if token:  # the target is a joint of the skeleton
+                if target != skeleton:
+                    raise UsdrigError(f"{ev.rig.file}:{prim.GetPath()}: target joint '{token}' must be named "
+                                      f"on the skeleton {skeleton}, not on {target}")
+                joint, target = ev.rig.joint_index(token, prim), None
+            elif target not in ev.rig.xforms:
                 continue  # a deleted or deactivated part: that target is gone
             entry = entry_of[i] if i < len(entry_of) else -1
             if weight_paths and entry >= 0:
@@ -67,19 +77,27 @@ class Constraint:
                 slot = ev.slots.attribute(attr, 0.0, 1) if attr is not None else ev.slots.constant(0.0)
             else:
                 slot = ev.slots.constant(float(fixed[i]) if i < len(fixed) else 1.0)
-            self.targets.append((target, slot, bool(invert[i]) if i < len(invert) else False))
+            self.targets.append((target, slot, bool(invert[i]) if i < len(invert) else False, joint))
         self.constrained = constrained
         base = target_prim(ev.stage, prim, "usdrig:base")
         self.base = base.GetPath() if base is not None and base.GetPath() in ev.rig.xforms else None
 
 
 class JointOperator:
-    """Shared set-up: the prim, its joints, its influence, and xform targets."""
+    """Shared set-up: the prim, its joints, its influence, and xform targets.
+
+    writes: the joints it sets; touches: those and the joints it reads; reads: the
+    control-rig Xforms it reads (schedule.py orders operators by these)."""
 
     def __init__(self, ev, data):
         self.ev, self.prim, self.joints = ev, data.prim, data.joints
         self.influence = input_slot(ev, data.prim, "influence", 1.0)
         self.active = True
+        self.writes, self.touches = list(data.joints), list(data.joints)
+
+    @property
+    def reads(self) -> list:
+        return []
 
     def xform(self, name: str):
         target = target_prim(self.ev.stage, self.prim, name)
@@ -101,6 +119,10 @@ class FkDriver(JointOperator):
         space = self.prim.GetAttribute("usdrig:space")
         self.parent_space = bool(space) and str(space.Get() or "world") == "parent"
         self.control_space = self.optional_xform("usdrig:controlSpace") if self.parent_space else None
+
+    @property
+    def reads(self) -> list:
+        return [p for p in (self.control, self.control_space) if p is not None]
 
     def row(self, index) -> dict:
         """This driver's fields of program.FkDrivers (index: Xform path -> row)."""
@@ -130,6 +152,11 @@ class TwoBoneIk(JointOperator):
         self.lock = input_slot(ev, self.prim, "lock")
         self.twist = input_slot(ev, self.prim, "twist")
         self.softness = input_slot(ev, self.prim, "softness")
+        self.volume = input_slot(ev, self.prim, "volume", 1.0)
+
+    @property
+    def reads(self) -> list:
+        return [p for p in (self.goal, self.pole, self.lock_target) if p is not None]
 
     def row(self, index) -> dict:
         """This chain's fields of program.TwoBoneIks."""
@@ -148,7 +175,8 @@ class TwoBoneIk(JointOperator):
             rest_dir, rest_bend = rest_dir @ rows.T, rest_bend @ rows.T  # into its bind frame
         return dict(joints=self.joints, goal=index[self.goal], pole=index[self.pole],
                     lock_target=index[self.lock_target], goal_offset=goal_offset, stretch=self.stretch,
-                    lock=self.lock, twist=self.twist, softness=self.softness, lengths=lengths, carrier=carrier,
+                    lock=self.lock, twist=self.twist, softness=self.softness, volume=self.volume,
+                    rest_reach=float(np.linalg.norm(e0 - a0)), lengths=lengths, carrier=carrier,
                     carrier_scale=carrier_scale, rest_dir=rest_dir, rest_bend=rest_bend, signs=signs)
 
 
@@ -161,6 +189,12 @@ class SplineIk(JointOperator):
         self.end = self.xform("usdrig:endControl")
         self.mid = self.optional_xform("usdrig:midControl")
         self.stretch = input_slot(ev, self.prim, "stretch")
+        self.volume = input_slot(ev, self.prim, "volume", 1.0)
+
+    @property
+    def reads(self) -> list:
+        mid_parent = self.ev.rig.xform_parent.get(self.mid) if self.mid is not None else None
+        return [p for p in (self.start, self.end, self.mid, mid_parent) if p is not None]
 
     def row(self, index) -> dict:
         """This spline's fields of program.SplineIks (per-joint fields as lists)."""
@@ -185,11 +219,12 @@ class SplineIk(JointOperator):
             if parent is not None:
                 mid_parent = index[parent]
                 mid_rest = (np.append(mid_rest, 1.0) @ np.linalg.inv(ev.rest_world(parent)))[:3]
-        return dict(joints=self.joints, fractions=fractions, offsets=r - at, rest_frame_t=np.swapaxes(frames, -1, -2),
+        return dict(joints=self.joints, fractions=fractions, offsets=r - at, lengths=list(seg) + [0.0],
+                    rest_frame_t=np.swapaxes(frames, -1, -2),
                     rest_rot=bind[self.joints, :3, :3], start=index[self.start], end=index[self.end], mid=mid,
                     inverse_start=np.linalg.inv(ev.rest_world(self.start)),
                     inverse_end=np.linalg.inv(ev.rest_world(self.end)), mid_parent=mid_parent, mid_rest=mid_rest,
-                    stretch=self.stretch,
+                    stretch=self.stretch, volume=self.volume,
                     rest_points=rest_pts, x_start=x_start, x_end=x_end, rest_length=length, carrier=carrier,
                     carrier_scale=carrier_scale)
 
@@ -205,6 +240,7 @@ class TwistDistribution(JointOperator):
         if len(fractions) != len(self.twist_joints):
             raise UsdrigError(f"{ev.rig.file}:{prim.GetPath()}: needs one fraction per twist joint")
         self.fractions = fractions
+        self.writes = list(self.twist_joints)
 
     def row(self, index) -> dict:
         """This distribution's fields of program.Twists."""

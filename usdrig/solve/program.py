@@ -37,7 +37,8 @@ class Slots(NamedTuple):
 
 
 class Xforms(NamedTuple):
-    """Control-rig Xforms in dependency order (parents and constraint targets first)."""
+    """Control-rig Xforms in dependency order (parents and constraint targets first), by
+    phase: those riding on joints after the operators that move those joints."""
 
     parent: np.ndarray  # (nx,) -1: none
     op_first: np.ndarray  # (nx + 1,) ops of each xform, outermost first (USD's xformOpOrder)
@@ -46,13 +47,15 @@ class Xforms(NamedTuple):
     op_channel: np.ndarray  # bool: an animatable channel, skipped at rest
     op_slot: np.ndarray  # first slot of the op's value
     constraint: np.ndarray  # (nx,) -1: none
+    phase_first: np.ndarray  # (operators + 2,) the Xforms of each phase: computed before that operator runs
 
 
 class Constraints(NamedTuple):
     kind: np.ndarray
     rest: np.ndarray  # (nc, 4, 4) the constrained xform's rest world
     first: np.ndarray  # (nc + 1,) its targets
-    target: np.ndarray  # xform index
+    target: np.ndarray  # xform index, -1: a joint
+    target_joint: np.ndarray  # joint index, -1: an Xform
     inverse_rest: np.ndarray  # (nt, 4, 4)
     weight: np.ndarray  # slot
     inverted: np.ndarray  # bool: the weight is 1 - value
@@ -105,6 +108,8 @@ class TwoBoneIks(NamedTuple):
     lock: np.ndarray  # slot
     twist: np.ndarray  # slot
     softness: np.ndarray  # slot, 0..100
+    volume: np.ndarray  # slot, 0..1: the share of volume a stretched segment keeps
+    rest_reach: np.ndarray  # (n,) rest root-to-end distance: soft IK starts no nearer
     lengths: np.ndarray  # (n, 2)
     carrier: np.ndarray  # the root joint's parent: carries the rest bend plane and the scale; -1: none
     carrier_scale: np.ndarray  # its bind scale
@@ -118,6 +123,7 @@ class SplineIks(NamedTuple):
     joints: np.ndarray
     fractions: np.ndarray  # rest arc-length fraction of each joint
     offsets: np.ndarray  # (m, 3) rest joint minus rest curve point
+    lengths: np.ndarray  # (m,) rest length of the bone from each joint to the next (last: 0)
     rest_frame_t: np.ndarray  # (m, 3, 3) transposed rest curve frames
     rest_rot: np.ndarray  # (m, 3, 3) bind rotations
     start: np.ndarray
@@ -128,6 +134,7 @@ class SplineIks(NamedTuple):
     mid_parent: np.ndarray  # (n,) the mid control's parent Xform, -1: none
     mid_rest: np.ndarray  # (n, 3) the mid control's rest position in its parent's rest frame
     stretch: np.ndarray  # slot
+    volume: np.ndarray  # slot
     rest_points: np.ndarray  # (n, 4, 3) rest Bezier control points
     x_start: np.ndarray  # (n, 3) bind X axes of the first and last joints
     x_end: np.ndarray
@@ -189,7 +196,8 @@ class Work(NamedTuple):
     chain: np.ndarray  # (longest chain, 4, 4) solved chain worlds
     points: np.ndarray  # (4, 3) Bezier control points
     at: np.ndarray  # (longest spline, 3)
-    frames: np.ndarray  # (longest spline, 3, 3)
+    kept: np.ndarray  # (longest spline, 3) joint positions at rest lengths along the curve
+    arc_params: np.ndarray  # (longest spline,) their curve parameters
     arc: np.ndarray  # (SPLINE_SAMPLES,)
     normals: np.ndarray  # (SPLINE_SAMPLES, 3)
     g: np.ndarray  # (3, 3)
@@ -203,5 +211,6 @@ def work_for(p: Program) -> Work:
     return Work(np.zeros(len(p.slots.constant)), np.zeros(len(p.driven_keys.driver)), np.zeros((11, 4, 4)),
                 np.zeros(max(targets, 1)), np.zeros(joints, np.bool_), np.zeros(joints, np.int64),
                 np.zeros((max(3, longest_spline), 4, 4)), np.zeros((4, 3)), np.zeros((max(longest_spline, 1), 3)),
-                np.zeros((max(longest_spline, 1), 3, 3)), np.zeros(SPLINE_SAMPLES), np.zeros((SPLINE_SAMPLES, 3)),
+                np.zeros((max(longest_spline, 1), 3)), np.zeros(max(longest_spline, 1)),
+                np.zeros(SPLINE_SAMPLES), np.zeros((SPLINE_SAMPLES, 3)),
                 np.zeros((3, 3)), np.full(1, -1, np.int64))

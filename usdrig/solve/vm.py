@@ -2,9 +2,10 @@
 specifies each operator.
 
 Per frame: sample every slot; driven keys add their outputs to the channels they drive;
-every control-rig Xform gets its world (local ops, parent, then its constraint); joints
-start at their rest locals and each joint operator, in stack order, blends its result
-in by its influence. Joint worlds are computed lazily and invalidated below a change,
+joints start at their rest locals; every control-rig Xform gets its world (local ops,
+parent, then its constraint) and each joint operator, in run order (schedule.py), blends
+its result in by its influence; a control that rides on a joint is computed just before
+the first operator that needs it, once the operators that place that joint have run. Joint worlds are computed lazily and invalidated below a change,
 so an operator always sees the pose left by the ones before it. The control side is in
 frame_controls.py, the joint side in frame_joints.py. numba compiles this once per machine
 (cached on disk); nothing here allocates inside the frame loop.
@@ -30,21 +31,24 @@ def run(p, times, work, controls_out, local_out, world_out, rest):
     n = jt.parent.shape[0]
     valid, stack = work.valid, work.stack
     constant_slots(p.slots, v)
+    phases = p.xforms.phase_first
     for f in range(times.shape[0]):
         sample_slots(p.slots, times[f], v)
         if not rest:
             apply_driven_keys(p.driven_keys, p.slots, v, outputs)
         controls = controls_out[f if controls_out.shape[0] == times.shape[0] else 0]
-        control_worlds(p, v, controls, rest, scratch, weights)
+        local, world = local_out[f], world_out[f]  # no joints at all when rest
+        pose = (jt, local, world, valid, stack)
         if rest:
+            control_worlds(p, v, controls, True, scratch, weights, 0, phases[phases.shape[0] - 1], pose)
             continue
-        local, world = local_out[f], world_out[f]
         for j in range(n):
             copy4(jt.rest_local[j], local[j])
             valid[j] = False
-        pose = (jt, local, world, valid, stack)
         st = p.stack
         for o in range(st.kind.shape[0]):
+            # the controls riding on joints that the operators so far have placed
+            control_worlds(p, v, controls, False, scratch, weights, phases[o], phases[o + 1], pose)
             influence = clip(v[st.influence[o]], 0.0, 1.0)
             if influence <= 0.0:
                 continue
@@ -57,6 +61,8 @@ def run(p, times, work, controls_out, local_out, world_out, rest):
                 spline_ik(p.spline, i, v, controls, pose, influence, scratch, work.chain, work)
             else:
                 twist_distribution(p.twist, i, pose, influence, scratch)
+        last = st.kind.shape[0]
+        control_worlds(p, v, controls, False, scratch, weights, phases[last], phases[phases.shape[0] - 1], pose)
         total = 0.0
         for j in range(n):
             world_of(jt, local, world, valid, stack, j)
