@@ -1,11 +1,39 @@
 """Every case of the bad-input corpus fails cleanly (see tests/bad_inputs/corpus.py)."""
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import pytest
 
 from bad_inputs.corpus import CASES
+from conftest import Result
+from usdrig.cli import main
+
+COMPILING = "usdrig: compiling the evaluator"  # the once-per-machine notice, not a warning
+
+
+@pytest.fixture
+def cli(capfd):
+    """The CLI in-process, seen as a terminal sees it: what C++ (USD's TF warnings) writes to
+    the file descriptors, and Python warnings (numpy's RuntimeWarning), which pytest would
+    otherwise collect out of sight."""
+
+    def run(*args) -> Result:
+        capfd.readouterr()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                main([str(a) for a in args])
+                code = 0
+            except SystemExit as exc:
+                code = int(exc.code or 0)
+        out, err = capfd.readouterr()
+        shown = "".join(f"{w.filename}:{w.lineno}: {w.category.__name__}: {w.message}\n" for w in caught)
+        err = "".join(line for line in (shown + err).splitlines(keepends=True) if not line.startswith(COMPILING))
+        return Result(code, out, err)
+
+    return run
 
 
 def snapshot(folder: Path) -> dict[str, bytes]:

@@ -17,6 +17,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from .bounds import corners
+from .checks import frame_times
 from .errors import UsdrigError
 from .layers import AtomicWriter, apply_metadata, new_layer, open_stage, stage_metadata
 from .progress import Progress
@@ -43,15 +44,7 @@ def frame_range(stage: Usd.Stage, file: str, start, end, step) -> np.ndarray:
         end = stage.GetEndTimeCode() if stage.HasAuthoredTimeCodeRange() else None
     if start is None or end is None:
         raise UsdrigError(f"{file}: no time range (author startTimeCode/endTimeCode or give --start/--end)")
-    if not (np.isfinite(start) and np.isfinite(end)) or end < start:
-        raise UsdrigError(f"{file}: bad time range {start}..{end}")
-    if not (step and step > 0):
-        raise UsdrigError(f"--step must be positive, not {step}")
-    count = int(np.floor((end - start) / step + 1e-9)) + 1
-    if count > MAX_FRAMES:
-        raise UsdrigError(f"{file}: {start:g}..{end:g} step {step:g} is {count} frames, more than a SkelAnimation "
-                          f"of {MAX_FRAMES} (bake a shorter range, or a larger --step)")
-    return start + step * np.arange(count)
+    return np.array(frame_times(start, end, step, MAX_FRAMES, file, "--step"))
 
 
 def bake(shot_file: str | os.PathLike, out: str | os.PathLike, start=None, end=None, step: float = 1.0,

@@ -17,8 +17,7 @@ from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from . import __version__, schema, widgets
 from .bounds import extent as extent_of
-from .errors import UsdrigError
-from .layers import AtomicWriter, apply_metadata, stage_metadata
+from .layers import AtomicWriter, apply_metadata, check_output_layer, stage_metadata
 from .rig import RigBuilder
 from .skeleton import JointPlan, author_skeleton, plan_joints, skeleton_path
 
@@ -62,9 +61,7 @@ def _author_parts(stage: Usd.Stage, plan: JointPlan, character: str) -> None:
 
 def build(widget_file: str | os.PathLike, out: str | os.PathLike, keep_asymmetry: bool = False) -> BuildResult:
     """Build the rig layers from a widget layer; nothing is written unless everything succeeds."""
-    out = Path(out)
-    if out.suffix.lower() not in (".usda", ".usdc", ".usd"):
-        raise UsdrigError(f"{out}: output must be a .usda, .usdc or .usd file")
+    out = check_output_layer(out)
     ws = widgets.read(widget_file)
     joints = plan_joints(ws, keep_asymmetry)
     character = character_name(ws.plan)

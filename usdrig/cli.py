@@ -284,28 +284,13 @@ def widgets_set(
     if from_json is not None:
         if name is not None:
             raise UsdrigError("give either NAME X Y Z or --from-json, not both")
-        positions = _read_positions(from_json)
+        positions = widgets.read_positions(from_json)
     else:
         if name is None or None in (x, y, z):
             raise UsdrigError("usage: usdrig widgets set FILE NAME X Y Z (or --from-json FILE)")
         positions = {name: (x, y, z)}
     widgets.set_positions(widget_file, positions)
     typer.echo(f"moved {len(positions)} widget(s) in {widget_file}")
-
-
-def _read_positions(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise UsdrigError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise UsdrigError(f"{path}: not a JSON file ({exc})") from None
-    if not isinstance(data, dict):
-        raise UsdrigError(f"{path}: expected a JSON object mapping widget names to [x, y, z]")
-    for key, value in data.items():
-        if not (isinstance(value, list) and len(value) == 3 and all(isinstance(v, (int, float)) for v in value)):
-            raise UsdrigError(f"{path}: '{key}' must map to [x, y, z]")
-    return data
 
 
 @widgets_app.command("mirror")

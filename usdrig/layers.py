@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom
 
+from .checks import number
 from .errors import UsdrigError
 
 USD_EXTENSIONS = (".usda", ".usdc", ".usd")
@@ -60,6 +61,23 @@ def check_input_file(path: str | os.PathLike) -> Path:
     if not os.access(p, os.R_OK):
         raise UsdrigError(f"{p}: not readable")
     return p
+
+
+def check_output_layer(path: str | os.PathLike) -> Path:
+    """An output path whose extension names a USD format, or a one-line error naming it."""
+    p = Path(path)
+    if p.suffix.lower() not in USD_EXTENSIONS:
+        raise UsdrigError(f"{p}: output must be a .usda, .usdc or .usd file")
+    return p
+
+
+def usdrig_data(layer: Sdf.Layer) -> dict:
+    """A layer's customLayerData 'usdrig' ({} where it has none); any other type is an error."""
+    data = layer.customLayerData.get("usdrig", {})
+    if not isinstance(data, dict):
+        raise UsdrigError(f"{layer.realPath or layer.identifier}: customLayerData 'usdrig' must be a dictionary, "
+                          f"not {type(data).__name__}")
+    return data
 
 
 def open_layer(path: str | os.PathLike) -> Sdf.Layer:
@@ -148,10 +166,15 @@ class Conventions:
         return self.direction((0, 0, 1))
 
     @staticmethod
-    def of_stage(stage: Usd.Stage) -> "Conventions":
-        """The conventions the stage's layers author (see stage_metadata)."""
+    def of_stage(stage: Usd.Stage, file: str | os.PathLike | None = None) -> "Conventions":
+        """The conventions the stage's layers author (see stage_metadata); values no
+        character can be placed in are errors naming `file` (default: the root layer)."""
+        where = file or stage.GetRootLayer().realPath or stage.GetRootLayer().identifier
         meta = stage_metadata(stage)
-        return Conventions(str(meta["upAxis"]), float(meta["metersPerUnit"]))
+        up = str(meta["upAxis"])
+        if up not in ("Y", "Z"):
+            raise UsdrigError(f"{where}: upAxis must be Y or Z, not '{up}'")
+        return Conventions(up, number(meta["metersPerUnit"], f"{where}: metersPerUnit", positive=True))
 
     @staticmethod
     def of_layer(layer: Sdf.Layer) -> "Conventions | None":
@@ -217,6 +240,12 @@ def apply_conventions(target: Usd.Stage | Sdf.Layer, conv: Conventions) -> None:
     layer.pseudoRoot.SetInfo(UsdGeom.Tokens.metersPerUnit, float(conv.meters_per_unit))
 
 
+def refuse_overwrite(target: str | os.PathLike, inputs) -> None:
+    """An output must not replace any input of its command (the same file by any path)."""
+    if os.path.realpath(target) in {os.path.realpath(p) for p in inputs}:
+        raise UsdrigError(f"{target}: output would overwrite an input file")
+
+
 class AtomicWriter:
     """Write several files so that either all of them land or none does.
 
@@ -233,7 +262,7 @@ class AtomicWriter:
 
     def add_layer(self, path: str | os.PathLike, layer: Sdf.Layer) -> None:
         """The layer in the format its file name asks for (the temporary keeps the suffix)."""
-        target = Path(path)
+        target = check_output_layer(path)
         tmp = self._temp_for(target)
         if not layer.Export(str(tmp)):
             raise UsdrigError(f"{target}: cannot write USD layer")
@@ -246,8 +275,7 @@ class AtomicWriter:
         self._pending.append((tmp, target))
 
     def _temp_for(self, target: Path) -> Path:
-        if os.path.realpath(target) in self._protected:
-            raise UsdrigError(f"{target}: output would overwrite an input file")
+        refuse_overwrite(target, self._protected)
         if target.is_dir():
             raise UsdrigError(f"{target}: output path is a directory")
         folder = target.parent if str(target.parent) else Path(".")

@@ -16,12 +16,16 @@ import numpy as np
 from pxr import Sdf, Usd
 
 from . import naming, schema
+from .checks import number, numbers_of
 from .errors import UsdrigError
-from .layers import STAGE_METADATA, AtomicWriter, apply_metadata, new_layer, open_stage, stage_metadata
-from .shot import ShotCopy, channels, controls, value_at
+from .layers import (STAGE_METADATA, AtomicWriter, apply_metadata, new_layer, open_layer, open_stage,
+                     stage_metadata, usdrig_data)
+from .shot import CHANNEL_TYPES, ShotCopy, channel_size, channels, controls, value_at
 from .solve.rigdata import find_skeleton
 
 REST_TOLERANCE = 1e-9
+MAX_VALUE = 1e7  # degrees, stage units or an attribute's value: beyond this a pose value is a typo
+MAX_DEPTH = 256  # prim nesting in a pose file: controls sit a few dozen levels deep, no rig's at 256
 
 
 def part_sizes(stage: Usd.Stage, file: str) -> dict[str, float]:
@@ -46,6 +50,7 @@ def part_sizes(stage: Usd.Stage, file: str) -> dict[str, float]:
 
 def save(shot_file: str | os.PathLike, time: float, out: str | os.PathLike) -> int:
     """Write the non-rest control values at a time; returns how many channels."""
+    time = number(time, "--time")
     stage = open_stage(shot_file)
     layer = new_layer(out)
     apply_metadata(layer, stage_metadata(stage))
@@ -53,7 +58,7 @@ def save(shot_file: str | os.PathLike, time: float, out: str | os.PathLike) -> i
     for name, prim in sorted(controls(stage).items()):
         for ch in channels(prim):
             attr = prim.GetAttribute(ch.attr)
-            value = value_at(attr, time)
+            value = numbers_of(value_at(attr, time), f"{shot_file}:{attr.GetPath()}", limit=MAX_VALUE)
             if not value or np.allclose(value, ch.rest, atol=REST_TOLERANCE, rtol=0):
                 continue
             spec = Sdf.CreatePrimInLayer(layer, prim.GetPath())
@@ -76,7 +81,7 @@ def save(shot_file: str | os.PathLike, time: float, out: str | os.PathLike) -> i
 
 def _template(stage: Usd.Stage) -> str | None:
     for layer in stage.GetLayerStack(includeSessionLayers=False):
-        data = layer.customLayerData.get("usdrig", {})
+        data = usdrig_data(layer)
         if "template" in data:
             return str(data["template"])
     return None
@@ -89,6 +94,7 @@ class PoseValue:
     attr: str
     value: tuple
     path: Sdf.Path  # the control's prim path in the pose layer
+    sign: float = 1.0  # customData usdrig.mirrorSign: -1 flips in a mirror
 
 
 @dataclass
@@ -100,28 +106,45 @@ class Pose:
 
 
 def read(pose_file: str | os.PathLike) -> Pose:
-    from .layers import open_layer
-
+    """A pose file's values and metadata, every field checked (the file may come from anywhere)."""
     layer = open_layer(pose_file)
-    data = dict(layer.customLayerData.get("usdrig", {})) if layer else {}
-    if layer is None or data.get("role") != "pose":
+    data = usdrig_data(layer)
+    if data.get("role") != "pose":
         raise UsdrigError(f"{pose_file}: not a usdrig pose (written by `usdrig pose save`)")
+    sizes = data.get("sizes", {})
+    if not isinstance(sizes, dict):
+        raise UsdrigError(f"{pose_file}: customLayerData usdrig.sizes must be a dictionary of part sizes")
+    sizes = {str(k): number(v, f"{pose_file}: customLayerData usdrig.sizes.{k}", limit=MAX_VALUE)
+             for k, v in sizes.items()}
+    if any(v < 0.0 for v in sizes.values()):
+        raise UsdrigError(f"{pose_file}: customLayerData usdrig.sizes has a negative part size")
+    template = data.get("template")
+    if template is not None and not isinstance(template, str):
+        raise UsdrigError(f"{pose_file}: customLayerData usdrig.template must be a string")
     values = []
-
-    def visit(spec):
+    stack = [(root, 1) for root in reversed(layer.rootPrims)]  # depth first, in namespace order
+    while stack:
+        spec, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise UsdrigError(f"{pose_file}:{str(spec.path)[:60]}...: prims nested over {MAX_DEPTH} deep "
+                              f"(not a pose of any rig)")
         for prop in spec.properties:
             if isinstance(prop, Sdf.AttributeSpec) and prop.HasDefaultValue():
-                v = prop.default
-                values.append(PoseValue(spec.name, _part_of(spec.path), prop.name,
-                                        (float(v),) if isinstance(v, (int, float)) else tuple(map(float, v)),
-                                        spec.path))
-        for child in spec.nameChildren:
-            visit(child)
+                values.append(_pose_value(pose_file, spec, prop))
+        stack.extend((child, depth + 1) for child in reversed(spec.nameChildren))
+    return Pose(str(pose_file), values, sizes, template)
 
-    for root in layer.rootPrims:
-        visit(root)
-    return Pose(str(pose_file), values, {k: float(v) for k, v in dict(data.get("sizes", {})).items()},
-                data.get("template"))
+
+def _pose_value(pose_file, spec: Sdf.PrimSpec, prop: Sdf.AttributeSpec) -> PoseValue:
+    where = f"{pose_file}:{prop.path}"
+    size = CHANNEL_TYPES.get(prop.typeName, (None,))[0]
+    if size is None:
+        raise UsdrigError(f"{where}: a pose value is a float or double, or three of them, not {prop.typeName}")
+    custom = prop.customData.get("usdrig", {})
+    if not isinstance(custom, dict):
+        raise UsdrigError(f"{where}: customData 'usdrig' must be a dictionary")
+    return PoseValue(spec.name, _part_of(spec.path), prop.name, numbers_of(prop.default, where, size, MAX_VALUE),
+                     spec.path, number(custom.get("mirrorSign", 1.0), f"{where}: customData usdrig.mirrorSign"))
 
 
 def _part_of(path: Sdf.Path) -> str:
@@ -132,8 +155,9 @@ def _part_of(path: Sdf.Path) -> str:
 def apply(pose_file: str | os.PathLike, shot_file: str | os.PathLike, time: float,
           out: str | os.PathLike) -> list[str]:
     """Write a pose onto a rig at a time (translations scaled by part size); returns what was missing."""
+    time = number(time, "--time")
     pose = read(pose_file)
-    copy = ShotCopy(shot_file, out)
+    copy = ShotCopy(shot_file, out, inputs=[pose_file])
     if pose.template and _template(copy.stage) and pose.template != _template(copy.stage):
         raise UsdrigError(f"{pose_file}: a {pose.template} pose cannot go on a {_template(copy.stage)} rig "
                           f"({shot_file})")
@@ -144,9 +168,14 @@ def apply(pose_file: str | os.PathLike, shot_file: str | os.PathLike, time: floa
         if prim is None or not prim.GetAttribute(pv.attr):
             missing.append(f"{pv.control}.{pv.attr}")
             continue
+        where = f"{pose_file}:{pv.path.AppendProperty(pv.attr)}"
+        if len(pv.value) != channel_size(prim.GetAttribute(pv.attr)):
+            raise UsdrigError(f"{where}: {len(pv.value)} value(s), but {pv.control}.{pv.attr} of {shot_file} "
+                              f"takes {channel_size(prim.GetAttribute(pv.attr))}")
         value = pv.value
-        if pv.attr.startswith("xformOp:translate"):
-            value = tuple(np.array(value) * _ratio(pose.sizes, sizes, pv.part))
+        if pv.attr.startswith("xformOp:translate"):  # scaled to the target's proportions: check again
+            ratio = _ratio(pose.sizes, sizes, pv.part)
+            value = numbers_of([v * ratio for v in value], where, limit=MAX_VALUE)
         copy.set(pv.control, pv.attr, value, time)
     copy.save()
     return missing
@@ -187,8 +216,7 @@ def mirror(pose_file: str | os.PathLike, out: str | os.PathLike) -> int:
         original = source.GetAttributeAtPath(path.AppendProperty(pv.attr))
         attr = Sdf.AttributeSpec(spec, pv.attr, original.typeName, original.variability,
                                  declaresCustom=original.custom)
-        sign = float((original.customData or {}).get("usdrig", {}).get("mirrorSign", 1.0))
-        value = mirror_value(pv.attr, pv.value, side, sign)
+        value = mirror_value(pv.attr, pv.value, side, pv.sign)
         attr.default = type(original.default)(*value) if not isinstance(original.default, (int, float)) \
             else float(value[0])
     protected = [] if pose_path.resolve() == Path(out).resolve() else [str(pose_path)]

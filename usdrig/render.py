@@ -17,11 +17,13 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from . import schema
+from .checks import frame_times
 from .display import SIDE_COLOURS
 from .errors import UsdrigError
 from .layers import AtomicWriter, Conventions, open_stage
 
 VIEWS = ("front", "side", "top", "three-quarter")
+MAX_STRIP = 64  # frames in one --frames strip
 PART_PALETTE = ("#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666",
                 "#1f78b4", "#b15928", "#6a3d9a", "#33a02c")
 
@@ -60,8 +62,8 @@ class Drawing:
         return np.array(pts) if pts else np.zeros((1, 3))
 
 
-def _to_canonical(stage: Usd.Stage):
-    conv = Conventions.of_stage(stage)
+def _to_canonical(stage: Usd.Stage, file: str | None = None):
+    conv = Conventions.of_stage(stage, file)
     back = conv.canonical_to_stage.T  # stage -> canonical rotation
 
     def convert(points):
@@ -75,24 +77,21 @@ def _hex(rgb) -> str:
     return f"#{r:02x}{g:02x}{b:02x}"
 
 
-def widget_drawing(stage: Usd.Stage, labels: bool) -> Drawing:
+def widget_drawing(stage: Usd.Stage, file: str, labels: bool) -> Drawing:
+    """Widgets (read and checked as every command reads them) and the links to their parents."""
+    from .widgets import read
+
     convert = _to_canonical(stage)
-    cache = UsdGeom.XformCache(Usd.TimeCode.Default())
     positions, drawing = {}, Drawing()
-    for prim in stage.Traverse():
-        if not schema.has_api(prim, schema.WIDGET_API):
-            continue
-        pos = convert(np.array(cache.GetLocalToWorldTransform(prim).ExtractTranslation()))
-        positions[prim.GetPath()] = pos
-        side = str(prim.GetAttribute(schema.WIDGET_SIDE).Get() or "C")
-        kind = str(prim.GetAttribute(schema.WIDGET_KIND).Get() or "joint")
-        colour = _hex(SIDE_COLOURS.get(side, SIDE_COLOURS["C"]))
-        drawing.points.append((pos, colour, 10.0 if kind == "joint" else 5.0))
-        parent = prim.GetParent()
-        if parent.GetPath() in positions:
-            drawing.segments.append((positions[parent.GetPath()], pos, colour, 1.0))
+    for w in read(file, stage).widgets.values():
+        pos = convert(w.position)
+        positions[w.name] = pos
+        colour = _hex(SIDE_COLOURS.get(w.side, SIDE_COLOURS["C"]))
+        drawing.points.append((pos, colour, 10.0 if w.kind == "joint" else 5.0))
+        if w.parent in positions:
+            drawing.segments.append((positions[w.parent], pos, colour, 1.0))
         if labels:
-            drawing.labels.append((pos, prim.GetName()))
+            drawing.labels.append((pos, w.name))
     return drawing
 
 
@@ -142,30 +141,25 @@ def rig_drawing(stage: Usd.Stage, file: str, time: float, labels: bool) -> Drawi
 
 def mesh_triangles(path: str | os.PathLike | None, stage: Usd.Stage | None = None) -> np.ndarray | None:
     """World-space triangles of every Mesh in a file (or on a stage), for the silhouette."""
+    from .bind.mesh import fan_triangles, mesh_arrays, world_transform
+
     source = open_stage(path) if path is not None else stage
     if source is None:
         return None
-    convert = _to_canonical(source)
-    cache = UsdGeom.XformCache(Usd.TimeCode.Default())
+    file = str(path) if path is not None else source.GetRootLayer().realPath
+    convert = _to_canonical(source, file)
     tris = []
     for prim in source.Traverse():
         if not prim.IsA(UsdGeom.Mesh):
             continue
-        mesh = UsdGeom.Mesh(prim)
-        points = np.array(mesh.GetPointsAttr().Get() or [], float)
-        counts = np.array(mesh.GetFaceVertexCountsAttr().Get() or [], int)
-        indices = np.array(mesh.GetFaceVertexIndicesAttr().Get() or [], int)
+        points, counts, indices = mesh_arrays(prim, file)
         if not len(points):
             continue
-        m = np.array(cache.GetLocalToWorldTransform(prim), float)
+        m = world_transform(prim, file)
         world = (np.concatenate([points, np.ones((len(points), 1))], axis=1) @ m)[:, :3]
-        start = 0
-        for n in counts:  # fan-triangulate
-            face = indices[start:start + n]
-            for k in range(1, n - 1):
-                tris.append(world[[face[0], face[k], face[k + 1]]])
-            start += n
-    return convert(np.array(tris).reshape(-1, 3)).reshape(-1, 3, 3) if tris else None
+        tris.append(world[fan_triangles(counts, indices)])
+    tris = np.concatenate(tris) if tris else np.zeros((0, 3, 3))
+    return convert(tris.reshape(-1, 3)).reshape(-1, 3, 3) if len(tris) else None
 
 
 def _draw(ax, drawing: Drawing, view: str, bounds: tuple[np.ndarray, np.ndarray]):
@@ -248,15 +242,12 @@ def picture(file: str | os.PathLike, view: str = "front", time: float = 0.0, siz
     triangles = mesh_triangles(mesh) if mesh is not None else mesh_triangles(None, stage)
 
     def make(t):
-        d = rig_drawing(stage, str(file), t, labels) if is_rig else widget_drawing(stage, labels)
+        d = rig_drawing(stage, str(file), t, labels) if is_rig else widget_drawing(stage, str(file), labels)
         d.triangles = triangles
         return d
 
     if frames is not None:
-        start, end, step = frames
-        times = list(np.arange(start, end + 1e-9, step))
-        if not times or len(times) > 64:
-            raise UsdrigError(f"--frames {start}:{end}:{step} gives {len(times)} frames (1..64 allowed)")
+        times = frame_times(*frames, MAX_STRIP, "--frames", "--frames step")
         panels = [(make(float(t)), "front", f"frame {t:g}") for t in times]
         shape = (1, len(panels))
     elif view == "all":

@@ -15,7 +15,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdUtils
 
 from . import schema
 from .errors import UsdrigError
-from .layers import AtomicWriter, apply_metadata, new_layer, open_stage, stage_metadata
+from .layers import AtomicWriter, apply_metadata, new_layer, open_stage, refuse_overwrite, stage_metadata
 
 
 @dataclass(frozen=True)
@@ -66,24 +66,36 @@ def value_at(attr: Usd.Attribute, time: float) -> tuple:
     return tuple(float(c) for c in v)
 
 
+# the value types of control channels: how many numbers each holds, and its Python type
+CHANNEL_TYPES = {Sdf.ValueTypeNames.Float: (1, None), Sdf.ValueTypeNames.Double: (1, None),
+                 Sdf.ValueTypeNames.Float3: (3, Gf.Vec3f), Sdf.ValueTypeNames.Double3: (3, Gf.Vec3d)}
+
+
+def channel_size(attr: Usd.Attribute) -> int:
+    """How many numbers the attribute's value holds (1 or 3)."""
+    entry = CHANNEL_TYPES.get(attr.GetTypeName())
+    if entry is None:
+        raise UsdrigError(f"{attr.GetPath()}: cannot write a value of type {attr.GetTypeName()}")
+    return entry[0]
+
+
 def typed_value(attr: Usd.Attribute, values) -> object:
     """A Python tuple -> the attribute's own value type."""
-    tn = attr.GetTypeName()
-    if tn == Sdf.ValueTypeNames.Float or tn == Sdf.ValueTypeNames.Double:
-        return float(values[0])
-    cls = {Sdf.ValueTypeNames.Float3: Gf.Vec3f, Sdf.ValueTypeNames.Double3: Gf.Vec3d}.get(tn)
-    if cls is None:
-        raise UsdrigError(f"{attr.GetPath()}: cannot write a value of type {tn}")
-    return cls(*map(float, values))
+    size = channel_size(attr)
+    cls = CHANNEL_TYPES[attr.GetTypeName()][1]
+    return float(values[0]) if size == 1 else cls(*map(float, values))
 
 
 class ShotCopy:
     """A copy of a shot's root layer, opened as a stage, to write values into."""
 
-    def __init__(self, shot_file: str | os.PathLike, out_file: str | os.PathLike):
+    def __init__(self, shot_file: str | os.PathLike, out_file: str | os.PathLike, inputs=()):
+        """`inputs`: other files the command reads (a pose), which the output must not replace either."""
         self.shot_file, self.out = Path(shot_file), Path(out_file)
         source = open_stage(shot_file)
         self.inputs = [l.realPath for l in source.GetLayerStack(includeSessionLayers=False) if l.realPath]
+        self.inputs += [str(Path(p).resolve()) for p in inputs]
+        refuse_overwrite(self.out, self.inputs)  # before any work, not after it
         root = source.GetRootLayer()
         self.layer = new_layer(self.out)
         self.layer.TransferContent(root)

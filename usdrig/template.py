@@ -12,6 +12,7 @@ import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom
 
 from . import display, naming, schema
+from .checks import number
 from .errors import UsdrigError
 from .layers import Conventions, apply_conventions
 from .parts import DEFAULT_HEIGHT, PLANS, REGISTRY, PartType, part_type
@@ -19,6 +20,12 @@ from .parts import DEFAULT_HEIGHT, PLANS, REGISTRY, PartType, part_type
 WIDGETS_ROOT = "/Widgets"
 TEMPLATE_FORMAT = 1
 MIRROR = np.diag([-1.0, 1.0, 1.0])
+MAX_COORDINATE = 1e7  # stage units: beyond this a widget is a typo, not a character
+
+
+def checked_height(value, conv: Conventions, what: str) -> float:
+    """A character height in metres that places every widget within MAX_COORDINATE stage units."""
+    return number(value, what, positive=True, limit=MAX_COORDINATE * conv.meters_per_unit)
 
 
 @dataclass(frozen=True)
@@ -130,13 +137,10 @@ def template_layer(plan: str, parts: list[str] | None = None, height: float | No
     """The template widget layer of a plan, at a height (metres) and in a stage convention."""
     instances = plan_instances(plan, parts)
     default = DEFAULT_HEIGHT[plan]
-    height = default if height is None else float(height)
-    if not (np.isfinite(height) and height > 0):
-        raise UsdrigError(f"--height must be a positive number of metres, not {height}")
     if conv.up_axis not in ("Y", "Z"):
         raise UsdrigError(f"--up-axis must be Y or Z, not {conv.up_axis}")
-    if not (np.isfinite(conv.meters_per_unit) and conv.meters_per_unit > 0):
-        raise UsdrigError(f"--meters-per-unit must be positive, not {conv.meters_per_unit}")
+    number(conv.meters_per_unit, "--meters-per-unit", positive=True)
+    height = checked_height(default if height is None else height, conv, "--height")
     layer = Sdf.Layer.CreateAnonymous(f"{plan}.usda")
     stage = Usd.Stage.Open(layer)
     apply_conventions(stage, conv)

@@ -8,6 +8,7 @@ changed.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,14 +17,14 @@ import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom
 
 from . import display, naming, schema
+from .checks import numbers_of
 from .errors import UsdrigError
-from .layers import AtomicWriter, Conventions, apply_conventions, open_stage
+from .layers import AtomicWriter, Conventions, apply_conventions, open_stage, usdrig_data
 from .parts import DEFAULT_HEIGHT, PLANS, REGISTRY, PartType
-from .template import (MIRROR, WIDGETS_ROOT, Placement, author_part_widgets, default_attach_position,
-                       template_layer)
+from .template import (MAX_COORDINATE, MIRROR, WIDGETS_ROOT, Placement, author_part_widgets, checked_height,
+                       default_attach_position, template_layer)
 
 DEFAULT = Usd.TimeCode.Default()
-MAX_COORDINATE = 1e7  # stage units: beyond this a widget is a typo, not a character
 
 
 @dataclass
@@ -105,8 +106,7 @@ def init(out: str | os.PathLike, plan: str, parts: list[str] | None = None, heig
 
 def _template_layer(stage: Usd.Stage, file: str) -> Sdf.Layer:
     for layer in stage.GetLayerStack(includeSessionLayers=False):
-        data = layer.customLayerData.get("usdrig", {})
-        if data.get("role") == "template":
+        if usdrig_data(layer).get("role") == "template":
             return layer
     raise UsdrigError(f"{file}: no usdrig template in its layer stack (was it written by `usdrig init`?)")
 
@@ -125,12 +125,14 @@ def read(file: str | os.PathLike, stage: Usd.Stage | None = None) -> WidgetStage
     file = str(file)
     stage = stage or open_stage(file)
     template = _template_layer(stage, file)
-    data = template.customLayerData["usdrig"]
+    data = usdrig_data(template)
     plan = str(data.get("plan", ""))
     if plan not in PLANS:
         raise UsdrigError(f"{template.realPath or file}: unknown template '{plan}' "
                           f"(known: {', '.join(sorted(PLANS))})")
-    conv = Conventions.of_stage(stage)
+    conv = Conventions.of_stage(stage, file)
+    height = checked_height(data.get("height", DEFAULT_HEIGHT[plan]), conv,
+                            f"{template.realPath or file}: customLayerData usdrig.height")
     authored = Conventions.of_layer(template) or Conventions("Y", 0.01)
     if authored.up_axis != conv.up_axis:
         raise UsdrigError(f"{file}:{WIDGETS_ROOT}: up-axis mismatch: the stage is {conv.up_axis}-up but its template "
@@ -150,7 +152,7 @@ def read(file: str | os.PathLike, stage: Usd.Stage | None = None) -> WidgetStage
         widgets[w.name] = w
     if not widgets:
         raise UsdrigError(f"{file}:{WIDGETS_ROOT}: no widgets found")
-    ws = WidgetStage(file, stage, template, plan, float(data.get("height", DEFAULT_HEIGHT[plan])), conv, widgets)
+    ws = WidgetStage(file, stage, template, plan, height, conv, widgets)
     check_parts(ws)
     return ws
 
@@ -311,14 +313,32 @@ def set_positions(file: str | os.PathLike, positions: dict[str, tuple[float, flo
     targets = {}
     for name, pos in positions.items():
         ws.get(name)
-        p = np.asarray(pos, float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise UsdrigError(f"{file}: position of '{name}' must be three finite numbers, not {pos}")
-        targets[name] = p
+        targets[name] = np.array(numbers_of(pos, f"{file}: position of '{name}'", count=3))
     for name in sorted(targets, key=order.index):
         _set_world_position(ws.stage, ws.stage.GetPrimAtPath(ws.widgets[name].path), targets[name])
     read(file, ws.stage)  # the edited stage must still be a valid widget stage
     _save(ws)
+
+
+def read_positions(path: str | os.PathLike) -> dict[str, tuple[float, float, float]]:
+    """A JSON object of widget name -> [x, y, z] (`widgets set --from-json`), every value checked."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise UsdrigError(f"{path}: file not found") from None
+    except RecursionError:
+        raise UsdrigError(f"{path}: not a JSON file of positions (nested too deeply)") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:  # ValueError: bad JSON, or a 4,300-digit number
+        raise UsdrigError(f"{path}: not a JSON file ({exc})") from None
+    if not isinstance(data, dict):
+        raise UsdrigError(f"{path}: expected a JSON object mapping widget names to [x, y, z]")
+    positions = {}
+    for key, value in data.items():
+        if not isinstance(value, list):
+            raise UsdrigError(f"{path}: '{key}' must map to [x, y, z]")
+        positions[key] = numbers_of(value, f"{path}: '{key}'", count=3)
+    return positions
 
 
 def mirror(file: str | os.PathLike) -> int:

@@ -141,6 +141,171 @@ def _pose_for_quadruped(folder: Path) -> None:
     shot(folder)
 
 
+# ---- helpers of the cases of issue 18 (metadata, JSON, rigs, poses, meshes, renders)
+
+def set_layer_data(folder: Path, name: str, **fields) -> None:
+    """Replace fields of a layer's customLayerData 'usdrig' (or the whole entry: usdrig=...)."""
+    layer = Sdf.Layer.FindOrOpen(str(folder / name))
+    data = dict(layer.customLayerData)
+    if "usdrig" in fields:
+        data["usdrig"] = fields.pop("usdrig")
+    data["usdrig"] = {**data["usdrig"], **fields} if fields else data["usdrig"]
+    layer.customLayerData = data
+    layer.Save()
+
+
+def set_metadata(folder: Path, key: str, value, names=("w.usda", "w.template.usda")) -> None:
+    """Author stage metadata on the widget layer and its template alike (so they agree)."""
+    for name in names:
+        layer = Sdf.Layer.FindOrOpen(str(folder / name))
+        layer.pseudoRoot.SetInfo(key, value)
+        layer.Save()
+
+
+def deep_json(folder: Path) -> None:
+    depth = 100_000
+    write(folder, "p.json", b'{"knee_L": ' + b"[" * depth + b"]" * depth + b"}")
+
+
+def edit_skeleton(folder: Path, attr: str, joint: int, matrix) -> None:
+    """Replace one joint's rest or bind matrix in the rig's skeleton layer."""
+    from pxr import UsdSkel, Vt
+
+    layer = Sdf.Layer.FindOrOpen(str(folder / "rig.skeleton.usda"))
+    stage = Usd.Stage.Open(layer)
+    skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
+    values = list(skel.GetPrim().GetAttribute(attr).Get())
+    values[joint] = Gf.Matrix4d(*matrix)
+    skel.GetPrim().GetAttribute(attr).Set(Vt.Matrix4dArray(values))
+    layer.Save()
+
+
+ZERO_ROTATION = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.5, 0, 1)  # scale 0, translated
+
+
+def missing_target(stage: Usd.Stage, op: str, rel: str, gone: str) -> None:
+    """An operator's target replaced by a sibling of it that does not exist (a deleted prim)."""
+    prim = find(stage, op)
+    target = prim.GetRelationship(rel).GetTargets()[0]
+    prim.GetRelationship(rel).SetTargets([target.GetParentPath().AppendChild(gone)])
+
+
+def missing_attr(stage: Usd.Stage) -> None:
+    """A driven key's driver attribute that its (existing) control lacks."""
+    key = next(p for p in stage.Traverse() if p.GetTypeName() == "UsdrigDrivenKey")
+    driver = key.GetRelationship("usdrig:driver").GetTargets()[0]
+    key.GetRelationship("usdrig:driver").SetTargets([driver.GetPrimPath().AppendProperty("usdrig:attr:gone")])
+
+
+def _dcc_scale(stage):
+    """The shot scales a control to zero as a DCC does: with a scale op of its own (not a channel)."""
+    from pxr import UsdGeom
+
+    UsdGeom.Xformable(find(stage, "fk_forearm_L")).AddScaleOp(opSuffix="dcc").Set(Gf.Vec3f(0, 0, 0))
+
+
+def pose_file(folder: Path) -> None:
+    """shot.usda with the left forearm bent and the left foot moved at time 1, saved as pose.usda."""
+    from usdrig import pose
+
+    shot(folder)
+    stage = Usd.Stage.Open(str(folder / "shot.usda"))
+    find(stage, "fk_forearm_L").GetAttribute("xformOp:rotateYZX").Set(Gf.Vec3f(10, 0, 0), 1)
+    find(stage, "ik_foot_L").GetAttribute("xformOp:translate").Set(Gf.Vec3d(0, 0.1, 0.2), 1)
+    stage.GetRootLayer().Save()
+    pose.save(folder / "shot.usda", 1, folder / "pose.usda")
+
+
+def pose_attr(layer: Sdf.Layer, control: str, attr: str) -> Sdf.AttributeSpec:
+    found = []
+    layer.Traverse("/", lambda path: found.append(path) if path.name == attr and path.GetPrimPath().name == control
+                   else None)
+    return layer.GetAttributeAtPath(found[0])
+
+
+def edit_pose(folder: Path, edit) -> None:
+    pose_file(folder)
+    layer = Sdf.Layer.FindOrOpen(str(folder / "pose.usda"))
+    edit(layer)
+    layer.Save()
+
+
+def pose_value(control: str, attr: str, value):
+    return lambda layer: setattr(pose_attr(layer, control, attr), "default", value)
+
+
+def pose_retyped(type_name, value):
+    """The forearm's rotation re-authored in the pose with another value type."""
+    def edit(layer):
+        old = pose_attr(layer, "fk_forearm_L", "xformOp:rotateYZX")
+        owner = layer.GetPrimAtPath(old.path.GetPrimPath())
+        owner.RemoveProperty(old)
+        Sdf.AttributeSpec(owner, "xformOp:rotateYZX", type_name).default = value
+    return edit
+
+
+def pose_custom_data(**data):
+    return lambda layer: setattr(pose_attr(layer, "fk_forearm_L", "xformOp:rotateYZX"), "customData", data)
+
+
+def pose_data(**fields):
+    def edit(layer):
+        data = dict(layer.customLayerData)
+        data["usdrig"] = fields["usdrig"] if "usdrig" in fields else {**data["usdrig"], **fields}
+        layer.customLayerData = data
+    return edit
+
+
+def deep_pose(layer: Sdf.Layer) -> None:
+    path = Sdf.Path("/Biped")
+    for i in range(3000):
+        path = path.AppendChild(f"n{i}")
+    spec = Sdf.CreatePrimInLayer(layer, path)
+    Sdf.AttributeSpec(spec, "xformOp:rotateYZX", Sdf.ValueTypeNames.Float3).default = Gf.Vec3f(1, 0, 0)
+
+
+def pose_args(folder: Path, out: str = "o.usda") -> list:
+    return ["pose", "apply", folder / "pose.usda", "--to", folder / "shot.usda", "-o", folder / out]
+
+
+def mesh(folder: Path, name: str = "m.usda", counts=(3, 3), points=None, translate=None, meters_per_unit=None) -> None:
+    """A small mesh file (a tetrahedron's two faces) with what a case breaks."""
+    from pxr import UsdGeom
+
+    stage = Usd.Stage.CreateNew(str(folder / name))
+    m = UsdGeom.Mesh.Define(stage, "/Body/mesh")
+    stage.SetDefaultPrim(stage.GetPrimAtPath("/Body"))
+    m.GetPointsAttr().Set(points or [(0, 0, 0), (0.3, 0, 0), (0, 1.5, 0), (0, 0, 0.3)])
+    m.GetFaceVertexCountsAttr().Set(list(counts))
+    m.GetFaceVertexIndicesAttr().Set([0, 1, 2, 0, 2, 3][:max(0, sum(counts))] or [0, 1])
+    if translate is not None:
+        UsdGeom.Xformable(m).AddTranslateOp().Set(Gf.Vec3d(*translate))
+    if meters_per_unit is not None:
+        stage.GetRootLayer().pseudoRoot.SetInfo("metersPerUnit", meters_per_unit)
+    stage.GetRootLayer().Save()
+
+
+def curves_only(folder: Path) -> None:
+    from pxr import UsdGeom
+
+    stage = Usd.Stage.CreateNew(str(folder / "m.usda"))
+    curves = UsdGeom.BasisCurves.Define(stage, "/Body/lines")
+    curves.GetPointsAttr().Set([(0, 0, 0), (0, 1, 0)])
+    curves.GetCurveVertexCountsAttr().Set([2])
+    stage.GetRootLayer().Save()
+
+
+def bind_args(folder: Path) -> list:
+    return ["bind", folder / "rig.usda", "--mesh", folder / "m.usda", "-o", folder / "c.usda"]
+
+
+def render_args(folder: Path, *extra) -> list:
+    return ["render", folder / "shot.usda", "-o", folder / "r.png", "--size", "200x200", *extra]
+
+
+NAN = float("nan")
+
+
 CASES: list[Case] = [
     # ---- unreadable and foreign files
     Case("missing-file", lambda f: None, lambda f: ["build", f / "nope.usda", "-o", f / "o.usda"], ("nope.usda", "not found")),
@@ -209,6 +374,77 @@ CASES: list[Case] = [
     Case("init-bad-axis", lambda f: None, lambda f: ["init", "--biped", "--up-axis", "X", "-o", f / "w.usda"], ("up-axis",)),
     Case("init-bad-height", lambda f: None, lambda f: ["init", "--biped", "--height", "-2", "-o", f / "w.usda"], ("height",)),
     Case("init-unknown-part", lambda f: None, lambda f: ["init", "--biped", "--parts", "root,wing", "-o", f / "w.usda"], ("wing",)),
+    # ---- widget-layer metadata, read where every command reads widgets (issue 18)
+    Case("template-usdrig-string", lambda f: (widgets(f), set_layer_data(f, "w.template.usda", usdrig="template")), build_args, ("w.template.usda", "customLayerData", "dictionary")),
+    Case("widgets-usdrig-string", lambda f: (widgets(f), set_layer_data(f, "w.usda", usdrig="widgets")), build_args, ("w.usda", "customLayerData", "dictionary")),
+    Case("template-height-string", lambda f: (widgets(f), set_layer_data(f, "w.template.usda", height="tall")), build_args, ("w.template.usda", "height", "number")),
+    Case("template-height-zero", lambda f: (widgets(f), set_layer_data(f, "w.template.usda", height=0.0)), build_args, ("w.template.usda", "height", "positive")),
+    Case("template-height-negative", lambda f: (widgets(f), set_layer_data(f, "w.template.usda", height=-1.8)), lambda f: ["widgets", "list", f / "w.usda"], ("w.template.usda", "height", "positive")),
+    Case("template-height-nan", lambda f: (widgets(f), set_layer_data(f, "w.template.usda", height=NAN)), lambda f: ["widgets", "set", f / "w.usda", "knee_L", "0.1", "0.5", "0"], ("w.template.usda", "height", "finite")),
+    Case("template-height-huge", lambda f: (widgets(f), set_layer_data(f, "w.template.usda", height=1e308)), build_args, ("w.template.usda", "height", "too large")),
+    Case("widgets-mpu-zero", lambda f: (widgets(f), set_metadata(f, "metersPerUnit", 0.0)), build_args, ("w.usda", "metersPerUnit", "positive")),
+    Case("widgets-mpu-negative", lambda f: (widgets(f), set_metadata(f, "metersPerUnit", -1.0)), lambda f: ["widgets", "mirror", f / "w.usda"], ("w.usda", "metersPerUnit", "positive")),
+    Case("widgets-mpu-nan", lambda f: (widgets(f), set_metadata(f, "metersPerUnit", NAN)), build_args, ("w.usda", "metersPerUnit", "finite")),
+    Case("widgets-up-x", lambda f: (widgets(f), set_metadata(f, "upAxis", "X")), build_args, ("w.usda", "upAxis", "'X'")),
+    Case("widgets-up-x-render", lambda f: (widgets(f), set_metadata(f, "upAxis", "X")), lambda f: ["render", f / "w.usda", "-o", f / "r.png"], ("w.usda", "upAxis")),
+    Case("init-huge-height", lambda f: None, lambda f: ["init", "--biped", "--height", "1e308", "-o", f / "w.usda"], ("--height", "too large")),
+    Case("init-nan-height", lambda f: None, lambda f: ["init", "--biped", "--height", "nan", "-o", f / "w.usda"], ("--height", "finite")),
+    Case("init-tiny-units", lambda f: None, lambda f: ["init", "--biped", "--meters-per-unit", "1e-300", "-o", f / "w.usda"], ("--height", "too large")),
+    # ---- widgets set --from-json
+    Case("set-json-booleans", lambda f: (widgets(f), write(f, "p.json", b'{"knee_L": [true, false, 0]}')), lambda f: ["widgets", "set", f / "w.usda", "--from-json", f / "p.json"], ("p.json", "knee_L", "number")),
+    Case("set-json-huge-integer", lambda f: (widgets(f), write(f, "p.json", b'{"knee_L": [1' + b"0" * 400 + b', 0, 0]}')), lambda f: ["widgets", "set", f / "w.usda", "--from-json", f / "p.json"], ("p.json", "knee_L", "too large")),
+    Case("set-json-deep", lambda f: (widgets(f), deep_json(f)), lambda f: ["widgets", "set", f / "w.usda", "--from-json", f / "p.json"], ("p.json", "nested too deeply")),
+    Case("set-json-two-numbers", lambda f: (widgets(f), write(f, "p.json", b'{"knee_L": [0.1, 0.5]}')), lambda f: ["widgets", "set", f / "w.usda", "--from-json", f / "p.json"], ("p.json", "knee_L", "3 numbers")),
+    # ---- broken rigs: singular transforms, missing targets, controls scaled to zero
+    Case("singular-rest", lambda f: (rig(f), edit_skeleton(f, "restTransforms", 5, ZERO_ROTATION)), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "/Biped/Skeleton", "restTransforms", "chest_C", "singular")),
+    Case("singular-bind", lambda f: (rig(f), edit_skeleton(f, "bindTransforms", 0, ZERO_ROTATION)), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "bindTransforms", "root_C", "singular")),
+    Case("nan-rest", lambda f: (rig(f), edit_skeleton(f, "restTransforms", 3, (NAN,) * 16)), lambda f: ["bake", f / "rig.usda", "-o", f / "a.usda", "--start", "1", "--end", "2"], ("rig.usda", "restTransforms", "not finite")),
+    Case("missing-target-control", lambda f: (rig(f), edit_rig_stage(f, lambda s: missing_target(s, "drive_forearm_L", "usdrig:control", "fk_gone_L"))), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "drive_forearm_L", "fk_gone_L", "does not exist")),
+    Case("missing-target-goal", lambda f: (rig(f), edit_rig_stage(f, lambda s: missing_target(s, "ik_leg_L", "usdrig:goal", "gone_L"))), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "ik_leg_L", "usdrig:goal", "does not exist")),
+    Case("missing-target-constraint", lambda f: (rig(f), edit_rig_stage(f, lambda s: missing_target(s, "spine_space_C_constraint", "usdrig:targets", "gone_C"))), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "spine_space_C_constraint", "does not exist")),
+    Case("missing-driver-attr", lambda f: (rig(f), edit_rig_stage(f, missing_attr)), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "usdrig:driver", "usdrig:attr:gone", "lacks")),
+    Case("dcc-scale-zero-eval", lambda f: _shot_edit(f, _dcc_scale), lambda f: ["eval", f / "shot.usda", "--time", "3"], ("shot.usda", "fk_forearm_L", "rest transform is degenerate")),
+    Case("dcc-scale-zero-render", lambda f: _shot_edit(f, _dcc_scale), lambda f: render_args(f), ("shot.usda", "fk_forearm_L", "degenerate")),
+    # ---- bake
+    Case("bake-inf-step", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--step", "inf"], ("--step", "finite")),
+    Case("bake-nan-start", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--start", "nan"], ("shot.usda", "start", "finite")),
+    Case("bake-overflowing-range", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--start", "-1e308", "--end", "1e308"], ("shot.usda", "frames")),
+    Case("bake-text-output", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.txt"], ("a.txt", ".usda")),
+    # ---- pose files
+    Case("pose-save-nan-time", shot, lambda f: ["pose", "save", f / "shot.usda", "--time", "nan", "-o", f / "p.usda"], ("--time", "finite")),
+    Case("pose-apply-nan-time", pose_file, lambda f: pose_args(f) + ["--time", "nan"], ("--time", "finite")),
+    Case("pose-nan-value", lambda f: edit_pose(f, pose_value("fk_forearm_L", "xformOp:rotateYZX", Gf.Vec3f(NAN, 0, 0))), pose_args, ("pose.usda", "fk_forearm_L.xformOp:rotateYZX", "finite")),
+    Case("pose-huge-value", lambda f: edit_pose(f, pose_value("ik_foot_L", "xformOp:translate", Gf.Vec3d(1e308, 0, 0))), pose_args, ("pose.usda", "ik_foot_L.xformOp:translate", "too large")),
+    Case("pose-string-value", lambda f: edit_pose(f, pose_retyped(Sdf.ValueTypeNames.String, "ten")), pose_args, ("pose.usda", "fk_forearm_L.xformOp:rotateYZX", "string")),
+    Case("pose-matrix-value", lambda f: edit_pose(f, pose_retyped(Sdf.ValueTypeNames.Matrix4d, Gf.Matrix4d(1))), pose_args, ("pose.usda", "fk_forearm_L.xformOp:rotateYZX", "matrix4d")),
+    Case("pose-float2-value", lambda f: edit_pose(f, pose_retyped(Sdf.ValueTypeNames.Float2, Gf.Vec2f(10, 0))), pose_args, ("pose.usda", "fk_forearm_L.xformOp:rotateYZX", "float2")),
+    Case("pose-asset-value", lambda f: edit_pose(f, pose_retyped(Sdf.ValueTypeNames.Asset, Sdf.AssetPath("x.usda"))), lambda f: ["pose", "mirror", f / "pose.usda", "-o", f / "m.usda"], ("pose.usda", "fk_forearm_L.xformOp:rotateYZX", "asset")),
+    Case("pose-scalar-for-vector", lambda f: edit_pose(f, pose_retyped(Sdf.ValueTypeNames.Float, 10.0)), pose_args, ("pose.usda", "fk_forearm_L.xformOp:rotateYZX", "takes 3")),
+    Case("pose-usdrig-string", lambda f: edit_pose(f, pose_data(usdrig="pose")), pose_args, ("pose.usda", "customLayerData", "dictionary")),
+    Case("pose-sizes-string", lambda f: edit_pose(f, pose_data(sizes="big")), pose_args, ("pose.usda", "usdrig.sizes")),
+    Case("pose-size-string", lambda f: edit_pose(f, pose_data(sizes={"arm_L": "long"})), pose_args, ("pose.usda", "usdrig.sizes.arm_L", "number")),
+    Case("pose-size-negative", lambda f: edit_pose(f, pose_data(sizes={"leg_L": -1.0})), pose_args, ("pose.usda", "negative")),
+    Case("pose-template-number", lambda f: edit_pose(f, pose_data(template=5)), pose_args, ("pose.usda", "usdrig.template")),
+    Case("pose-attr-usdrig-string", lambda f: edit_pose(f, pose_custom_data(usdrig="flip")), lambda f: ["pose", "mirror", f / "pose.usda", "-o", f / "m.usda"], ("pose.usda", "fk_forearm_L.xformOp:rotateYZX", "customData")),
+    Case("pose-mirror-sign-string", lambda f: edit_pose(f, pose_custom_data(usdrig={"mirrorSign": "minus"})), lambda f: ["pose", "mirror", f / "pose.usda", "--flip"], ("pose.usda", "mirrorSign", "number")),
+    Case("pose-deep-nesting", lambda f: edit_pose(f, deep_pose), pose_args, ("pose.usda", "nested over 256 deep")),
+    Case("pose-apply-onto-pose", pose_file, lambda f: pose_args(f, "pose.usda"), ("pose.usda", "overwrite an input")),
+    # ---- bind
+    Case("bind-lines-mesh", lambda f: (rig(f), mesh(f, counts=(2, 2, 2))), bind_args, ("m.usda", "/Body/mesh", "only points or lines")),
+    Case("bind-curves-only", lambda f: (rig(f), curves_only(f)), bind_args, ("m.usda", "no Mesh")),
+    Case("bind-negative-count", lambda f: (rig(f), mesh(f, counts=(-1, 4, 3))), bind_args, ("m.usda", "/Body/mesh", "negative")),
+    Case("bind-nan-points", lambda f: (rig(f), mesh(f, points=[(0, 0, 0), (NAN, 0, 0), (0, 1.5, 0), (0, 0, 0.3)])), bind_args, ("m.usda", "/Body/mesh", "not finite")),
+    Case("bind-nan-transform", lambda f: (rig(f), mesh(f, translate=(0, NAN, 0))), bind_args, ("m.usda", "/Body/mesh", "transform is not finite")),
+    Case("bind-nan-units", lambda f: (rig(f), mesh(f, meters_per_unit=NAN)), bind_args, ("m.usda", "metersPerUnit", "finite")),
+    Case("bind-zero-units", lambda f: (rig(f), mesh(f, meters_per_unit=0.0)), bind_args, ("m.usda", "metersPerUnit", "positive")),
+    # ---- render
+    Case("render-frames-nan", shot, lambda f: render_args(f, "--frames", "nan:10:1"), ("--frames", "finite")),
+    Case("render-frames-inf", shot, lambda f: render_args(f, "--frames", "1:inf:1"), ("--frames", "finite")),
+    Case("render-frames-huge", shot, lambda f: render_args(f, "--frames", "1:1e9:1"), ("--frames", "frames", "more than 64")),
+    Case("render-frames-huge-step", shot, lambda f: render_args(f, "--frames", "1:2:1e309"), ("--frames", "finite")),
+    Case("render-mesh-nan", lambda f: (shot(f), mesh(f, points=[(0, 0, 0), (NAN, 0, 0), (0, 1.5, 0), (0, 0, 0.3)])), lambda f: render_args(f, "--mesh", f / "m.usda"), ("m.usda", "/Body/mesh", "not finite")),
+    Case("render-mesh-bad-index", lambda f: (shot(f), mesh(f, counts=(3, 4))), lambda f: render_args(f, "--mesh", f / "m.usda"), ("m.usda", "/Body/mesh", "do not match")),
+    Case("render-widgets-nan", lambda f: (widgets(f), set_translate(f, f"{LEG}/knee_L", (0, NAN, 0))), lambda f: ["render", f / "w.usda", "-o", f / "r.png"], ("w.usda", f"{LEG}/knee_L", "not finite")),
 ]
 
 

@@ -22,6 +22,7 @@ from ..errors import UsdrigError
 from . import program as P
 from .frame_joints import curve_frames
 from .jit import needs_compiling
+from .mathx import degenerate
 from .operators import JOINT_OPERATORS, Constraint, input_slot
 from .rigdata import read, target_attr, target_prim
 from .values import SlotTable, TrackCache
@@ -107,6 +108,10 @@ class Evaluator:
         self.program = P.Program(self.slots.arrays(), xforms, _constraint_table([], {}, None), driven_keys,
                                  self._joints(), _stack([]), *_operator_tables([], self.index))
         self._rest_worlds = self._run(np.zeros(1), rest=True)[0][0]
+        bad = np.flatnonzero(degenerate(self._rest_worlds))
+        if len(bad):  # (a non-channel op scaled to zero, in the rig or in a shot): it cannot be inverted
+            raise UsdrigError(f"{file}:{self.rig.xform_order[int(bad[0])]}: its rest transform is degenerate "
+                              f"(scaled to zero, or not finite)")
         fk, ik, spline, twist = _operator_tables(operators, self.index)
         constraint_of = np.full(len(self.index), -1, np.int64)
         for row, path in enumerate(constraints):
@@ -217,10 +222,9 @@ class Evaluator:
         (scaled to zero, or not finite) at that time, else the first joint affected."""
         time = float(times[frame])
         controls = self._run(np.array([time]), finite=False)[0]
-        rot = controls[0, :, :3, :3]
-        degenerate = ~np.isfinite(controls[0]).all(axis=(1, 2)) | (np.abs(np.linalg.det(np.nan_to_num(rot))) < 1e-12)
-        if np.any(degenerate):
-            where = self.rig.xform_order[int(np.flatnonzero(degenerate)[0])]
+        bad = np.flatnonzero(degenerate(controls[0]))
+        if len(bad):
+            where = self.rig.xform_order[int(bad[0])]
             raise UsdrigError(f"{self.rig.file}:{where}: its world transform is degenerate at time {time:g} "
                               f"(scaled to zero?), so the joints it drives are not finite")
         broken = np.flatnonzero(~np.isfinite(world[frame]).all(axis=(1, 2)))

@@ -114,3 +114,13 @@ def blend_local(current: np.ndarray, target: np.ndarray, weight: np.ndarray) -> 
 def unit(v: np.ndarray) -> np.ndarray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return v / np.where(n < 1e-300, 1.0, n)
+
+
+def degenerate(m: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) -> (...) True where a transform is not finite or its 3x3 part is singular
+    (scaled to zero): nothing placed by it has a defined world, and it cannot be inverted."""
+    m = np.asarray(m, float)
+    finite = np.isfinite(m).all(axis=(-1, -2))
+    with np.errstate(all="ignore"):  # a huge but finite matrix overflows its determinant: not singular
+        det = np.linalg.det(np.where(finite[..., None, None], m, 0.0)[..., :3, :3])
+    return ~finite | (np.abs(det) < 1e-12)

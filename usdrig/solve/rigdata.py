@@ -3,7 +3,8 @@
 Everything the evaluator needs comes from USD prims (no build-time state), so a
 generated, hand-edited or partly deleted rig evaluates the same way. Dangling targets
 (a deleted or deactivated part) are dropped; the operators that need them then do
-nothing, which is what isolation requires.
+nothing, which is what isolation requires. A target missing inside a part that is still
+there, or a skeleton transform that is singular, is a broken rig: a one-line error.
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
 from .. import schema
 from ..errors import UsdrigError
+from .mathx import degenerate
 from .xforms import LocalXform
 
 JOINT_OPERATORS = ("UsdrigFkDriver", "UsdrigTwoBoneIk", "UsdrigSplineIk", "UsdrigTwistDistribution")
@@ -109,6 +111,11 @@ def read(stage: Usd.Stage, file: str = "<stage>") -> RigData:
     bind = np.array([np.array(m) for m in (skel.GetBindTransformsAttr().Get() or [])], float)
     if rest.shape != (len(tokens), 4, 4) or bind.shape != (len(tokens), 4, 4):
         raise UsdrigError(f"{file}:{skel.GetPath()}: restTransforms/bindTransforms do not match the joints")
+    for name, matrices in (("restTransforms", rest), ("bindTransforms", bind)):
+        bad = np.flatnonzero(degenerate(matrices))
+        if len(bad):
+            raise UsdrigError(f"{file}:{skel.GetPath()}: {name} of joint {tokens[int(bad[0])]} is singular "
+                              f"(scaled to zero) or not finite")
     parents = np.array([topology.GetParent(i) for i in range(len(tokens))])
     skel_world = np.array(UsdGeom.Xformable(skel).ComputeLocalToWorldTransform(Usd.TimeCode.Default()), float)
 
@@ -121,6 +128,8 @@ def read(stage: Usd.Stage, file: str = "<stage>") -> RigData:
     index = {t: i for i, t in enumerate(tokens)}
     for prim in Usd.PrimRange(root):
         type_name = prim.GetTypeName()
+        if type_name in schema.OPERATOR_TYPES:
+            _check_targets(stage, file, prim)
         if prim.IsA(UsdGeom.Xformable) and not prim.IsA(UsdGeom.Gprim) and not prim.IsA(UsdSkel.Skeleton) \
                 and prim != root and not prim.IsA(UsdSkel.Root):
             channels = set()
@@ -149,6 +158,36 @@ def read(stage: Usd.Stage, file: str = "<stage>") -> RigData:
     order = _xform_order(xforms, xform_parent, constraints, stage, file)
     return RigData(file, stage, skel, tokens, parents, rest, bind, skel_world, xforms, order, xform_parent,
                    constraints, driven_keys, operators)
+
+
+def _check_targets(stage: Usd.Stage, file: str, prim: Usd.Prim) -> None:
+    """Every target of an operator is on the stage, or gone with its part: under a
+    deactivated prim, or where a deleted part was (isolation drops those). A target missing
+    inside a part that is there is a broken rig, not a removed part."""
+    for rel in prim.GetRelationships():
+        for target in rel.GetForwardedTargets():
+            owner = stage.GetPrimAtPath(target.GetPrimPath())
+            if owner:
+                if target.IsPropertyPath() and not owner.GetProperty(target.name):
+                    raise UsdrigError(f"{file}:{prim.GetPath()}: {rel.GetName()} targets {target}, an attribute "
+                                      f"its prim lacks")
+            elif not _gone_with_part(stage, target.GetPrimPath()):
+                raise UsdrigError(f"{file}:{prim.GetPath()}: {rel.GetName()} targets {target.GetPrimPath()}, "
+                                  f"which does not exist")
+
+
+def _gone_with_part(stage: Usd.Stage, path: Sdf.Path) -> bool:
+    """A missing prim path lies under a deactivated prim, or starts where a part would be
+    (its deepest prim on the stage holds the body parts)."""
+    deepest = stage.GetPseudoRoot()
+    for prefix in path.GetPrefixes():
+        found = stage.GetPrimAtPath(prefix)
+        if not found:
+            break
+        if not found.IsActive():
+            return True
+        deepest = found
+    return any(schema.has_api(child, schema.PART_API) for child in deepest.GetAllChildren())
 
 
 def _operator_joints(prim: Usd.Prim, type_name: str) -> list[str]:
