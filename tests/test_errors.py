@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pxr import Gf, Sdf
 
@@ -215,3 +216,32 @@ def test_unknown_part_for_add(cli, fresh):
                          expect=("unknown body part type 'wing'",))
     assert_fails_cleanly(cli, folder, "widgets", "add", folder / "w.usda", "tail", "--parent", "nobody_C",
                          expect=("w.usda", "no widget named 'nobody_C'"))
+
+
+def _delete_part(folder: Path, part: str) -> None:
+    """Remove a body part from every rig layer, as a hand edit that deletes it (not deactivates)."""
+    for layer_file in folder.glob("rig*.usda"):
+        layer = Sdf.Layer.FindOrOpen(str(layer_file))
+        rig_group = layer.GetPrimAtPath("/Biped/Rig")
+        if rig_group is not None and part in rig_group.nameChildren:
+            del rig_group.nameChildren[part]
+            layer.Save()
+
+
+@pytest.mark.parametrize("part", ["arm_L", "spine_C", "root_C"])
+def test_deleted_part_still_evaluates(cli, default_rigs, tmp_path, part):
+    """Targets gone with a deleted part drop out (isolation), unlike a target missing inside a
+    part that is still there (the bad-input corpus): the rest still evaluates to the bind pose."""
+    import json
+    import shutil
+
+    folder = tmp_path / "rig"
+    shutil.copytree(default_rigs["biped"], folder)
+    _delete_part(folder, part)
+    from pxr import Usd
+
+    assert not Usd.Stage.Open(str(folder / "rig.usda")).GetPrimAtPath(f"/Biped/Rig/{part}")
+    result = run_ok(cli, "eval", folder / "rig.usda", "--matrices")
+    full = json.loads(run_ok(cli, "eval", default_rigs["biped"] / "rig.usda", "--matrices").out)
+    for token, matrix in json.loads(result.out).items():  # rest = bind, with or without the part
+        assert abs(np.array(matrix) - np.array(full[token])).max() < 1e-6, token

@@ -21,11 +21,18 @@ WIDGETS_ROOT = "/Widgets"
 TEMPLATE_FORMAT = 1
 MIRROR = np.diag([-1.0, 1.0, 1.0])
 MAX_COORDINATE = 1e7  # stage units: beyond this a widget is a typo, not a character
+MIN_HEIGHT = 1e-3  # stage units: below this the finger bones vanish in the 9 decimals widgets are written with
 
 
 def checked_height(value, conv: Conventions, what: str) -> float:
-    """A character height in metres that places every widget within MAX_COORDINATE stage units."""
-    return number(value, what, positive=True, limit=MAX_COORDINATE * conv.meters_per_unit)
+    """A character height in metres that makes a character of MIN_HEIGHT to MAX_COORDINATE
+    stage units (widgets beyond that are typos, or vanish in their 9 written decimals)."""
+    height = number(value, what, positive=True)
+    size = height / conv.meters_per_unit
+    if not MIN_HEIGHT <= size <= MAX_COORDINATE:
+        raise UsdrigError(f"{what} is too {'small' if size < MIN_HEIGHT else 'large'} ({height:g} m is {size:g} "
+                          f"stage units; {MIN_HEIGHT:g} to {MAX_COORDINATE:g} allowed)")
+    return height
 
 
 @dataclass(frozen=True)

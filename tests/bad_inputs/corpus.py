@@ -389,6 +389,8 @@ CASES: list[Case] = [
     Case("widgets-up-x-render", lambda f: (widgets(f), set_metadata(f, "upAxis", "X")), lambda f: ["render", f / "w.usda", "-o", f / "r.png"], ("w.usda", "upAxis")),
     Case("init-huge-height", lambda f: None, lambda f: ["init", "--biped", "--height", "1e308", "-o", f / "w.usda"], ("--height", "too large")),
     Case("init-nan-height", lambda f: None, lambda f: ["init", "--biped", "--height", "nan", "-o", f / "w.usda"], ("--height", "finite")),
+    Case("init-tiny-height", lambda f: None, lambda f: ["init", "--quadruped", "--height", "1e-300", "-o", f / "w.usda"], ("--height", "too small")),
+    Case("init-huge-units", lambda f: None, lambda f: ["init", "--biped", "--meters-per-unit", "1e300", "-o", f / "w.usda"], ("--height", "too small")),
     Case("init-tiny-units", lambda f: None, lambda f: ["init", "--biped", "--meters-per-unit", "1e-300", "-o", f / "w.usda"], ("--height", "too large")),
     # ---- widgets set --from-json
     Case("set-json-booleans", lambda f: (widgets(f), write(f, "p.json", b'{"knee_L": [true, false, 0]}')), lambda f: ["widgets", "set", f / "w.usda", "--from-json", f / "p.json"], ("p.json", "knee_L", "number")),

@@ -59,7 +59,7 @@ def bind(rig_file: str | os.PathLike, mesh_file: str | os.PathLike, out: str | o
     tokens = [str(t) for t in skel.GetJointsAttr().Get()]
     parents = np.array([UsdSkel.Topology(tokens).GetParent(i) for i in range(len(tokens))])
     bind_world = np.array([np.array(m) for m in skel.GetBindTransformsAttr().Get()], float)
-    conv = Conventions.of_stage(rig)
+    conv = Conventions.of_stage(rig, rig_file)
     mesh = read_mesh(mesh_stage, str(mesh_file), conv)
     bone_joints, segs = segments(bind_world, parents, deforming(skel, len(tokens), parents))
     if len(bone_joints) == 0:
