@@ -81,7 +81,7 @@ def widget_drawing(stage: Usd.Stage, file: str, labels: bool) -> Drawing:
     """Widgets (read and checked as every command reads them) and the links to their parents."""
     from .widgets import read
 
-    convert = _to_canonical(stage)
+    convert = _to_canonical(stage, file)
     positions, drawing = {}, Drawing()
     for w in read(file, stage).widgets.values():
         pos = convert(w.position)

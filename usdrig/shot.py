@@ -67,7 +67,7 @@ def value_at(attr: Usd.Attribute, time: float) -> tuple:
 
 
 # the value types of control channels: how many numbers each holds, and its Python type
-CHANNEL_TYPES = {Sdf.ValueTypeNames.Float: (1, None), Sdf.ValueTypeNames.Double: (1, None),
+CHANNEL_TYPES = {Sdf.ValueTypeNames.Float: (1, float), Sdf.ValueTypeNames.Double: (1, float),
                  Sdf.ValueTypeNames.Float3: (3, Gf.Vec3f), Sdf.ValueTypeNames.Double3: (3, Gf.Vec3d)}
 
 
@@ -82,8 +82,7 @@ def channel_size(attr: Usd.Attribute) -> int:
 def typed_value(attr: Usd.Attribute, values) -> object:
     """A Python tuple -> the attribute's own value type."""
     size = channel_size(attr)
-    cls = CHANNEL_TYPES[attr.GetTypeName()][1]
-    return float(values[0]) if size == 1 else cls(*map(float, values))
+    return CHANNEL_TYPES[attr.GetTypeName()][1](*map(float, values[:size]))
 
 
 class ShotCopy:

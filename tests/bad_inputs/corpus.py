@@ -204,6 +204,18 @@ def _dcc_scale(stage):
     UsdGeom.Xformable(find(stage, "fk_forearm_L")).AddScaleOp(opSuffix="dcc").Set(Gf.Vec3f(0, 0, 0))
 
 
+def _nan_sample(stage):
+    find(stage, "fk_forearm_L").GetAttribute("xformOp:rotateYZX").Set(Gf.Vec3f(NAN, 0, 0), 1)
+
+
+def _singular_offset(stage):
+    """The rig's offset Xform of a control (its rest placement) scaled to zero by a hand edit."""
+    from pxr import UsdGeom
+
+    op = UsdGeom.Xformable(find(stage, "fk_forearm_L_offset")).GetOrderedXformOps()[0]
+    op.Set(Gf.Matrix4d(*ZERO_ROTATION))
+
+
 def pose_file(folder: Path) -> None:
     """shot.usda with the left forearm bent and the left foot moved at time 1, saved as pose.usda."""
     from usdrig import pose
@@ -405,6 +417,7 @@ CASES: list[Case] = [
     Case("missing-target-goal", lambda f: (rig(f), edit_rig_stage(f, lambda s: missing_target(s, "ik_leg_L", "usdrig:goal", "gone_L"))), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "ik_leg_L", "usdrig:goal", "does not exist")),
     Case("missing-target-constraint", lambda f: (rig(f), edit_rig_stage(f, lambda s: missing_target(s, "spine_space_C_constraint", "usdrig:targets", "gone_C"))), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "spine_space_C_constraint", "does not exist")),
     Case("missing-driver-attr", lambda f: (rig(f), edit_rig_stage(f, missing_attr)), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "usdrig:driver", "usdrig:attr:gone", "lacks")),
+    Case("singular-offset", lambda f: (rig(f), edit_rig_stage(f, _singular_offset)), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "fk_forearm_L_offset", "rest transform is degenerate")),
     Case("dcc-scale-zero-eval", lambda f: _shot_edit(f, _dcc_scale), lambda f: ["eval", f / "shot.usda", "--time", "3"], ("shot.usda", "fk_forearm_L", "rest transform is degenerate")),
     Case("dcc-scale-zero-render", lambda f: _shot_edit(f, _dcc_scale), lambda f: render_args(f), ("shot.usda", "fk_forearm_L", "degenerate")),
     # ---- bake
@@ -414,6 +427,7 @@ CASES: list[Case] = [
     Case("bake-text-output", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.txt"], ("a.txt", ".usda")),
     # ---- pose files
     Case("pose-save-nan-time", shot, lambda f: ["pose", "save", f / "shot.usda", "--time", "nan", "-o", f / "p.usda"], ("--time", "finite")),
+    Case("pose-save-nan-sample", lambda f: _shot_edit(f, _nan_sample), lambda f: ["pose", "save", f / "shot.usda", "--time", "1", "-o", f / "p.usda"], ("shot.usda", "fk_forearm_L.xformOp:rotateYZX", "finite")),
     Case("pose-apply-nan-time", pose_file, lambda f: pose_args(f) + ["--time", "nan"], ("--time", "finite")),
     Case("pose-nan-value", lambda f: edit_pose(f, pose_value("fk_forearm_L", "xformOp:rotateYZX", Gf.Vec3f(NAN, 0, 0))), pose_args, ("pose.usda", "fk_forearm_L.xformOp:rotateYZX", "finite")),
     Case("pose-huge-value", lambda f: edit_pose(f, pose_value("ik_foot_L", "xformOp:translate", Gf.Vec3d(1e308, 0, 0))), pose_args, ("pose.usda", "ik_foot_L.xformOp:translate", "too large")),
