@@ -335,27 +335,28 @@ def _carried(sp, m, points, u, normals, twist, cs):
 
 @kernel
 def _chord_step(sp, m, points, normals, twist, cs, u0, previous, length):
-    """The first parameter after u0 where joint m sits `length` from the previous joint
-    (bisection on a bracket found along the curve's sample grid, then its continuation)."""
-    S = SPLINE_SAMPLES
-    du = 1.0 / (S - 1)
-    lo, hi = u0, u0
-    found = False
-    for k in range(8 * S):
-        hi = u0 + (k + 1) * du
-        if norm3(sub3(_carried(sp, m, points, hi, normals, twist, cs), previous)) >= length:
-            found = True
+    """The parameter after u0 where joint m sits `length` from the previous joint: Newton
+    steps on the distance (its slope taken along the curve), kept inside a bracket that
+    halves whenever a step would leave it."""
+    lo, hi = u0, 1e300
+    speed = norm3(bezier_derivative(points, clip(u0, 0.0, 1.0)))
+    u = u0 + length / speed if speed > 0.0 else u0 + 1.0 / (SPLINE_SAMPLES - 1)
+    for _ in range(60):
+        diff = sub3(_carried(sp, m, points, u, normals, twist, cs), previous)
+        dist = norm3(diff)
+        err = dist - length
+        if abs(err) <= 1e-13 * length:
             break
-        lo = hi
-    if not found:
-        return hi
-    for _ in range(48):
-        mid = 0.5 * (lo + hi)
-        if norm3(sub3(_carried(sp, m, points, mid, normals, twist, cs), previous)) >= length:
-            hi = mid
+        if err > 0.0:
+            hi = min(hi, u)
         else:
-            lo = mid
-    return 0.5 * (lo + hi)
+            lo = max(lo, u)
+        slope = dot3(diff, bezier_derivative(points, clip(u, 0.0, 1.0))) / dist if dist > 0.0 else 0.0
+        step = u - err / slope if slope > 0.0 else -1.0
+        if not (lo < step < hi):  # off the bracket: halve it, or grow it while it is open above
+            step = 0.5 * (lo + hi) if hi < 1e300 else u + 2.0 * (u - u0) + 1e-3
+        u = step
+    return u
 
 
 @kernel(inline="always")
