@@ -3,10 +3,11 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom, Vt
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from usdrig.validate import RULES, validate
 
@@ -218,3 +219,237 @@ def test_validation_json_is_stable(default_rigs, cli):
     b = cli("validate", default_rigs["quadruped"] / "rig.usda", "--format", "json").out
     assert a == b and json.loads(a)["file"].endswith("rig.usda")
     _ = np
+
+
+# --------------------------------------------------------------------------- layer stack rules
+
+def edit_present(stage):
+    for op in [p for p in stage.Traverse() if p.GetTypeName().startswith("Usdrig")]:
+        op.SetActive(False)  # every operator gone, as if the operators layer were lost
+
+
+def edit_metadata(stage):
+    stage.GetRootLayer().pseudoRoot.SetInfo("metersPerUnit", 0.01)
+
+
+CASES["rig.present"] = edit_present
+CASES["layers.metadata"] = edit_metadata
+
+
+def sublayer_holding(rig: Path, predicate) -> Path:
+    """The sublayer of a rig's root layer whose prims satisfy predicate (found by content,
+    not by file name: build chooses the names)."""
+    root = Sdf.Layer.FindOrOpen(str(rig))
+    for sub in root.subLayerPaths:
+        stage = Usd.Stage.Open(root.ComputeAbsolutePath(sub))
+        if any(predicate(p) for p in stage.TraverseAll()):
+            return Path(root.ComputeAbsolutePath(sub))
+    raise AssertionError(f"no sublayer of {rig} holds such prims")
+
+
+def findings(path, rule):
+    return [f for f in validate(path, [rule]).findings if f.rule == rule]
+
+
+def test_rig_present_flags_a_stack_that_lost_its_rig(rig_folder, cli):
+    rig = rig_folder / "rig.usda"
+    skeleton = sublayer_holding(rig, lambda p: p.IsA(UsdSkel.Skeleton))
+    lost = findings(skeleton, "rig.present")  # the skeleton layer alone: parts, no controls, no operators
+    assert [(f.severity, "no controls and operators" in f.message) for f in lost] == [("error", True)]
+    # the root layer with its operators sublayer dropped
+    operators = sublayer_holding(rig, lambda p: p.GetTypeName() == "UsdrigFkDriver")
+    layer = Sdf.Layer.CreateNew(str(rig_folder / "no_operators.usda"))
+    layer.TransferContent(Sdf.Layer.FindOrOpen(str(rig)))
+    layer.subLayerPaths = [s for s in layer.subLayerPaths if Path(layer.ComputeAbsolutePath(s)) != operators]
+    layer.Save()
+    lost = findings(rig_folder / "no_operators.usda", "rig.present")
+    assert [(f.severity, f.message.startswith("the rig has no operators")) for f in lost] == [("error", True)]
+    assert cli("validate", rig_folder / "no_operators.usda", "--rules", "rig.present").code == 1
+
+
+def test_rig_present_warns_on_a_plain_skeleton(rig_folder, tmp_path, cli):
+    """A DCC's export of the deformation skeleton (SkelRoot and Skeleton only) is not a rig:
+    a warning, so it passes unless --strict."""
+    rig = Usd.Stage.Open(str(rig_folder / "rig.usda"))
+    source = _skel(rig)
+    path = tmp_path / "export.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, "Y")
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    root = UsdSkel.Root.Define(stage, "/Biped")
+    stage.SetDefaultPrim(root.GetPrim())
+    skel = UsdSkel.Skeleton.Define(stage, "/Biped/Skeleton")
+    for name in ("joints", "bindTransforms", "restTransforms"):
+        skel.GetPrim().GetAttribute(name).Set(source.GetAttribute(name).Get())
+    stage.Save()
+    report = validate(path)
+    assert [(f.rule, f.severity) for f in report.findings] == [("rig.present", "warning")]
+    assert "plain skeleton" in report.findings[0].message
+    assert cli("validate", path).code == 0
+    assert cli("validate", path, "--strict").code == 1
+
+
+def shot_layer(folder, name, sublayers, **metadata):
+    """A shot (or animation) layer over other layers, authoring only the metadata given."""
+    layer = Sdf.Layer.CreateNew(str(folder / name))
+    layer.subLayerPaths = [f"./{s}" for s in sublayers]
+    for key, value in metadata.items():
+        layer.pseudoRoot.SetInfo(key, value)
+    layer.defaultPrim = "Biped"
+    layer.Save()
+    return folder / name
+
+
+def test_layers_metadata_compares_shots_with_their_rig(rig_folder):
+    rig = ["rig.usda"]
+    # a README-style shot: authors no metadata, so a stage on it is in centimetres
+    readme = shot_layer(rig_folder, "shot_readme.usda", rig)
+    bad = findings(readme, "layers.metadata")
+    assert len(bad) == 1 and bad[0].severity == "error"
+    assert "shot_readme.usda: metersPerUnit 0.01 (not authored" in bad[0].message and "rig's 1 " in bad[0].message
+    good = shot_layer(rig_folder, "shot_good.usda", rig, upAxis="Y", metersPerUnit=1.0, timeCodesPerSecond=30.0)
+    assert findings(good, "layers.metadata") == []  # the rig records no frame rate: any is fine
+    z_up = shot_layer(rig_folder, "shot_z.usda", rig, upAxis="Z", metersPerUnit=1.0)
+    assert [f.message.split(":")[:2] for f in findings(z_up, "layers.metadata")] == [["shot_z.usda", " upAxis Z differs from the rig's Y (rig.usda)"]]
+    # an animation layer over the good shot, stamped with USD's fallback units
+    anim = shot_layer(rig_folder, "shot_good.anim.usda", ["shot_good.usda"], upAxis="Y", metersPerUnit=0.01)
+    assert [f.message.split(":")[0] for f in findings(anim, "layers.metadata")] == ["shot_good.anim.usda"]
+    # an animation layer beside the rig (bake --no-sublayer) is judged by what it authors
+    beside = shot_layer(rig_folder, "beside.anim.usda", [], metersPerUnit=0.01)
+    quiet = shot_layer(rig_folder, "quiet.anim.usda", [])
+    shot = shot_layer(rig_folder, "shot_beside.usda", [beside.name, quiet.name, "rig.usda"], upAxis="Y",
+                      metersPerUnit=1.0)
+    assert [f.message.split(":")[0] for f in findings(shot, "layers.metadata")] == ["beside.anim.usda"]
+
+
+def test_layers_metadata_frame_rate_when_the_rig_records_one(rig_folder):
+    root = Sdf.Layer.FindOrOpen(str(rig_folder / "rig.usda"))
+    layer = Sdf.Layer.CreateNew(str(rig_folder / "rig24.usda"))
+    layer.TransferContent(root)
+    layer.pseudoRoot.SetInfo("timeCodesPerSecond", 24.0)
+    layer.Save()
+    assert findings(rig_folder / "rig24.usda", "layers.metadata") == []  # the rig itself is the reference
+    shot = shot_layer(rig_folder, "shot30.usda", ["rig24.usda"], upAxis="Y", metersPerUnit=1.0,
+                      timeCodesPerSecond=30.0)
+    assert [f.message for f in findings(shot, "layers.metadata")] == [
+        "shot30.usda: timeCodesPerSecond 30 differs from the rig's 24 (rig24.usda)"]
+    plain = shot_layer(rig_folder, "shot_plain.usda", ["rig24.usda"], upAxis="Y", metersPerUnit=1.0)
+    assert findings(plain, "layers.metadata") == []  # USD's fallback of 24 agrees with a rig at 24
+
+
+# --------------------------------------------------------------------------- batched checks
+
+def test_positive_ignores_shot_animation_away_from_time_zero(rig_folder):
+    """control.positive tests each FK control on its own frame: the shot's animation at
+    other times must not leak into it (it judges the pose at time 0, as one control at a
+    time would)."""
+    def animate(stage):
+        edit_positive(stage)
+        op = UsdGeom.Xformable(prim(stage, "fk_upperarm_L_offset")).GetOrderedXformOps()[0]
+        rest = op.Get()
+        op.Set(rest, 0.0)
+        op.Set(Gf.Matrix4d().SetRotate(Gf.Rotation(Gf.Vec3d(1, 0, 0), 180)) * rest, 1.0)  # later: bent the other way
+    still = {f.prim for f in validate(broken(rig_folder, "positive_still", edit_positive), ["control.positive"]).findings}
+    moving = {f.prim for f in validate(broken(rig_folder, "positive_moving", animate), ["control.positive"]).findings}
+    assert moving == still and any(p.endswith("fk_forearm_R") for p in still)
+
+
+def isolation_part_by_part(path):
+    """The definition of rig.isolation, part by part: deactivate one part, validate the whole
+    stage with pxr, rebuild the evaluator, compare the rest pose with the bind pose."""
+    from pxr import UsdValidation
+
+    from usdrig import schema
+    from usdrig.errors import UsdrigError
+    from usdrig.solve import Evaluator
+
+    registry = UsdValidation.ValidationRegistry()
+    context = UsdValidation.ValidationContext(
+        [registry.GetOrLoadValidatorByName(m.name) for m in registry.GetAllValidatorMetadata()])
+    stage = Usd.Stage.Open(str(path))
+    stage.SetEditTarget(stage.GetSessionLayer())
+    out = {}
+    for part in [p for p in stage.Traverse() if schema.has_api(p, schema.PART_API)]:
+        part.SetActive(False)
+        usd = sorted(" ".join(f"{e.GetValidator().GetMetadata().name}: {e.GetMessage()}".split())
+                     for e in context.Validate(stage) if e.GetType() == UsdValidation.ValidationErrorType.Error)
+        try:
+            ev = Evaluator(stage, str(path))
+            error = np.abs(ev.evaluate([0.0]).world[0] - ev.rig.bind_world).max(axis=(1, 2))
+            rest = {ev.rig.tokens[i]: float(error[i]) for i in np.nonzero(error > 1e-6)[0]}
+        except UsdrigError as exc:
+            rest = {"<error>": str(exc)}
+        stage.GetPrimAtPath(part.GetPath()).ClearActive()
+        out[part.GetName()] = (usd, rest)
+    return out
+
+
+def isolation_findings(report):
+    out = {}
+    for f in report.findings:
+        if f.rule != "rig.isolation" or not f.message.startswith("without "):
+            continue
+        part, rest = f.message[len("without "):].split(": [", 1)
+        rule, message = rest.split("] ", 1)
+        usd, joints = out.setdefault(part, ([], {}))
+        if rule == "usd.validation":
+            usd.append(message)
+        else:
+            assert rule == "rig.rest", f.message
+            token, size = message.split("joint ", 1)[1].split(" is ")
+            joints[token] = size.split(" ")[0]
+    return out
+
+
+def edit_isolation_everywhere(stage):
+    """Defects that show only without a part: the head is turned by two driven keys that
+    cancel (one driven from the left arm, one from the left leg), and a physics joint
+    points into the left arm."""
+    from pxr import UsdPhysics
+
+    head = prim(stage, "ctl_head_C")
+    scope = prim(stage, "neck_C_operators")
+    for name, settings, turn in (("dk_probe_arm", "settings_arm_L", 10.0), ("dk_probe_leg", "settings_leg_L", -10.0)):
+        driver = prim(stage, settings).GetAttribute("usdrig:attr:ikFk")
+        dk = stage.DefinePrim(scope.GetPath().AppendChild(name), "UsdrigDrivenKey")
+        dk.CreateRelationship("usdrig:driven").SetTargets([head.GetPath()])
+        dk.CreateRelationship("usdrig:driver").SetTargets([driver.GetPath()])
+        dk.CreateAttribute("usdrig:drivenChannel", Sdf.ValueTypeNames.Token).Set("rotateX")
+        value = driver.Get()
+        dk.CreateAttribute("usdrig:driverValues", Sdf.ValueTypeNames.FloatArray).Set([value - 1, value + 1])
+        dk.CreateAttribute("usdrig:drivenValues", Sdf.ValueTypeNames.FloatArray).Set([turn, turn])
+    joint = UsdPhysics.FixedJoint.Define(stage, "/Biped/Rig/probe_joint")
+    joint.CreateBody0Rel().SetTargets([prim(stage, "arm_L_controls").GetPath()])
+
+
+def test_isolation_by_groups_matches_part_by_part(rig_folder):
+    path = broken(rig_folder, "isolation_everywhere", edit_isolation_everywhere)
+    expected = isolation_part_by_part(path)
+    found = isolation_findings(validate(path, ["rig.isolation"]))
+    assert set(expected["arm_L"][1]) and set(expected["leg_L"][1])  # the seeded defects do show
+    assert any("non existent prim" in m for m in expected["arm_L"][0])
+    for part, (usd, rest) in expected.items():
+        got_usd, got_rest = found.get(part, ([], {}))
+        assert sorted(got_usd) == usd, part
+        assert set(got_rest) == set(rest), part
+        for token, size in rest.items():
+            assert got_rest[token] == f"{size:.3g}", (part, token)
+
+
+def test_isolation_group_that_fails_is_checked_part_by_part(rig_folder, monkeypatch):
+    """When the rig without a group of parts does not load, each part of the group is tried
+    alone, so the finding names the part that breaks it and no other."""
+    from usdrig import validate as checks
+
+    real = checks._evaluator
+
+    def fails_without_arm(stage, report):
+        if not stage.GetPrimAtPath("/Biped/Rig/arm_L").IsActive():
+            report.add("schema.targets", "/Biped/Rig/neck_C", "injected: needs arm_L")
+            return None
+        return real(stage, report)
+
+    monkeypatch.setattr(checks, "_evaluator", fails_without_arm)
+    report = validate(rig_folder / "rig.usda", ["rig.isolation"])
+    assert [(f.prim, f.message) for f in report.findings] == [
+        ("/Biped/Rig/arm_L", "without arm_L: [schema.targets] injected: needs arm_L")]

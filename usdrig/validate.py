@@ -7,20 +7,26 @@ message. Rules are listed in RULES (also `usdrig validate --list-rules`); the JS
 from __future__ import annotations
 
 import os
+from collections import Counter
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, UsdValidation
 
 from . import schema
+from .downstream import JOINT_ATTRS, ReadGraph, disjoint_groups, joints_in, part_of
 from .errors import UsdrigError
 from .layers import open_stage
 
 BLEND_PREFIXES = ("ikFk", "stretch", "lock", "follow", "neckStretch")
 REST_TOLERANCE = 1e-6
+POSITIVE_FRAMES = 128  # FK controls tested per evaluation batch (bounds the batch's memory)
 
 RULES: dict[str, tuple[str, str]] = {
     "usd.validation": ("error", "every pxr.UsdValidation validator passes (their warnings are warnings)"),
+    "layers.metadata": ("error", "shot and animation layers carry their rig's upAxis, metersPerUnit, timeCodesPerSecond"),
+    "rig.present": ("error", "a usdrig skeleton has its controls and operators (a plain skeleton: a warning)"),
     "skel.topology": ("error", "joint tokens are valid, unique, parent before child (UsdSkel.Topology)"),
     "skel.leaf-names": ("error", "joint leaf names are unique and at most 63 bytes"),
     "skel.rest-bind": ("error", "restTransforms composed down the hierarchy equal bindTransforms"),
@@ -77,36 +83,153 @@ def validate(file: str | os.PathLike, rules: list[str] | None = None) -> Report:
 
 
 def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
-    _usd(stage, report)
+    usd_errors = _usd(stage, report)
+    _layer_metadata(stage, report)
     skel = _skeleton(stage, report)
     if skel is None:
         return
     _skinning(stage, skel, report)
     controls = [p for p in stage.Traverse() if schema.has_api(p, schema.CONTROL_API)]
+    _rig_present(stage, skel, controls, report)
     _control_rules(stage, controls, report)
     _redundant(stage, report)
     _targets(stage, skel, report)
     evaluator = _evaluator(stage, report)
     if evaluator is None:
         return
-    _rest(evaluator, report)
+    rest_world = _rest(evaluator, report)
     _positive(stage, evaluator, report)
     _mirror(controls, evaluator, report)
+    _release(evaluator)
     if isolation and "rig.isolation" in report.rules:
-        _isolation(stage, report)
+        _isolation(stage, skel, evaluator.rig, rest_world, usd_errors, report)
+
+
+# --------------------------------------------------------------------------- layer stack
+
+METADATA_FALLBACKS = {"upAxis": str(UsdGeom.GetFallbackUpAxis()), "metersPerUnit": 0.01, "timeCodesPerSecond": 24.0}
+
+
+def rig_layer(stage: Usd.Stage) -> Sdf.Layer | None:
+    """The rig's root layer: the strongest layer of the stack holding build's provenance
+    (customLayerData usdrig with an inputHash, see build.py), or None."""
+    for layer in stage.GetLayerStack(includeSessionLayers=False):
+        data = layer.customLayerData.get("usdrig")
+        if isinstance(data, dict) and "inputHash" in data:
+            return layer
+    return None
+
+
+def _sublayer_tree(layer: Sdf.Layer, seen: set[str] | None = None) -> set[str]:
+    """Identifiers of a layer and of every layer below it through subLayers."""
+    seen = set() if seen is None else seen
+    if layer.identifier not in seen:
+        seen.add(layer.identifier)
+        for sub in layer.subLayerPaths:
+            found = Sdf.Layer.Find(layer.ComputeAbsolutePath(sub))
+            if found is not None:
+                _sublayer_tree(found, seen)
+    return seen
+
+
+def _metadata(layer: Sdf.Layer, key: str, fallback: bool):
+    """A layer's own value of a stage metadatum; USD's fallback when it authors none and
+    fallback is asked for (what a stage opened on that layer reports), else None."""
+    if layer.pseudoRoot.HasInfo(key):
+        return layer.pseudoRoot.GetInfo(key)
+    return METADATA_FALLBACKS[key] if fallback else None
+
+
+def _layer_metadata(stage, report) -> None:
+    """Every layer of the stack that is not part of the rig (a shot, an animation layer)
+    must agree with the rig's root layer on up axis, units and (where the rig records one)
+    frame rate. A layer that sublayers the rig opens as a stage of its own, so what it does
+    not author is USD's fallback (metersPerUnit 0.01, upAxis Y): a shot written without
+    them shows a metre rig at a hundredth of its size. Layers beside the rig are judged by
+    what they author."""
+    rig = rig_layer(stage)
+    if rig is None:
+        return
+    own = _sublayer_tree(rig)
+    for layer in stage.GetLayerStack(includeSessionLayers=False):
+        if layer.identifier in own:
+            continue
+        over_rig = rig.identifier in _sublayer_tree(layer)
+        for key in METADATA_FALLBACKS:
+            expected = _metadata(rig, key, fallback=key != "timeCodesPerSecond")
+            value = _metadata(layer, key, fallback=over_rig)
+            if expected is None or value is None or value == expected or (
+                    isinstance(value, float) and np.isclose(value, expected, rtol=1e-9, atol=0)):
+                continue
+            authored = "" if layer.pseudoRoot.HasInfo(key) else " (not authored: USD's fallback)"
+            report.add("layers.metadata", "/", f"{layer.GetDisplayName()}: {key} {_shown(value)}{authored} differs "
+                       f"from the rig's {_shown(expected)} ({rig.GetDisplayName()})")
+
+
+def _shown(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _rig_present(stage, skel, controls, report) -> None:
+    """A skeleton usdrig built (body parts, or build provenance in the stack) without its
+    controls or operators has lost layers of its stack: an error. A skeleton with neither
+    (a DCC's export of the deformation skeleton) is not a rig at all: a warning, so a plain
+    skeleton still passes, but not under --strict."""
+    operators = any(p.GetTypeName() in schema.OPERATOR_TYPES for p in stage.Traverse())
+    if controls and operators:
+        return
+    parts = any(schema.has_api(p, schema.PART_API) for p in stage.Traverse())
+    if not (parts or controls or operators or rig_layer(stage) is not None):
+        report.add("rig.present", skel.GetPath(), "a plain skeleton: no usdrig body parts, controls or operators "
+                   "(not a rig; validate the rig's root layer)", "warning")
+        return
+    missing = " and ".join(what for what, found in (("controls", controls), ("operators", operators)) if not found)
+    report.add("rig.present", skel.GetPath(), f"the rig has no {missing}: a layer of its stack is missing or "
+               f"empty (rebuild it, or restore the layer)")
 
 
 # --------------------------------------------------------------------------- USD and skeleton
 
-def _usd(stage, report) -> None:
+@lru_cache(maxsize=1)
+def _usd_context() -> UsdValidation.ValidationContext:
     registry = UsdValidation.ValidationRegistry()
     validators = [registry.GetOrLoadValidatorByName(m.name) for m in registry.GetAllValidatorMetadata()]
-    for error in UsdValidation.ValidationContext(validators).Validate(stage):
+    return UsdValidation.ValidationContext(validators)
+
+
+@dataclass(frozen=True)
+class UsdError:
+    """One pxr.UsdValidation error: where it is reported, the prim it is about (a prim or
+    property site's prim; None for a layer or stage site), its severity and message."""
+
+    prim: str
+    site: Sdf.Path | None
+    severity: str
+    message: str
+
+
+def _usd_errors(target) -> list[UsdError]:
+    """Every validator on a stage, or (a list of prims) the prim validators on those prims."""
+    out = []
+    for error in _usd_context().Validate(target):
         sites = error.GetSites()
-        prim = sites[0].GetPrim().GetPath() if sites and sites[0].IsPrim() else "/"
+        site = None
+        if sites and sites[0].IsPrim():
+            site = sites[0].GetPrim().GetPath()
+        elif sites and sites[0].IsProperty():
+            site = sites[0].GetProperty().GetPrimPath()
         severity = "error" if error.GetType() == UsdValidation.ValidationErrorType.Error else "warning"
-        report.add("usd.validation", prim, f"{error.GetValidator().GetMetadata().name if error.GetValidator() else ''}: "
-                   f"{error.GetMessage()}", severity)
+        name = error.GetValidator().GetMetadata().name if error.GetValidator() else ""
+        prim = sites[0].GetPrim().GetPath() if sites and sites[0].IsPrim() else "/"
+        out.append(UsdError(str(prim), site, severity, f"{name}: {error.GetMessage()}"))
+    return out
+
+
+def _usd(stage, report) -> list[UsdError]:
+    errors = _usd_errors(stage)
+    for e in errors:
+        report.add("usd.validation", e.prim, e.message, e.severity)
+    return errors
 
 
 def _skeleton(stage, report):
@@ -126,7 +249,7 @@ def _skeleton(stage, report):
         report.add("skel.topology", where, f"invalid topology: {why}")
         return None
     leaves = [t.rsplit("/", 1)[-1] for t in tokens]
-    dupes = sorted({n for n in leaves if leaves.count(n) > 1})
+    dupes = sorted(n for n, count in Counter(leaves).items() if count > 1)
     if dupes:
         report.add("skel.leaf-names", where, f"repeated leaf names: {', '.join(dupes[:5])}")
     long = [n for n in leaves if len(n.encode("utf-8")) > 63]
@@ -240,7 +363,7 @@ def _targets(stage, skel, report) -> None:
                     report.add("schema.targets", prim.GetPath(), f"{rel.GetName()} targets missing {target}")
                 elif target.IsPropertyPath() and not owner.GetProperty(target.name):
                     report.add("schema.targets", prim.GetPath(), f"{rel.GetName()} targets missing attribute {target}")
-        for name in ("usdrig:joint", "usdrig:joints", "usdrig:source", "usdrig:reference"):
+        for name in JOINT_ATTRS:
             attr = prim.GetAttribute(name)
             if not attr or attr.Get() is None:
                 continue
@@ -264,12 +387,17 @@ def _evaluator(stage, report):
         return None
 
 
-def _rest(evaluator, report) -> None:
+def _rest(evaluator, report) -> np.ndarray:
+    """The joints' worlds at rest (time 0), each checked against its bind pose."""
     world = evaluator.evaluate([0.0]).world[0]
-    error = np.abs(world - evaluator.rig.bind_world).max(axis=(1, 2))
+    _rest_findings(evaluator.rig, world, report)
+    return world
+
+
+def _rest_findings(rig, world, report) -> None:
+    error = np.abs(world - rig.bind_world).max(axis=(1, 2))
     for i in np.nonzero(error > REST_TOLERANCE)[0]:
-        report.add("rig.rest", evaluator.rig.skeleton.GetPath(),
-                   f"joint {evaluator.rig.tokens[i]} is {error[i]:.3g} off its bind pose at rest")
+        report.add("rig.rest", rig.skeleton.GetPath(), f"joint {rig.tokens[i]} is {error[i]:.3g} off its bind pose at rest")
 
 
 def _positive(stage, evaluator, report) -> None:
@@ -298,7 +426,13 @@ def _positive(stage, evaluator, report) -> None:
 
 
 def _positive_each(stage, evaluator, report, drivers, children, session) -> None:
+    """All FK controls in one batch: control k rotated +5 about X at time 2k (+2), keyed
+    back to its time-0 value one frame either side, every other animated input held at its
+    time-0 value; so each frame is the original test (one control rotated, the rest as at
+    time 0) and the rig is evaluated once, not once per control."""
     rig = evaluator.rig
+    joint_index = {t: i for i, t in enumerate(rig.tokens)}
+    cases = []  # (control, rotate op, joint token, joint, child joint)
     for op_prim in drivers:
         control = stage.GetPrimAtPath(op_prim.GetRelationship("usdrig:control").GetTargets()[0])
         if not control or not schema.has_api(control, schema.CONTROL_API):
@@ -306,19 +440,39 @@ def _positive_each(stage, evaluator, report, drivers, children, session) -> None
         rotate = next((o for o in UsdGeom.Xformable(control).GetOrderedXformOps()
                        if o.GetOpType().name.startswith("TypeRotate") and not o.IsInverseOp()), None)
         token = str(op_prim.GetAttribute("usdrig:joint").Get())
-        j = rig.tokens.index(token)
+        j = joint_index.get(token)
         kids = [k for k in children.get(j, []) if "_twist_" not in rig.tokens[k]]
-        if rotate is None or not kids:
-            continue
-        with Usd.EditContext(stage, session):
-            rotate.Set(type(rotate.Get())(5.0, 0.0, 0.0))
-        try:
-            moved = evaluator.evaluate([0.0]).world[0, kids[0], 3, :3] - rig.bind_world[kids[0], 3, :3]
-        finally:
-            with Usd.EditContext(stage, session):
-                rotate.GetAttr().Clear()
-        if np.dot(moved, rig.bind_world[j, 2, :3]) <= 0.0:
-            report.add("control.positive", control.GetPath(), f"+5 about X moves {rig.tokens[kids[0]]} away from "
+        if rotate is not None and kids:
+            cases.append((control, rotate, token, j, kids[0]))
+    if not cases:
+        return
+    times = 2.0 * np.arange(1, len(cases) + 1)
+    held = [(attr, attr.Get(0.0)) for attr, _, _ in evaluator.slots.entries
+            if attr is not None and attr.ValueMightBeTimeVarying()]
+    keys = [(c[1].GetAttr(), c[1].Get(0.0), t) for c, t in zip(cases, times)]
+    with Usd.EditContext(stage, session), Sdf.ChangeBlock():
+        for attr, value in held:
+            attr.Set(value)
+        for attr, value, t in keys:
+            for dt in (-1.0, 1.0):
+                attr.Set(value, t + dt)
+            attr.Set(type(value)(5.0, 0.0, 0.0), t)
+    try:
+        kids = np.array([c[4] for c in cases])
+        moved = np.empty((len(cases), 3))
+        for s in range(0, len(cases), POSITIVE_FRAMES):
+            world = evaluator.evaluate(times[s:s + POSITIVE_FRAMES], controls=False).world
+            part = kids[s:s + POSITIVE_FRAMES]
+            moved[s:s + len(part)] = world[np.arange(len(part)), part, 3, :3] - rig.bind_world[part, 3, :3]
+    finally:
+        with Usd.EditContext(stage, session), Sdf.ChangeBlock():
+            for attr, _ in held:
+                attr.Clear()
+            for attr, _, _ in keys:
+                attr.Clear()
+    for (control, _, token, j, kid), m in zip(cases, moved):
+        if np.dot(m, rig.bind_world[j, 2, :3]) <= 0.0:
+            report.add("control.positive", control.GetPath(), f"+5 about X moves {rig.tokens[kid]} away from "
                        f"the bend direction of {token}")
 
 
@@ -344,35 +498,122 @@ REQUIRED_TARGETS = ("usdrig:control", "usdrig:controlSpace", "usdrig:goal", "usd
                     "usdrig:startControl", "usdrig:midControl", "usdrig:endControl")
 
 
-def _isolation(stage, report) -> None:
-    parts = [p for p in stage.Traverse() if schema.has_api(p, schema.PART_API)]
-    # A joint operator that needs a prim of another part stops working when that part goes
-    # (space constraints may target other parts: a missing target just means world space).
+def _isolation(stage, skel, rig, rest_world, usd_errors, report) -> None:
+    """Each body part deactivated alone (on the session layer) must leave a rig that passes
+    the USD, schema and rest checks. The evaluator is rebuilt once per group of parts that
+    cannot influence each other (downstream.py), not once per part, and USD's validators
+    re-run only where a part's absence can change their verdict; a group that does not
+    evaluate is re-checked part by part, so every finding names the part that causes it."""
+    parts = {p.GetPath(): p for p in stage.Traverse() if schema.has_api(p, schema.PART_API)}
+    _cross_part_needs(stage, parts, report)
+    graph = ReadGraph(stage, skel)
+    inner: dict[Sdf.Path, list[tuple[str, str, str]]] = {path: [] for path in parts}  # (rule, severity, message)
+    for path, errors in _isolated_usd(stage, parts, graph, usd_errors).items():
+        inner[path] += [("usd.validation", e.severity, e.message) for e in errors]
+    reach = {path: graph.downstream(path) for path in parts}
+    for group in disjoint_groups(reach):
+        found = _without(stage, group, report.file)
+        if found.world is None and len(group) > 1:  # does not evaluate: find which part breaks it
+            for path in group:
+                inner[path] += _without(stage, [path], report.file).findings
+            continue
+        for path in group:
+            if found.world is None:
+                inner[path] += found.findings
+                continue
+            world = rest_world.copy()  # what the rig without this part alone evaluates to
+            joints = joints_in(reach[path])
+            world[joints] = found.world[joints]
+            rest = Report(report.file, {"rig.rest"})
+            _rest_findings(rig, world, rest)
+            inner[path] += [(f.rule, f.severity, f.message) for f in rest.findings]
+    for path, findings in inner.items():
+        for rule, severity, message in findings:
+            if severity == "error":
+                report.add("rig.isolation", path, f"without {path.name}: [{rule}] {message}")
+
+
+def _cross_part_needs(stage, parts, report) -> None:
+    """A joint operator that needs a prim of another part stops working when that part goes
+    (space constraints may target other parts: a missing target just means world space)."""
     for op in stage.Traverse():
         if op.GetTypeName() not in ("UsdrigFkDriver", "UsdrigTwoBoneIk", "UsdrigSplineIk"):
             continue
-        home = next((p for p in parts if op.GetPath().HasPrefix(p.GetPath())), None)
+        home = part_of(op.GetPath(), parts)
         for name in REQUIRED_TARGETS:
             rel = op.GetRelationship(name)
             for target in (rel.GetTargets() if rel else []):
-                owner = next((p for p in parts if target.HasPrefix(p.GetPath())), None)
+                owner = part_of(target, parts)
                 if owner is not None and owner != home:
                     report.add("rig.isolation", op.GetPath(), f"{name} needs {target} of part {owner.GetName()}: "
                                f"removing that part would silently disable this operator")
+
+
+@dataclass
+class Without:
+    world: np.ndarray | None  # joint worlds at rest, None when the rig does not evaluate
+    findings: list[tuple[str, str, str]]  # (rule, severity, message) of schema and rest checks
+
+
+def _without(stage, paths, file) -> Without:
+    """Evaluate the rig at rest with these parts deactivated on the session layer."""
     session = stage.GetSessionLayer()
-    inner_rules = {"usd.validation", "schema.targets", "schema.cycle", "rig.rest"}
-    for part in parts:
+    inner = Report(file, {"schema.targets", "schema.cycle", "rig.rest"})
+    world = None
+    with Usd.EditContext(stage, session), Sdf.ChangeBlock():
+        for path in paths:
+            stage.GetPrimAtPath(path).SetActive(False)
+    try:
+        evaluator = _evaluator(stage, inner)
+        if evaluator is not None:
+            try:
+                world = _rest(evaluator, inner)
+            except UsdrigError:
+                if len(paths) == 1:
+                    raise  # as before: a rig that is not finite without a part stops validation
+            finally:
+                _release(evaluator)
+    finally:
+        with Usd.EditContext(stage, session), Sdf.ChangeBlock():
+            for path in paths:
+                stage.GetPrimAtPath(path).ClearActive()
+    return Without(world, [(f.rule, f.severity, f.message) for f in inner.findings])
+
+
+def _release(evaluator) -> None:
+    """Stop an evaluator listening to the stage now (its listener would otherwise live until
+    the garbage collector finds it, and re-scan its caches on every later edit)."""
+    evaluator.values._listener.Revoke()
+
+
+def _isolated_usd(stage, parts, graph, full: list[UsdError]) -> dict[Sdf.Path, list[UsdError]]:
+    """USD's verdict on the stage without each part, from one run on the whole stage.
+
+    Deactivating a part removes its prims and changes no other prim's composition. pxr's
+    validators judge the stage by its layers and metadata, and a prim by itself, its
+    ancestors, its descendants and what its relationships and connections point at. So
+    without a part, the errors are the whole stage's minus those about the part's prims,
+    except on the part's ancestors and on prims pointing into it, which are validated
+    again with the part off (the whole stage again, when the part holds the default prim).
+    """
+    pointing: dict[Sdf.Path, set[Sdf.Path]] = {path: set() for path in parts}
+    for target, owners in graph.referrers.items():
+        part = part_of(target, parts)
+        if part is not None:
+            pointing[part.GetPath()].update(o for o in owners if not o.HasPrefix(part.GetPath()))
+    default = stage.GetDefaultPrim().GetPath() if stage.GetDefaultPrim() else None
+    session = stage.GetSessionLayer()
+    out = {}
+    for path in parts:
+        again = {p for p in path.GetPrefixes()[:-1]} | pointing[path]
+        whole = default is not None and default.HasPrefix(path)
+        kept = [] if whole else [e for e in full if e.site is None or not (e.site.HasPrefix(path) or e.site in again)]
         with Usd.EditContext(stage, session):
-            part.SetActive(False)
+            stage.GetPrimAtPath(path).SetActive(False)
         try:
-            inner = Report(report.file, inner_rules)
-            _usd(stage, inner)
-            evaluator = _evaluator(stage, inner)
-            if evaluator is not None:
-                _rest(evaluator, inner)
+            prims = [p for p in map(stage.GetPrimAtPath, sorted(again)) if p and p.IsActive()]
+            out[path] = kept + _usd_errors(stage if whole else prims)
         finally:
             with Usd.EditContext(stage, session):
-                stage.GetPrimAtPath(part.GetPath()).ClearActive()
-        for f in inner.findings:
-            if f.severity == "error":
-                report.add("rig.isolation", part.GetPath(), f"without {part.GetName()}: [{f.rule}] {f.message}")
+                stage.GetPrimAtPath(path).ClearActive()
+    return out
