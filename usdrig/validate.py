@@ -581,9 +581,9 @@ def _without(stage, paths, file) -> Without:
 
 
 def _release(evaluator) -> None:
-    """Stop an evaluator listening to the stage now (its listener would otherwise live until
-    the garbage collector finds it, and re-scan its caches on every later edit)."""
-    evaluator.values._listener.Revoke()
+    """Stop an evaluator listening to the stage: otherwise every later edit (each part
+    switched off) re-scans the caches of every evaluator built so far."""
+    evaluator.values.close()
 
 
 def _isolated_usd(stage, parts, graph, full: list[UsdError]) -> dict[Sdf.Path, list[UsdError]]:

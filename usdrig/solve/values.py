@@ -78,6 +78,13 @@ class TrackCache:
                     del self.tracks[key]
         self.version += 1
 
+    def close(self) -> None:
+        """Stop listening to the stage. The listener keeps this cache (and the evaluator
+        holding it) alive and notified of every later edit until it is revoked, which the
+        garbage collector cannot do: a process that builds many evaluators on one stage
+        closes the ones it is done with."""
+        self._listener.Revoke()
+
     def track(self, attr: Usd.Attribute, default=None) -> Track:
         path = attr.GetPath()
         found = self.tracks.get(path)
