@@ -426,10 +426,11 @@ def _positive(stage, evaluator, report) -> None:
 
 
 def _positive_each(stage, evaluator, report, drivers, children, session) -> None:
-    """All FK controls in one batch: control k rotated +5 about X at time 2k (+2), keyed
-    back to its time-0 value one frame either side, every other animated input held at its
-    time-0 value; so each frame is the original test (one control rotated, the rest as at
-    time 0) and the rig is evaluated once, not once per control."""
+    """All FK controls in one batch, on the session layer: the k-th rotated +5 about X at
+    time 2k + 2 and keyed back to its time-0 value one frame either side, every other
+    animated input held at its time-0 value. Each of those frames is then the test of one
+    control (it rotated, the rest of the rig as at time 0), and the rig is evaluated once
+    over all of them rather than once per control."""
     rig = evaluator.rig
     joint_index = {t: i for i, t in enumerate(rig.tokens)}
     cases = []  # (control, rotate op, joint token, joint, child joint)
