@@ -15,15 +15,17 @@ The read graph over prims and joints (an edge a -> b: b's value can depend on a'
 - a relationship target (its prim) -> the prim owning the relationship (operators,
   constraints and driven keys read their targets), except WRITE_RELATIONSHIPS, which
   point the other way (a constraint -> the Xform it constrains, a driven key -> the Xform
-  it drives); attribute connections read like relationships;
+  it drives); attribute connections read like relationships; UNREAD_RELATIONSHIPS (mirror
+  partners, which only tools follow) are no edges;
 - a joint named in a JOINT_ATTRS attribute -> the prim naming it (operators read their
   joints and the pose above them: the joint's parent joint -> that prim too), and that
   prim -> the joints of its JOINT_WRITES attributes (the joints it poses; a twist
   distribution's source and reference joints are only read);
 - a parent joint -> its child joints (a child's world follows its parent's).
 Controls never read joints (the evaluator computes the control rig first), so no other
-edges exist. The graph over-approximates (it may link what the evaluator ignores, such as
-mirror-partner relationships), which only makes groups smaller, never a result wrong.
+edges exist. The graph may over-approximate (link what the evaluator ignores), which only
+makes groups smaller, never a result wrong; a missing edge would make one wrong, so every
+relationship counts except the mirror pairings.
 """
 from __future__ import annotations
 
@@ -31,6 +33,9 @@ from collections import defaultdict
 
 from pxr import Sdf, Usd, UsdSkel
 
+from . import schema
+
+UNREAD_RELATIONSHIPS = (schema.CONTROL_MIRROR, schema.WIDGET_MIRROR)  # pairings for tools; never evaluated
 JOINT_WRITES = ("usdrig:joint", "usdrig:joints")
 JOINT_ATTRS = JOINT_WRITES + ("usdrig:source", "usdrig:reference")
 WRITE_RELATIONSHIPS = ("usdrig:constrained", "usdrig:driven")
@@ -61,6 +66,8 @@ class ReadGraph:
             path = prim.GetPath()
             self.edges[path.GetParentPath()].add(path)
             for rel in prim.GetRelationships():
+                if rel.GetName() in UNREAD_RELATIONSHIPS:
+                    continue
                 write = rel.GetName() in WRITE_RELATIONSHIPS
                 for target in set(rel.GetTargets()) | set(rel.GetForwardedTargets()):
                     self._link(path, target.GetPrimPath(), write)
