@@ -66,14 +66,13 @@ class ReadGraph:
             path = prim.GetPath()
             self.edges[path.GetParentPath()].add(path)
             for rel in prim.GetRelationships():
-                if rel.GetName() in UNREAD_RELATIONSHIPS:
-                    continue
                 write = rel.GetName() in WRITE_RELATIONSHIPS
+                read = rel.GetName() not in UNREAD_RELATIONSHIPS
                 for target in set(rel.GetTargets()) | set(rel.GetForwardedTargets()):
-                    self._link(path, target.GetPrimPath(), write)
+                    self._link(path, target.GetPrimPath(), write, read)
             for attr in prim.GetAttributes():
                 for source in attr.GetConnections():
-                    self._link(path, source.GetPrimPath(), False)
+                    self._link(path, source.GetPrimPath(), False, True)
                 if attr.GetName() in JOINT_ATTRS:
                     value = attr.Get()
                     for token in [value] if isinstance(value, str) else list(value or []):
@@ -85,11 +84,13 @@ class ReadGraph:
                             if parents[j] >= 0:
                                 self.edges[("joint", parents[j])].add(path)
 
-    def _link(self, owner: Sdf.Path, target: Sdf.Path, write: bool) -> None:
+    def _link(self, owner: Sdf.Path, target: Sdf.Path, write: bool, read: bool) -> None:
+        """Every pointer is recorded in referrers (what USD's validators may follow); only
+        what the evaluator may follow becomes an edge."""
         self.referrers[target].add(owner)
         if write:
             self.edges[owner].add(target)
-        else:
+        elif read:
             self.edges[target].add(owner)
 
     def downstream(self, start: Sdf.Path) -> set:
