@@ -307,8 +307,10 @@ def test_layers_metadata_compares_shots_with_their_rig(rig_folder):
     bad = findings(readme, "layers.metadata")
     assert len(bad) == 1 and bad[0].severity == "error"
     assert "shot_readme.usda: metersPerUnit 0.01 (not authored" in bad[0].message and "rig's 1 " in bad[0].message
-    good = shot_layer(rig_folder, "shot_good.usda", rig, upAxis="Y", metersPerUnit=1.0, timeCodesPerSecond=30.0)
-    assert findings(good, "layers.metadata") == []  # the rig records no frame rate: any is fine
+    good = shot_layer(rig_folder, "shot_good.usda", rig, upAxis="Y", metersPerUnit=1.0, timeCodesPerSecond=24.0)
+    assert findings(good, "layers.metadata") == []
+    other_rate = shot_layer(rig_folder, "shot_30.usda", rig, upAxis="Y", metersPerUnit=1.0, timeCodesPerSecond=30.0)
+    assert [f.severity for f in findings(other_rate, "layers.metadata")] == ["warning"]  # the rig has no samples to move
     z_up = shot_layer(rig_folder, "shot_z.usda", rig, upAxis="Z", metersPerUnit=1.0)
     assert [f.message.split(":")[:2] for f in findings(z_up, "layers.metadata")] == [["shot_z.usda", " upAxis Z differs from the rig's Y (rig.usda)"]]
     # an animation layer over the good shot, stamped with USD's fallback units
@@ -331,8 +333,8 @@ def test_layers_metadata_frame_rate_when_the_rig_records_one(rig_folder):
     assert findings(rig_folder / "rig24.usda", "layers.metadata") == []  # the rig itself is the reference
     shot = shot_layer(rig_folder, "shot30.usda", ["rig24.usda"], upAxis="Y", metersPerUnit=1.0,
                       timeCodesPerSecond=30.0)
-    assert [f.message for f in findings(shot, "layers.metadata")] == [
-        "shot30.usda: timeCodesPerSecond 30 differs from the rig's 24 (rig24.usda)"]
+    assert [(f.severity, f.message) for f in findings(shot, "layers.metadata")] == [
+        ("warning", "shot30.usda: timeCodesPerSecond 30 differs from the rig's 24 (rig24.usda)")]
     plain = shot_layer(rig_folder, "shot_plain.usda", ["rig24.usda"], upAxis="Y", metersPerUnit=1.0)
     assert findings(plain, "layers.metadata") == []  # USD's fallback of 24 agrees with a rig at 24
 

@@ -162,8 +162,11 @@ def _layer_metadata(stage, report) -> None:
                     isinstance(value, float) and np.isclose(value, expected, rtol=1e-9, atol=0)):
                 continue
             authored = "" if layer.pseudoRoot.HasInfo(key) else " (not authored: USD's fallback)"
+            # A rig holds no time samples, so a shot at another frame rate moves nothing (USD
+            # rescales the rig's times by the ratio): worth a warning, not a failure.
+            severity = "warning" if key == "timeCodesPerSecond" else None
             report.add("layers.metadata", "/", f"{layer.GetDisplayName()}: {key} {_shown(value)}{authored} differs "
-                       f"from the rig's {_shown(expected)} ({rig.GetDisplayName()})")
+                       f"from the rig's {_shown(expected)} ({rig.GetDisplayName()})", severity)
 
 
 def _shown(value) -> str:
