@@ -1,11 +1,14 @@
 """The skeleton `build` writes: positions, frames, mirroring, layering, compliance."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from pxr import Sdf, Usd, UsdSkel, UsdValidation, Vt
 
 from conftest import M, leaf, run_ok, skeleton_of, widget_positions, world_joints
+from usdrig.stack import layers_of_build
 
 PLANS = ("biped", "quadruped")
 
@@ -135,11 +138,16 @@ def test_joint_counts(default_rigs):
 def test_layered_output_and_part_groups(default_rigs, plan):
     folder = default_rigs[plan]
     root = Sdf.Layer.FindOrOpen(str(folder / "rig.usda"))
-    assert list(root.subLayerPaths) == ["./rig.operators.usda", "./rig.controls.usda", "./rig.skeleton.usda"]
-    for name in ("operators", "controls", "skeleton"):  # each layer opens on its own
-        assert Sdf.Layer.FindOrOpen(str(folder / f"rig.{name}.usda")) is not None
-    assert root.defaultPrim == plan.capitalize()
     data = root.customLayerData["usdrig"]
+    build = data["build"]
+    assert re.fullmatch("[0-9a-f]{12}", build)
+    assert list(root.subLayerPaths) == [f"./rig.{name}.{build}.usda" for name in ("operators", "controls", "skeleton")]
+    for name in ("operators", "controls", "skeleton"):  # each layer opens on its own, stamped with the build
+        layer = Sdf.Layer.FindOrOpen(str(folder / f"rig.{name}.{build}.usda"))
+        assert dict(layer.customLayerData["usdrig"]) == {"build": build, "role": name}
+    assert sorted(p.name for p in folder.glob("rig*")) == sorted(
+        ["rig.usda"] + [f"rig.{name}.{build}.usda" for name in ("operators", "controls", "skeleton")])
+    assert root.defaultPrim == plan.capitalize()
     assert data["template"] == plan and len(data["inputHash"]) == 64
     stage = Usd.Stage.Open(root)
     skel_root = stage.GetDefaultPrim()
@@ -159,14 +167,17 @@ def test_build_is_deterministic(fresh, cli):
     folder = fresh("biped")
     run_ok(cli, "build", folder / "w.usda", "-o", folder / "a.usda")
     run_ok(cli, "build", folder / "w.usda", "-o", folder / "b.usda")
-    for layer in ("skeleton", "controls", "operators"):
-        assert (folder / f"a.{layer}.usda").read_bytes() == (folder / f"b.{layer}.usda").read_bytes()
+    a_layers, b_layers = layers_of_build(folder / "a.usda"), layers_of_build(folder / "b.usda")
+    assert sorted(a_layers) == ["controls", "operators", "skeleton"]
+    for role in a_layers:  # the build hash is the content's, not the output name's
+        assert a_layers[role].name.replace("a.", "b.", 1) == b_layers[role].name
+        assert a_layers[role].read_bytes() == b_layers[role].read_bytes()
     a = (folder / "a.usda").read_text().replace("./a.", "./X.")
     b = (folder / "b.usda").read_text().replace("./b.", "./X.")
     assert a == b
-    first = (folder / "a.controls.usda").read_bytes()
+    before = {p.name: p.read_bytes() for p in folder.glob("a*")}
     run_ok(cli, "build", folder / "w.usda", "-o", folder / "a.usda")
-    assert (folder / "a.controls.usda").read_bytes() == first
+    assert {p.name: p.read_bytes() for p in folder.glob("a*")} == before
 
 
 def test_build_does_not_touch_inputs(fresh, cli):
@@ -181,7 +192,11 @@ def test_usdc_output(fresh, cli):
     folder = fresh("biped")
     run_ok(cli, "build", folder / "w.usda", "-o", folder / "rig.usdc")
     tokens, world = world_joints(folder / "rig.usdc")
-    assert len(tokens) == 90 and (folder / "rig.skeleton.usdc").is_file()
+    layers = layers_of_build(folder / "rig.usdc")
+    assert len(tokens) == 90 and sorted(layers) == ["controls", "operators", "skeleton"]
+    build = Sdf.Layer.FindOrOpen(str(folder / "rig.usdc")).customLayerData["usdrig"]["build"]
+    for role, path in layers.items():  # binary layers: stamped through the layer, not the text
+        assert path.suffix == ".usdc" and Sdf.Layer.FindOrOpen(str(path)).customLayerData["usdrig"]["build"] == build
 
 
 def test_vt_types_are_explicit(default_rigs):

@@ -195,10 +195,10 @@ def test_output_may_not_overwrite_an_input(cli, fresh, target):
                          expect=(target, "overwrite an input"))
 
 
-def test_output_folder_missing(cli, fresh):
-    folder = fresh("biped")
-    assert_fails_cleanly(cli, folder, "build", folder / "w.usda", "-o", folder / "no" / "rig.usda",
-                         expect=("rig", "folder does not exist"))
+def test_output_folder_is_a_file(cli, fresh):
+    folder = fresh("biped")  # (a missing output folder is created: tests/test_writes.py)
+    assert_fails_cleanly(cli, folder, "build", folder / "w.usda", "-o", folder / "w.usda" / "sub" / "rig.usda",
+                         expect=("w.usda is not a folder",))
 
 
 def test_bad_arguments_exit_2(cli, tmp_path):

@@ -1,10 +1,12 @@
-"""`usdrig build`: a widget stage -> layered rig output (root layer + skeleton layer).
+"""`usdrig build`: a widget stage -> layered rig output (root layer + three sublayers).
 
 Output layers, strongest first: the root layer (stage metadata, defaultPrim, the
-character's SkelRoot with its extent, provenance) sublayering '<stem>.operators.usda'
-(constraint stack and control-side operators), '<stem>.controls.usda' (controls, offsets,
-spaces, pivots) and '<stem>.skeleton.usda' (the Skeleton and the body part groups).
-All files are written atomically together.
+character's SkelRoot with its extent, provenance) sublayering '<stem>.operators.<build>.usda'
+(constraint stack and control-side operators), '<stem>.controls.<build>.usda' (controls,
+offsets, spaces, pivots) and '<stem>.skeleton.<build>.usda' (the Skeleton and the body part
+groups). <build> is a hash of the layers' content; the four files are committed as one unit
+(stack.write_stack), so nothing is written unless everything succeeds and a reader never
+sees layers of two builds.
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ from .errors import UsdrigError
 from .layers import AtomicWriter, apply_conventions
 from .rig import RigBuilder
 from .skeleton import JointPlan, author_skeleton, plan_joints, skeleton_path
+from .stack import write_stack
 
 RIG_GROUP = "Rig"
 
@@ -34,10 +37,6 @@ class BuildResult:
 
 def character_name(plan_name: str) -> str:
     return plan_name.capitalize()
-
-
-def sublayer_path(out: Path, name: str) -> Path:
-    return out.with_name(f"{out.stem}.{name}{out.suffix}")
 
 
 def _new_layer(name: str) -> tuple[Sdf.Layer, Usd.Stage]:
@@ -67,14 +66,11 @@ def build(widget_file: str | os.PathLike, out: str | os.PathLike, keep_asymmetry
     ws = widgets.read(widget_file)
     joints = plan_joints(ws, keep_asymmetry)
     character = character_name(ws.plan)
-    skel_file = sublayer_path(out, "skeleton")
-
-    skel_layer, skel_stage = _new_layer(skel_file.name)
+    skel_layer, skel_stage = _new_layer(f"{out.stem}.skeleton{out.suffix}")
     author_skeleton(skel_stage, joints, character)
     _author_parts(skel_stage, joints, character)
     rig = RigBuilder(joints, character, ws.scale, ws.conv.up, ws.conv.forward)
     rig.build()
-    controls_file, ops_file = sublayer_path(out, "controls"), sublayer_path(out, "operators")
 
     root_layer, root_stage = _new_layer(out.name)
     apply_conventions(root_layer, ws.conv)
@@ -87,13 +83,9 @@ def build(widget_file: str | os.PathLike, out: str | os.PathLike, keep_asymmetry
         "version": __version__, "template": ws.plan, "input": Path(widget_file).name,
         "inputHash": ws.input_hash(), "keepAsymmetry": bool(keep_asymmetry)}}
     del root_stage  # sublayers are named last, with no stage open to recompose
-    for sub in (ops_file, controls_file, skel_file):
-        root_layer.subLayerPaths.append(f"./{sub.name}")
 
     inputs = [layer.realPath for layer in ws.stage.GetLayerStack(includeSessionLayers=False) if layer.realPath]
     with AtomicWriter(protected=inputs) as writer:
-        writer.add_layer(skel_file, skel_layer)
-        writer.add_layer(controls_file, rig.controls_layer)
-        writer.add_layer(ops_file, rig.ops_layer)
-        writer.add_layer(out, root_layer)
-    return BuildResult([out, ops_file, controls_file, skel_file], joints, character, dict(rig.counts))
+        _, files = write_stack(writer, out, root_layer, [
+            ("operators", rig.ops_layer), ("controls", rig.controls_layer), ("skeleton", skel_layer)])
+    return BuildResult(files, joints, character, dict(rig.counts))

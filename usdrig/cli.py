@@ -143,7 +143,7 @@ def pose_mirror(
 
     if (out is None) == (not flip):
         raise UsdrigError("give -o OUTPUT, or --flip to mirror the pose file in place")
-    pose.mirror(pose_file, out or pose_file)
+    pose.mirror(pose_file, out)
     typer.echo(f"wrote {out or pose_file}")
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom
 
+from . import atomic
 from .errors import UsdrigError
 
 USD_EXTENSIONS = (".usda", ".usdc", ".usd")
@@ -169,68 +170,28 @@ def apply_conventions(target: Usd.Stage | Sdf.Layer, conv: Conventions) -> None:
     layer.pseudoRoot.SetInfo(UsdGeom.Tokens.metersPerUnit, float(conv.meters_per_unit))
 
 
-class AtomicWriter:
-    """Write several files so that either all of them land or none does.
-
-    Each file goes to a temporary sibling first; commit() renames them into place
-    (sublayers before the root layer that names them); abort() removes the temporaries.
-    """
-
-    def __init__(self, protected: list[str | os.PathLike] = ()):
-        self._pending: list[tuple[Path, Path]] = []
-        self._protected = {os.path.realpath(p) for p in protected}
-
-    def add_text(self, path: str | os.PathLike, text: str) -> None:
-        self.add_bytes(path, text.encode("utf-8"))
+class AtomicWriter(atomic.AtomicWriter):
+    """atomic.AtomicWriter that also writes USD layers (see there for what a commit promises)."""
 
     def add_layer(self, path: str | os.PathLike, layer: Sdf.Layer) -> None:
         """The layer in the format its file name asks for (the temporary keeps the suffix)."""
-        target = Path(path)
-        tmp = self._temp_for(target)
-        if not layer.Export(str(tmp)):
-            raise UsdrigError(f"{target}: cannot write USD layer")
-        self._pending.append((tmp, target))
-
-    def add_bytes(self, path: str | os.PathLike, data: bytes) -> None:
-        target = Path(path)
-        tmp = self._temp_for(target)
-        tmp.write_bytes(data)
-        self._pending.append((tmp, target))
-
-    def _temp_for(self, target: Path) -> Path:
-        if os.path.realpath(target) in self._protected:
-            raise UsdrigError(f"{target}: output would overwrite an input file")
-        if target.is_dir():
-            raise UsdrigError(f"{target}: output path is a directory")
-        folder = target.parent if str(target.parent) else Path(".")
-        if not folder.is_dir():
-            raise UsdrigError(f"{target}: output folder does not exist")
-        if not os.access(folder, os.W_OK):
-            raise UsdrigError(f"{target}: output folder is not writable")
-        fd, name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=folder)
-        os.close(fd)
-        return Path(name)
-
-    def commit(self) -> None:
+        tmp = self.reserve(path)
+        lines: list[str] = []
+        error: Exception | None = None
+        with captured_stderr(lines):
+            try:
+                written = layer.Export(str(tmp))
+            except Tf.ErrorException as exc:  # a full disk: one error per buffer flushed
+                written, error = False, exc
+        if not written:
+            raise UsdrigError(f"{atomic.shown(path)}: cannot write USD layer ({_write_reason(lines, error)})")
         try:
-            for tmp, target in self._pending:
-                os.replace(tmp, target)
+            os.chmod(tmp, atomic.file_mode())
+            atomic.fsync_path(tmp)
         except OSError as exc:
-            self.abort()
-            raise UsdrigError(f"{exc.filename2 or exc.filename}: cannot write ({exc.strerror})") from None
-        self._pending.clear()
+            raise UsdrigError(f"{atomic.shown(path)}: cannot write ({exc.strerror})") from None
 
-    def abort(self) -> None:
-        for tmp, _ in self._pending:
-            with contextlib.suppress(OSError):
-                tmp.unlink()
-        self._pending.clear()
 
-    def __enter__(self) -> "AtomicWriter":
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self.commit()
-        else:
-            self.abort()
+def _write_reason(lines: list[str], error: Exception | None) -> str:
+    reason = _first_reason(lines, error)
+    return reason.split("Error occurred writing file: ", 1)[-1]

@@ -133,6 +133,7 @@ def apply(pose_file: str | os.PathLike, shot_file: str | os.PathLike, time: floa
     """Write a pose onto a rig at a time (translations scaled by part size); returns what was missing."""
     pose = read(pose_file)
     copy = ShotCopy(shot_file, out)
+    copy.inputs.append(str(pose_file))  # -o onto the pose file is refused like any input
     if pose.template and _template(copy.stage) and pose.template != _template(copy.stage):
         raise UsdrigError(f"{pose_file}: a {pose.template} pose cannot go on a {_template(copy.stage)} rig "
                           f"({shot_file})")
@@ -170,12 +171,15 @@ def mirror_value(attr: str, value: tuple, side: str, sign: float) -> tuple:
     return tuple(sign * v for v in value)
 
 
-def mirror(pose_file: str | os.PathLike, out: str | os.PathLike) -> int:
-    """Swap L and R and reflect the centre; mirroring twice gives the pose back."""
+def mirror(pose_file: str | os.PathLike, out: str | os.PathLike | None = None) -> int:
+    """Swap L and R and reflect the centre; mirroring twice gives the pose back.
+
+    Without `out` the pose file is mirrored in place (through a symbolic link, the file it
+    points to); an `out` that is the pose file, by any path or link, is refused."""
     pose_path = Path(pose_file)
     pose = read(pose_file)
     source = Sdf.Layer.FindOrOpen(str(pose_path))  # read() above opened it safely
-    layer = Sdf.Layer.CreateAnonymous(Path(out).name)
+    layer = Sdf.Layer.CreateAnonymous(Path(out or pose_path).name)
     layer.customLayerData = source.customLayerData
     for pv in pose.values:
         path = pv.path
@@ -189,7 +193,6 @@ def mirror(pose_file: str | os.PathLike, out: str | os.PathLike) -> int:
         value = mirror_value(pv.attr, pv.value, side, sign)
         attr.default = type(original.default)(*value) if not isinstance(original.default, (int, float)) \
             else float(value[0])
-    protected = [] if pose_path.resolve() == Path(out).resolve() else [str(pose_path)]
-    with AtomicWriter(protected=protected) as writer:
-        writer.add_layer(out, layer)
+    with AtomicWriter(protected=[] if out is None else [str(pose_path)]) as writer:
+        writer.add_layer(out or pose_path, layer)
     return len(pose.values)

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, UsdValidation
 
-from . import schema
+from . import schema, stack
 from .errors import UsdrigError
 from .layers import open_stage
 
@@ -37,6 +37,7 @@ RULES: dict[str, tuple[str, str]] = {
     "mirror.partners": ("error", "left/right controls have mirror partners placed as mirror images"),
     "rig.rest": ("error", "the rest pose evaluates to the bind pose"),
     "rig.isolation": ("error", "each body part deactivated alone still evaluates and validates"),
+    "rig.layers": ("error", "every sublayer a build wrote carries the build hash of the layer naming it"),
 }
 
 
@@ -78,6 +79,7 @@ def validate(file: str | os.PathLike, rules: list[str] | None = None) -> Report:
 
 def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
     _usd(stage, report)
+    _build_layers(stage, report)
     skel = _skeleton(stage, report)
     if skel is None:
         return
@@ -107,6 +109,20 @@ def _usd(stage, report) -> None:
         severity = "error" if error.GetType() == UsdValidation.ValidationErrorType.Error else "warning"
         report.add("usd.validation", prim, f"{error.GetValidator().GetMetadata().name if error.GetValidator() else ''}: "
                    f"{error.GetMessage()}", severity)
+
+
+def _build_layers(stage, report) -> None:
+    """A rig (or character) whose layers come from two builds: mixed by hand or by a writer
+    that did not commit them as a unit (see stack.py)."""
+    layers = {layer.identifier: layer for layer in stage.GetLayerStack(includeSessionLayers=False)}
+    for layer in layers.values():
+        build, _ = stack.stamp(layer)
+        for sub in layer.subLayerPaths if build else []:
+            child = layers.get(layer.ComputeAbsolutePath(sub))
+            child_build, role = stack.stamp(child) if child is not None else (None, None)
+            if role is not None and child_build != build:
+                report.add("rig.layers", "/", f"{sub}: {role} layer of build {child_build}, but "
+                           f"{os.path.basename(layer.identifier)} is build {build}")
 
 
 def _skeleton(stage, report):

@@ -14,6 +14,8 @@ from typing import Callable
 
 from pxr import Gf, Sdf, Usd
 
+from usdrig.stack import layers_of_build
+
 LEG = "/Widgets/root_C/hips_C/thigh_L"
 ARM = "/Widgets/root_C/hips_C/spine_01_C/spine_02_C/spine_03_C/chest_C/clavicle_L/upperarm_L"
 
@@ -86,7 +88,7 @@ def write(folder: Path, name: str, data: bytes) -> None:
 def edit_rig_stage(folder: Path, edit) -> None:
     """Author on the rig's operator layer (a broken rig, as a hand edit would make it)."""
     stage = Usd.Stage.Open(str(folder / "rig.usda"))
-    stage.SetEditTarget(Sdf.Layer.FindOrOpen(str(folder / "rig.operators.usda")))
+    stage.SetEditTarget(Sdf.Layer.FindOrOpen(str(layers_of_build(folder / "rig.usda")["operators"])))
     edit(stage)
     stage.GetEditTarget().GetLayer().Save()
 
@@ -175,7 +177,7 @@ CASES: list[Case] = [
     # ---- outputs
     Case("output-is-input", widgets, lambda f: ["build", f / "w.usda", "-o", f / "w.usda"], ("w.usda", "overwrite an input")),
     Case("output-is-template", widgets, lambda f: ["build", f / "w.usda", "-o", f / "w.template.usda"], ("w.template.usda", "overwrite an input")),
-    Case("output-folder-missing", widgets, lambda f: ["build", f / "w.usda", "-o", f / "no" / "o.usda"], ("o", "folder does not exist")),
+    Case("output-folder-is-a-file", widgets, lambda f: ["build", f / "w.usda", "-o", f / "w.usda" / "o.usda"], ("w.usda is not a folder",)),
     Case("output-is-directory", lambda f: (widgets(f), (f / "o.usda").mkdir()), lambda f: ["build", f / "w.usda", "-o", f / "o.usda"], ("o.usda", "directory")),
     Case("output-extension", widgets, lambda f: ["build", f / "w.usda", "-o", f / "o.txt"], ("o.txt",)),
     # ---- rigs and shots
@@ -190,7 +192,7 @@ CASES: list[Case] = [
     Case("bake-no-range", lambda f: shot(f, ranged=False), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "no time range")),
     Case("bake-reversed-range", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--start", "9", "--end", "2"], ("bad time range",)),
     Case("bake-zero-step", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--step", "0"], ("--step",)),
-    Case("bake-onto-input", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "rig.controls.usda"], ("rig.controls.usda", "overwrite an input")),
+    Case("bake-onto-input", shot, lambda f: ["bake", f / "shot.usda", "-o", layers_of_build(f / "rig.usda")["controls"]], ("rig.controls.", "overwrite an input")),
     # ---- poses and matching
     Case("pose-other-template", _pose_for_quadruped, lambda f: ["pose", "apply", f / "pose.usda", "--to", f / "shot.usda", "-o", f / "o.usda"], ("pose.usda", "quadruped")),
     Case("pose-not-a-pose", shot, lambda f: ["pose", "apply", f / "rig.usda", "--to", f / "shot.usda", "-o", f / "o.usda"], ("rig.usda", "not a usdrig pose")),

@@ -1,10 +1,11 @@
 """The bind command: mesh + rig -> character.usda (+ its binding layer).
 
-character.usda sublayers the binding layer and the rig, and references the mesh file
-under the SkelRoot (the mesh file is never modified). The binding layer applies
-UsdSkelBindingAPI to the referenced mesh: skel:skeleton, primvars:skel:jointIndices and
-jointWeights (vertex interpolation, elementSize = influences, normalised) and
-primvars:skel:geomBindTransform.
+character.usda sublayers the binding layer (character.binding.<build>.usda, named by a
+hash of its content and committed with the root as one unit, see stack.py) and the rig,
+and references the mesh file under the SkelRoot (the mesh file is never modified). The
+binding layer applies UsdSkelBindingAPI to the referenced mesh: skel:skeleton,
+primvars:skel:jointIndices and jointWeights (vertex interpolation, elementSize =
+influences, normalised) and primvars:skel:geomBindTransform.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from ..layers import AtomicWriter, Conventions, apply_conventions, open_stage
 from ..progress import Progress
 from ..shot import relative_asset
 from ..solve.rigdata import find_skeleton
+from ..stack import write_stack
 from .bones import deforming, segments
 from .mesh import read_mesh
 from .weights import heat_weights, limit, nearest_bones
@@ -87,7 +89,6 @@ def bind(rig_file: str | os.PathLike, mesh_file: str | os.PathLike, out: str | o
 def _write(rig: Usd.Stage, rig_file, mesh_stage: Usd.Stage, mesh_file, mesh, skel, indices, values,
            out: Path) -> list[Path]:
     character = rig.GetDefaultPrim().GetName() if rig.GetDefaultPrim() else skel.GetPath().pathString.split("/")[1]
-    binding_file = out.with_name(f"{out.stem}.binding{out.suffix}")
     mesh_default = mesh_stage.GetDefaultPrim()
     body = Sdf.Path(f"/{character}/{BODY}")
     inner = Sdf.Path(mesh.prim_path)
@@ -113,7 +114,7 @@ def _write(rig: Usd.Stage, rig_file, mesh_stage: Usd.Stage, mesh_file, mesh, ske
     del stage
 
     # The binding layer: UsdSkelBindingAPI on the mesh.
-    binding = Sdf.Layer.CreateAnonymous(binding_file.name)
+    binding = Sdf.Layer.CreateAnonymous(f"{out.stem}.binding{out.suffix}")
     bstage = Usd.Stage.Open(binding)
     prim = bstage.OverridePrim(mesh_path)
     api = UsdSkel.BindingAPI.Apply(prim)
@@ -125,10 +126,8 @@ def _write(rig: Usd.Stage, rig_file, mesh_stage: Usd.Stage, mesh_file, mesh, ske
     # skel:skeleton on the mesh only: bound on the SkelRoot it would reach the control shapes too.
     del bstage
 
-    root.subLayerPaths.append(f"./{binding_file.name}")
-    root.subLayerPaths.append(relative_asset(str(Path(rig_file).resolve()), out))
     inputs = [l.realPath for l in rig.GetLayerStack(False) if l.realPath] + [str(Path(mesh_file).resolve())]
     with AtomicWriter(protected=inputs) as writer:
-        writer.add_layer(binding_file, binding)
-        writer.add_layer(out, root)
-    return [out, binding_file]
+        _, files = write_stack(writer, out, root, [("binding", binding)],
+                               after=[relative_asset(str(Path(rig_file).resolve()), out)])
+    return files
