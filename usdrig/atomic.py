@@ -63,20 +63,13 @@ def _signals_blocked():
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-def file_mode() -> int:
-    """0666 & ~umask: the mode open(path, 'w') gives a new file."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
 def shown(path) -> str:
     """A path for a one-line message: control characters escaped."""
     return "".join(c if c.isprintable() or c == " " else repr(c)[1:-1] for c in str(path))
 
 
 def _limit(folder: Path, name: str, fallback: int) -> int:
-    while not folder.is_dir() and folder != folder.parent:
+    while not os.path.isdir(folder) and folder != folder.parent:
         folder = folder.parent
     try:
         return os.pathconf(folder, name)
@@ -91,12 +84,15 @@ def check_output(path: str | os.PathLike) -> Path:
     if any(not (c.isprintable() or c == " ") for c in text):
         raise UsdrigError(f"{shown(text)}: output path contains a control character (newline, tab, ...)")
     folder = target.parent if str(target.parent) else Path(".")
-    name_bytes, name_max = len(os.fsencode(target.name)), _limit(folder, "PC_NAME_MAX", NAME_MAX)
-    if name_bytes > name_max:
-        raise UsdrigError(f"{text}: file name is {name_bytes} bytes, longer than the file system allows ({name_max})")
     path_bytes, path_max = len(os.fsencode(os.path.abspath(text))), _limit(folder, "PC_PATH_MAX", PATH_MAX)
     if path_bytes >= path_max:
         raise UsdrigError(f"{text}: path is {path_bytes} bytes, longer than the system allows ({path_max - 1})")
+    name_max = _limit(folder, "PC_NAME_MAX", NAME_MAX)
+    for part in target.parts:
+        name_bytes = len(os.fsencode(part))
+        if name_bytes > name_max:
+            what = "file name" if part == target.name else f"folder name {part[:16]}..."
+            raise UsdrigError(f"{text}: {what} is {name_bytes} bytes, longer than the file system allows ({name_max})")
     return target
 
 
@@ -193,7 +189,9 @@ class AtomicWriter:
         self._hooks.append(hook)
 
     def reserve(self, path: str | os.PathLike) -> Path:
-        """A new empty temporary beside `path`'s real target (mode 0666 & ~umask), to fill."""
+        """A new empty temporary beside `path`'s real target, to fill. It is created 0666 &
+        ~umask (the kernel applies the umask), and Sdf.Layer.Export keeps the mode of the file
+        it replaces, so every output gets that mode, also where it replaces an older file."""
         target = check_output(path)
         real = Path(os.path.realpath(target)) if target.is_symlink() else target
         if os.path.realpath(real) in self._protected:

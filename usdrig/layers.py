@@ -186,7 +186,6 @@ class AtomicWriter(atomic.AtomicWriter):
         if not written:
             raise UsdrigError(f"{atomic.shown(path)}: cannot write USD layer ({_write_reason(lines, error)})")
         try:
-            os.chmod(tmp, atomic.file_mode())
             atomic.fsync_path(tmp)
         except OSError as exc:
             raise UsdrigError(f"{atomic.shown(path)}: cannot write ({exc.strerror})") from None

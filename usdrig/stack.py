@@ -23,6 +23,7 @@ from pathlib import Path
 
 from pxr import Sdf
 
+from .atomic import check_output
 from .layers import AtomicWriter, captured_stderr
 
 HASH_LEN = 12
@@ -57,7 +58,7 @@ def write_stack(writer: AtomicWriter, root_path: str | os.PathLike, root: Sdf.La
                 members: list[tuple[str, Sdf.Layer]], after: list[str] = ()) -> tuple[str, list[Path]]:
     """Add a root layer and its sublayers (strongest first; `after`: further sublayer paths)
     to `writer` as one build; returns the build hash and the files, root first."""
-    root_path = Path(root_path)
+    root_path = check_output(root_path)  # before anything looks at files of that name
     text_format = root_path.suffix.lower() == ".usda"
     digest = hashlib.sha256(root.ExportToString().encode("utf-8"))
     texts = []
@@ -88,7 +89,7 @@ def write_stack(writer: AtomicWriter, root_path: str | os.PathLike, root: Sdf.La
 def _legacy_members(root_path: Path, roles: list[str]) -> list[Path]:
     """Sublayers of the old fixed names (`rig.skeleton.usda`) that the current root names."""
     old = [root_path.with_name(f"{root_path.stem}.{role}{root_path.suffix}") for role in roles]
-    if not any(p.is_file() for p in old) or not root_path.is_file():
+    if not any(os.path.isfile(p) for p in old) or not os.path.isfile(root_path):
         return []
     with captured_stderr([]):
         try:
