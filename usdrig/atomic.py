@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import fcntl
 import hashlib
 import os
 import secrets
@@ -33,6 +32,13 @@ from pathlib import Path
 from typing import Callable
 
 from .errors import UsdrigError
+
+try:
+    import fcntl
+except ImportError:  # Windows: no flock; writers there do not take turns
+    fcntl = None
+
+_CLOEXEC = getattr(os, "O_CLOEXEC", 0)
 
 SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP", "SIGINT") if hasattr(signal, name))
 NAME_MAX, PATH_MAX = 255, 4096  # where the file system does not say
@@ -53,7 +59,7 @@ def _interrupt(signum, frame):
 @contextlib.contextmanager
 def _signals_blocked():
     """Hold SIGTERM/SIGHUP/SIGINT back for a few system calls that must not be cut apart."""
-    if threading.current_thread() is not threading.main_thread():
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
         yield
         return
     old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
@@ -112,7 +118,7 @@ def fsync_path(path: Path) -> None:
 
 def write_new(path: Path, data: bytes) -> None:
     """Fill an (empty, reserved) temporary file and flush it to disk."""
-    fd = os.open(path, os.O_WRONLY | os.O_TRUNC | os.O_CLOEXEC)
+    fd = os.open(path, os.O_WRONLY | os.O_TRUNC | _CLOEXEC)
     try:
         view = memoryview(data)
         while view:
@@ -127,30 +133,44 @@ def locked(target: Path):
     """An advisory lock (flock) on a hidden file beside `target`, removed when released.
 
     The file is unlinked while still locked; a writer that was waiting on the removed
-    file notices (its inode is no longer the one at the path) and locks afresh.
+    file notices (its inode is no longer the one at the path) and locks afresh. Where the
+    file system has no locks (ENOLCK, some network mounts) the writers do not take turns.
     """
     name = f".{target.name}.lock"
     if len(os.fsencode(name)) > NAME_MAX:
         name = f".{hashlib.sha256(os.fsencode(target.name)).hexdigest()[:16]}.lock"
     path = target.with_name(name)
-    while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX)
-            st, now = os.fstat(fd), os.stat(path)
-            if (st.st_dev, st.st_ino) == (now.st_dev, now.st_ino):
-                break
-        except FileNotFoundError:
-            pass
-        except BaseException:
-            os.close(fd)
-            raise
-        os.close(fd)
+    fd = _acquire(path) if fcntl is not None else None
     try:
         yield
     finally:
-        with contextlib.suppress(OSError):
-            os.unlink(path)
+        if fd is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(path)
+            os.close(fd)
+
+
+def _acquire(path: Path) -> int | None:
+    """A descriptor holding the flock of the file now at `path` (None: no locks here)."""
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | _CLOEXEC, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            held, now = os.fstat(fd), os.stat(path)
+            if (held.st_dev, held.st_ino) == (now.st_dev, now.st_ino):
+                return fd
+        except FileNotFoundError:
+            pass
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno not in (errno.ENOLCK, errno.EOPNOTSUPP, errno.EINVAL):
+                raise
+            with contextlib.suppress(OSError):
+                os.unlink(path)
+            return None
+        except BaseException:
+            os.close(fd)
+            raise
         os.close(fd)
 
 
@@ -208,7 +228,7 @@ class AtomicWriter:
             while True:
                 tmp = folder / f".{stem}.{secrets.token_hex(4)}{suffix}"
                 try:
-                    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666))
+                    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _CLOEXEC, 0o666))
                     break
                 except FileExistsError:
                     continue
