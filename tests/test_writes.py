@@ -491,7 +491,7 @@ def _bake_until_writing(shot: Path, out: Path) -> subprocess.Popen:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_signal_during_a_long_bake_leaves_the_previous_output(default_rigs, cli, tmp_path, signum):
     for f in default_rigs["biped"].glob("rig*.usda"):
         shutil.copy(f, tmp_path / f.name)

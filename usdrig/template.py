@@ -164,14 +164,16 @@ def regenerate(folder=None) -> list[str]:
     """Rewrite templates/<plan>.usda for every plan (the committed defaults)."""
     from pathlib import Path
 
+    from .atomic import AtomicWriter
     from .resources import templates_dir
 
     folder = Path(folder) if folder else templates_dir()
     written = []
-    for plan in PLANS:
-        target = folder / f"{plan}.usda"
-        target.write_text(template_layer(plan).ExportToString())
-        written.append(str(target))
+    with AtomicWriter() as writer:
+        for plan in PLANS:
+            target = folder / f"{plan}.usda"
+            writer.add_text(target, template_layer(plan).ExportToString())
+            written.append(str(target))
     return written
 
 
