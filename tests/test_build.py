@@ -8,7 +8,7 @@ import pytest
 from pxr import Sdf, Usd, UsdSkel, UsdValidation, Vt
 
 from conftest import M, leaf, run_ok, skeleton_of, widget_positions, world_joints
-from usdrig.stack import layers_of_build
+from usdrig.layerstack import layers_of_build
 
 PLANS = ("biped", "quadruped")
 

@@ -25,7 +25,7 @@ from pxr import Sdf
 
 from conftest import run_ok, widget_positions, world_joints
 from usdrig import atomic
-from usdrig.stack import layers_of_build, stamp
+from usdrig.layerstack import layers_of_build, stamp
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 ROOT = Path(__file__).resolve().parents[1]

@@ -5,7 +5,7 @@ character's SkelRoot with its extent, provenance) sublayering '<stem>.operators.
 (constraint stack and control-side operators), '<stem>.controls.<build>.usda' (controls,
 offsets, spaces, pivots) and '<stem>.skeleton.<build>.usda' (the Skeleton and the body part
 groups). <build> is a hash of the layers' content; the four files are committed as one unit
-(stack.write_stack), so nothing is written unless everything succeeds and a reader never
+(layerstack.write_stack), so nothing is written unless everything succeeds and a reader never
 sees layers of two builds.
 """
 from __future__ import annotations
@@ -22,7 +22,7 @@ from .errors import UsdrigError
 from .layers import AtomicWriter, apply_conventions
 from .rig import RigBuilder
 from .skeleton import JointPlan, author_skeleton, plan_joints, skeleton_path
-from .stack import write_stack
+from .layerstack import write_stack
 
 RIG_GROUP = "Rig"
 

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, UsdValidation
 
-from . import schema, stack
+from . import layerstack, schema
 from .errors import UsdrigError
 from .layers import open_stage
 
@@ -113,13 +113,13 @@ def _usd(stage, report) -> None:
 
 def _build_layers(stage, report) -> None:
     """A rig (or character) whose layers come from two builds: mixed by hand or by a writer
-    that did not commit them as a unit (see stack.py)."""
+    that did not commit them as a unit (see layerstack.py)."""
     layers = {layer.identifier: layer for layer in stage.GetLayerStack(includeSessionLayers=False)}
     for layer in layers.values():
-        build, _ = stack.stamp(layer)
+        build, _ = layerstack.stamp(layer)
         for sub in layer.subLayerPaths if build else []:
             child = layers.get(layer.ComputeAbsolutePath(sub))
-            child_build, role = stack.stamp(child) if child is not None else (None, None)
+            child_build, role = layerstack.stamp(child) if child is not None else (None, None)
             if role is not None and child_build != build:
                 report.add("rig.layers", "/", f"{sub}: {role} layer of build {child_build}, but "
                            f"{os.path.basename(layer.identifier)} is build {build}")

@@ -14,7 +14,7 @@ from typing import Callable
 
 from pxr import Gf, Sdf, Usd
 
-from usdrig.stack import layers_of_build
+from usdrig.layerstack import layers_of_build
 
 LEG = "/Widgets/root_C/hips_C/thigh_L"
 ARM = "/Widgets/root_C/hips_C/spine_01_C/spine_02_C/spine_03_C/chest_C/clavicle_L/upperarm_L"

@@ -1,7 +1,7 @@
 """The bind command: mesh + rig -> character.usda (+ its binding layer).
 
 character.usda sublayers the binding layer (character.binding.<build>.usda, named by a
-hash of its content and committed with the root as one unit, see stack.py) and the rig,
+hash of its content and committed with the root as one unit, see layerstack.py) and the rig,
 and references the mesh file under the SkelRoot (the mesh file is never modified). The
 binding layer applies UsdSkelBindingAPI to the referenced mesh: skel:skeleton,
 primvars:skel:jointIndices and jointWeights (vertex interpolation, elementSize =
@@ -22,7 +22,7 @@ from ..layers import AtomicWriter, Conventions, apply_conventions, open_stage
 from ..progress import Progress
 from ..shot import relative_asset
 from ..solve.rigdata import find_skeleton
-from ..stack import write_stack
+from ..layerstack import write_stack
 from .bones import deforming, segments
 from .mesh import read_mesh
 from .weights import heat_weights, limit, nearest_bones
