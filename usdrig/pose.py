@@ -200,12 +200,15 @@ def mirror_value(attr: str, value: tuple, side: str, sign: float) -> tuple:
     return tuple(sign * v for v in value)
 
 
-def mirror(pose_file: str | os.PathLike, out: str | os.PathLike) -> int:
-    """Swap L and R and reflect the centre; mirroring twice gives the pose back."""
+def mirror(pose_file: str | os.PathLike, out: str | os.PathLike | None = None) -> int:
+    """Swap L and R and reflect the centre; mirroring twice gives the pose back.
+
+    Without `out` the pose file is mirrored in place (through a symbolic link, the file it
+    points to); an `out` that is the pose file, by any path or link, is refused."""
     pose_path = Path(pose_file)
     pose = read(pose_file)
     source = Sdf.Layer.FindOrOpen(str(pose_path))  # read() above opened it safely
-    layer = new_layer(out)
+    layer = new_layer(out or pose_path)
     apply_metadata(layer, {k: source.pseudoRoot.GetInfo(k) for k in STAGE_METADATA if source.pseudoRoot.HasInfo(k)})
     layer.customLayerData = source.customLayerData
     for pv in pose.values:
@@ -219,7 +222,6 @@ def mirror(pose_file: str | os.PathLike, out: str | os.PathLike) -> int:
         value = mirror_value(pv.attr, pv.value, side, pv.sign)
         attr.default = type(original.default)(*value) if not isinstance(original.default, (int, float)) \
             else float(value[0])
-    protected = [] if pose_path.resolve() == Path(out).resolve() else [str(pose_path)]
-    with AtomicWriter(protected=protected) as writer:
-        writer.add_layer(out, layer)
+    with AtomicWriter(protected=[] if out is None else [str(pose_path)]) as writer:
+        writer.add_layer(out or pose_path, layer)
     return len(pose.values)
