@@ -22,8 +22,8 @@ The read graph over prims and joints (an edge a -> b: b's value can depend on a'
   prim -> the joints of its JOINT_WRITES attributes (the joints it poses; a twist
   distribution's source and reference joints are only read);
 - a parent joint -> its child joints (a child's world follows its parent's).
-Controls never read joints (the evaluator computes the control rig first), so no other
-edges exist. The graph may over-approximate (link what the evaluator ignores), which only
+A constraint whose targets are joints (usdrig:targetJoints) reads them like an operator
+does, and writes the Xform it constrains; no other edges exist. The graph may over-approximate (link what the evaluator ignores), which only
 makes groups smaller, never a result wrong; a missing edge would make one wrong, so every
 relationship counts except the mirror pairings.
 """
@@ -37,7 +37,7 @@ from . import schema
 
 UNREAD_RELATIONSHIPS = (schema.CONTROL_MIRROR, schema.WIDGET_MIRROR)  # pairings for tools; never evaluated
 JOINT_WRITES = ("usdrig:joint", "usdrig:joints")
-JOINT_ATTRS = JOINT_WRITES + ("usdrig:source", "usdrig:reference")
+JOINT_ATTRS = JOINT_WRITES + ("usdrig:source", "usdrig:reference", "usdrig:targetJoints")
 WRITE_RELATIONSHIPS = ("usdrig:constrained", "usdrig:driven")
 
 

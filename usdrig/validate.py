@@ -392,7 +392,7 @@ def _targets(stage, skel, report) -> None:
                 continue
             value = attr.Get()
             for token in ([value] if isinstance(value, str) else list(value)):
-                if str(token) not in tokens:
+                if str(token) and str(token) not in tokens:  # '' marks an Xform target (targetJoints)
                     report.add("schema.targets", prim.GetPath(), f"{name} names joint '{token}' the skeleton lacks")
 
 
