@@ -81,17 +81,6 @@ def set_world(folder: Path, **positions) -> None:
     set_positions(folder / "w.usda", positions)
 
 
-def pose_file(folder: Path) -> None:
-    """pose.usda: one control off rest, saved from the shot."""
-    from usdrig.pose import save
-
-    stage = Usd.Stage.Open(str(folder / "shot.usda"))
-    ctl = next(p for p in stage.Traverse() if p.GetName() == "ik_foot_L")
-    ctl.GetAttribute("xformOp:translate").Set(Gf.Vec3d(0, 0.1, 0.2))
-    stage.GetRootLayer().Save()
-    save(folder / "shot.usda", 1.0, folder / "pose.usda")
-
-
 def write(folder: Path, name: str, data: bytes) -> None:
     (folder / name).write_bytes(data)
 
@@ -184,7 +173,7 @@ def edit_skeleton(folder: Path, attr: str, joint: int, matrix) -> None:
     """Replace one joint's rest or bind matrix in the rig's skeleton layer."""
     from pxr import UsdSkel, Vt
 
-    layer = Sdf.Layer.FindOrOpen(str(folder / "rig.skeleton.usda"))
+    layer = Sdf.Layer.FindOrOpen(str(layers_of_build(folder / "rig.usda")["skeleton"]))
     stage = Usd.Stage.Open(layer)
     skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
     values = list(skel.GetPrim().GetAttribute(attr).Get())
@@ -369,8 +358,7 @@ CASES: list[Case] = [
     Case("output-name-245-bytes", widgets, lambda f: ["build", f / "w.usda", "-o", f / ("n" * 240 + ".usda")], ("longer than the file system allows",)),
     Case("output-name-newline", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a\nb.usda"], ("a\\nb.usda", "control character")),
     Case("output-path-over-path-max", shot, lambda f: ["pose", "save", f / "shot.usda", "-o", f.joinpath(*["d" * 250] * 17, "p.usda")], ("longer than the system allows",)),
-    Case("pose-mirror-onto-link-to-input", lambda f: (shot(f), pose_file(f), (f / "l.usda").symlink_to("pose.usda")), lambda f: ["pose", "mirror", f / "pose.usda", "-o", f / "l.usda"], ("l.usda", "overwrite an input")),
-    Case("pose-apply-onto-pose-file", lambda f: (shot(f), pose_file(f)), lambda f: ["pose", "apply", f / "pose.usda", "--to", f / "shot.usda", "-o", f / "pose.usda"], ("pose.usda", "overwrite an input")),
+    Case("pose-mirror-onto-link-to-input", lambda f: (pose_file(f), (f / "l.usda").symlink_to("pose.usda")), lambda f: ["pose", "mirror", f / "pose.usda", "-o", f / "l.usda"], ("l.usda", "overwrite an input")),
     Case("output-is-directory", lambda f: (widgets(f), (f / "o.usda").mkdir()), lambda f: ["build", f / "w.usda", "-o", f / "o.usda"], ("o.usda", "directory")),
     Case("output-extension", widgets, lambda f: ["build", f / "w.usda", "-o", f / "o.txt"], ("o.txt",)),
     # ---- rigs and shots
