@@ -2,11 +2,14 @@
 
     python benchmarks/bench_eval.py [--runs 7]
 
+Measured through the public API, usdrig.Evaluator, as a pipeline calls it (the rig
+loaded once, then evaluated again and again).
+
 The baseline, measured in the same run, is forward kinematics of the same skeleton in
 plain numpy (each joint's local times its parent's world, batched over frames the same
 way). Targets: one pose under 1 ms; the 1,000-frame batch under 50 us per frame. The
 batch is what baking runs (joints only), measured with every core the evaluator may use
-(USDRIG_THREADS) and with one, and once more keeping every control-rig Xform's world.
+(USDRIG_THREADS) and with one, and once more with every control's world (control_worlds()).
 Each single pose is at a new time, so nothing is served from a previous call.
 """
 from __future__ import annotations
@@ -21,6 +24,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+
+JOINT_OPERATORS = ("UsdrigFkDriver", "UsdrigTwoBoneIk", "UsdrigSplineIk", "UsdrigTwistDistribution")
 
 
 def median_seconds(fn, runs: int) -> float:
@@ -41,6 +47,17 @@ def median_seconds(fn, runs: int) -> float:
     return statistics.median(times)
 
 
+def skeleton_rest(stage):
+    """(rest locals (n, 4, 4), parent indices) of the stage's Skeleton, read through pxr."""
+    from pxr import UsdSkel
+
+    skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
+    tokens = skel.GetJointsAttr().Get()
+    topology = UsdSkel.Topology(tokens)
+    rest = np.array([np.array(m) for m in skel.GetRestTransformsAttr().Get()], float)
+    return rest, np.array([topology.GetParent(i) for i in range(len(tokens))])
+
+
 def plain_fk(rest_local: np.ndarray, parents: np.ndarray, frames: int) -> np.ndarray:
     local = np.broadcast_to(rest_local, (frames,) + rest_local.shape)
     world = np.empty_like(local)
@@ -55,7 +72,8 @@ def main() -> None:
     runs = parser.parse_args().runs
     from _biped import default_biped, key_rotations
     from pxr import Usd
-    from usdrig.solve import Evaluator
+
+    import usdrig
     from usdrig.solve.evaluator import thread_count
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -67,22 +85,24 @@ def main() -> None:
         for name in ("settings_arm_L", "settings_arm_R"):
             prim = next(p for p in stage.Traverse() if p.GetName() == name)
             prim.GetAttribute("usdrig:attr:ikFk").Set(0.5)
-        evaluator = Evaluator(stage)
-        rig = evaluator.rig
+        evaluator = usdrig.Evaluator(stage)
+        rest_local, parents = skeleton_rest(stage)
+        counts = (len(evaluator.joints), len(evaluator.controls),
+                  sum(p.GetTypeName() in JOINT_OPERATORS for p in stage.Traverse()))
         pose_times = itertools.count(0.5, 7.25)
-        pose = median_seconds(lambda: evaluator.evaluate([next(pose_times) % 1000.0]), runs)
+        pose = median_seconds(lambda: evaluator.evaluate([next(pose_times) % 1000.0]).joint_worlds(), runs)
         for _ in range(3):  # steady state: the allocator has seen these array sizes before
-            evaluator.evaluate(frames)
+            evaluator.evaluate(frames).control_worlds()
             evaluator.evaluate(frames, controls=False)
         batch = median_seconds(lambda: evaluator.evaluate(frames, controls=False), max(3, runs // 2))
-        with_controls = median_seconds(lambda: evaluator.evaluate(frames), max(3, runs // 2))
+        with_controls = median_seconds(lambda: evaluator.evaluate(frames).control_worlds(), max(3, runs // 2))
         threads = thread_count()
         os.environ["USDRIG_THREADS"] = "1"
         serial = median_seconds(lambda: evaluator.evaluate(frames, controls=False), max(3, runs // 2))
-        fk_one = median_seconds(lambda: plain_fk(rig.rest_local, rig.parents, 1), runs)
-        fk_batch = median_seconds(lambda: plain_fk(rig.rest_local, rig.parents, len(frames)), runs)
-    print(f"biped: {len(rig.tokens)} joints, {len(rig.operators)} joint operators, "
-          f"{len(rig.xforms)} control-rig xforms, {animated} animated rotation channels")
+        fk_one = median_seconds(lambda: plain_fk(rest_local, parents, 1), runs)
+        fk_batch = median_seconds(lambda: plain_fk(rest_local, parents, len(frames)), runs)
+    print(f"biped: {counts[0]} joints, {counts[2]} joint operators, {counts[1]} controls, "
+          f"{animated} animated rotation channels")
     print(f"one pose:     {pose * 1e6:9.1f} us   baseline plain FK {fk_one * 1e6:8.1f} us   "
           f"= {pose / fk_one:6.1f} x   (target < 1000 us)")
     cores = f"{threads} thread{'s' if threads > 1 else ''}"

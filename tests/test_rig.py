@@ -638,9 +638,10 @@ def test_eval_cli_json(default_rigs, cli):
     result = cli("eval", default_rigs["quadruped"] / "rig.usda", "--time", "3")
     assert result.code == 0, result.err
     data = json.loads(result.out)
-    assert data["root_C/pelvis_C"] == pytest.approx([0.0, 0.55, -0.25])
+    assert (data["time"], data["space"]) == (3.0, "world")
+    assert data["joints"]["root_C/pelvis_C"] == pytest.approx([0.0, 0.55, -0.25])
     result = cli("eval", default_rigs["quadruped"] / "rig.usda", "--matrices")
-    assert len(json.loads(result.out)["root_C"]) == 4
+    assert len(json.loads(result.out)["joints"]["root_C"]) == 4
 
 
 def test_spine_in_fk_carries_neck_and_arms(biped):

@@ -69,18 +69,25 @@ def eval_command(
     shot: Path = typer.Argument(..., help="A rig or a shot layer over one."),
     time: float = typer.Option(0.0, "--time", help="Time code to evaluate."),
     format: str = typer.Option("json", "--format", help="json or text."),
-    matrices: bool = typer.Option(False, "--matrices", help="World matrices instead of positions."),
+    matrices: bool = typer.Option(False, "--matrices", help="Joint world matrices instead of positions."),
+    space: str = typer.Option("world", "--space", help="world (the stage's: the SkelRoot's placement "
+                              "included) or skeleton (the Skeleton's own space)."),
+    controls: bool = typer.Option(False, "--controls", help="Add every control's world matrix (in --space)."),
 ):
-    """Evaluate the rig: joint world positions (or matrices) at a time."""
-    from .joint_query import joint_world
+    """Evaluate the rig at a time: joint world positions (or matrices), optionally the controls'."""
+    from .joint_query import query
 
     if format not in ("text", "json"):
         raise UsdrigError(f"--format must be text or json, not '{format}'")
-    result = joint_world(shot, time, matrices)
+    if space not in ("world", "skeleton"):
+        raise UsdrigError(f"--space must be world or skeleton, not '{space}'")
+    result = query(shot, time, space, matrices, controls)
+    if result.note:
+        typer.echo(result.note, err=True)
     if format == "json":
-        typer.echo(json.dumps(result, indent=1))
+        typer.echo(json.dumps(result.data, indent=1))
         return
-    for token, value in result.items():
+    for token, value in {**result.data["joints"], **result.data.get("controls", {})}.items():
         typer.echo(f"{token}: {value}")
 
 

@@ -33,6 +33,7 @@ RULES: dict[str, tuple[str, str]] = {
     "control.unique-look": ("error", "no two controls of different purpose share shape and colour"),
     "control.redundant": ("error", "no two drivers act on one joint at the same stack position"),
     "control.ranges": ("error", "attribute limits: 0..1 for blend weights, -180..180 otherwise"),
+    "control.uniform-scale": ("error", "a control's scale channel is one uniform positive factor at every sample"),
     "control.positive": ("warning", "a small positive FK rotation bends its bone toward the joint's +Z"),
     "mirror.partners": ("error", "left/right controls have mirror partners placed as mirror images"),
     "rig.rest": ("error", "the rest pose evaluates to the bind pose"),
@@ -90,6 +91,7 @@ def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
     if evaluator is None:
         return
     _rest(evaluator, report)
+    _uniform_scale(evaluator, report)
     _positive(stage, evaluator, report)
     _mirror(controls, evaluator, report)
     if isolation and "rig.isolation" in report.rules:
@@ -256,7 +258,7 @@ def _evaluator(stage, report):
     from .solve import Evaluator
 
     try:
-        return Evaluator(stage, report.file)
+        return Evaluator(stage, report.file, check_scales=False)  # reported by _uniform_scale instead
     except UsdrigError as exc:
         rule = "schema.cycle" if "cycle" in str(exc) else "schema.targets"
         prim = str(exc).split(": ")[0].split(":")[-1] if ":/" in str(exc) else "/"
@@ -270,6 +272,12 @@ def _rest(evaluator, report) -> None:
     for i in np.nonzero(error > REST_TOLERANCE)[0]:
         report.add("rig.rest", evaluator.rig.skeleton.GetPath(),
                    f"joint {evaluator.rig.tokens[i]} is {error[i]:.3g} off its bind pose at rest")
+
+
+def _uniform_scale(evaluator, report) -> None:
+    """What eval and bake refuse: a control scaled non-uniformly or not positively (solve/scales.py)."""
+    for path, message in evaluator.scale_problems():
+        report.add("control.uniform-scale", path, message)
 
 
 def _positive(stage, evaluator, report) -> None:

@@ -127,6 +127,11 @@ def _uneven_scale(stage):
     find(stage, "ctl_world_C").GetAttribute("xformOp:scale").Set(Gf.Vec3f(1, 0.5, 1), 3.0)
 
 
+def _negative_scale(stage):
+    """The shot mirrors the character through its world control: a uniform negative scale."""
+    find(stage, "ctl_world_C").GetAttribute("xformOp:scale").Set(Gf.Vec3f(-1, -1, -1))
+
+
 def _pose_for_quadruped(folder: Path) -> None:
     from usdrig import pose
 
@@ -183,9 +188,12 @@ CASES: list[Case] = [
     Case("constraint-cycle", lambda f: (rig(f), edit_rig_stage(f, lambda s: find(s, "spine_space_C_constraint").GetRelationship("usdrig:targets").SetTargets([find(s, "ctl_head_C").GetPath()]))), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "cycle")),
     Case("no-skeleton", lambda f: (widgets(f)), lambda f: ["eval", f / "w.usda"], ("w.usda", "Skeleton")),
     Case("wrong-sample-type", lambda f: _shot_edit(f, _string_samples), lambda f: ["eval", f / "shot.usda", "--time", "3"], ("fk_forearm_L", "not numeric")),
-    Case("zero-scale-eval", lambda f: _shot_edit(f, _zero_scale), lambda f: ["eval", f / "shot.usda", "--time", "6"], ("shot.usda", "ctl_world_C", "degenerate")),
+    Case("zero-scale-eval", lambda f: _shot_edit(f, _zero_scale), lambda f: ["eval", f / "shot.usda", "--time", "6"], ("shot.usda", "ctl_world_C", "(0, 0, 0) at time 5 is not positive")),
     Case("zero-scale-bake", lambda f: _shot_edit(f, _zero_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "ctl_world_C", "time 5")),
-    Case("uneven-scale-bake", lambda f: _shot_edit(f, _uneven_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "scales unevenly")),
+    Case("uneven-scale-bake", lambda f: _shot_edit(f, _uneven_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "ctl_world_C", "(1, 0.5, 1) at time 3 is not uniform")),
+    Case("uneven-scale-eval", lambda f: _shot_edit(f, _uneven_scale), lambda f: ["eval", f / "shot.usda"], ("shot.usda", "ctl_world_C", "xformOp:scale", "not uniform")),
+    Case("negative-scale-eval", lambda f: _shot_edit(f, _negative_scale), lambda f: ["eval", f / "shot.usda", "--controls"], ("shot.usda", "ctl_world_C", "(-1, -1, -1) is not positive")),
+    Case("negative-scale-bake", lambda f: _shot_edit(f, _negative_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "ctl_world_C", "not positive")),
     Case("bake-huge-range", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--end", "1e9"], ("shot.usda", "frames")),
     Case("bake-no-range", lambda f: shot(f, ranged=False), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "no time range")),
     Case("bake-reversed-range", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--start", "9", "--end", "2"], ("bad time range",)),

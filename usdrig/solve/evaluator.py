@@ -24,6 +24,7 @@ from .frame_joints import curve_frames
 from .jit import needs_compiling
 from .operators import JOINT_OPERATORS, Constraint, input_slot
 from .rigdata import read, target_attr, target_prim
+from .scales import scale_problem
 from .values import SlotTable, TrackCache
 from .vm import decompose_into, run
 from .xforms import OP_KINDS, SINGLE_AXIS
@@ -91,15 +92,21 @@ class Evaluation:
 
 
 class Evaluator:
-    """A rig loaded once from a stage; evaluate() reads the current values each call."""
+    """A rig loaded once from a stage; evaluate() reads the current values each call.
 
-    def __init__(self, stage: Usd.Stage, file: str = "<stage>"):
+    A control's scale channel must be one uniform positive factor (scales.py): loading and
+    every evaluate() after a change refuse one that is not, unless check_scales=False
+    (validate, which reports it as a finding instead)."""
+
+    def __init__(self, stage: Usd.Stage, file: str = "<stage>", check_scales: bool = True):
         self.stage = stage
         self.rig = read(stage, file)
         _announce_compiling()
         self.values = TrackCache(stage)
         self.slots = SlotTable(self.values)
         self.index = {path: i for i, path in enumerate(self.rig.xform_order)}
+        self._scale_channels: list[tuple[Sdf.Path, Usd.Attribute]] = []
+        self._scales_checked = -1 if check_scales else None  # the stage version last checked
         xforms, op_slots = self._xforms()
         driven_keys = self._driven_keys(op_slots)
         constraints = {path: Constraint(self, prim, path) for path, prim in self.rig.constraints.items()}
@@ -115,6 +122,7 @@ class Evaluator:
             xforms=xforms._replace(constraint=constraint_of),
             constraints=_constraint_table(list(constraints.values()), self.index, self.rest_world),
             stack=_stack(operators), fk=fk, ik=ik, spline=spline, twist=twist)
+        self._check_scales()
 
     # ----------------------------------------------------------------------- loading
 
@@ -129,6 +137,8 @@ class Evaluator:
                 default = OP_DEFAULTS.get(kind, 0.0 if P.OP_SIZE[kind] == 1 else (0.0, 0.0, 0.0))
                 slot = self.slots.attribute(op.attr, default, P.OP_SIZE[kind], quaternion=kind == P.ORIENT)
                 op_slots[id(op)] = slot
+                if kind == P.SCALE and op.channel:
+                    self._scale_channels.append((path, op.attr))
                 kinds.append(kind)
                 inverse.append(op.inverse)
                 channel.append(op.channel)
@@ -177,6 +187,26 @@ class Evaluator:
             below.append(sorted(found))
         return P.Joints(P.ints(rig.parents), P.floats(rig.rest_local, (4, 4)), P.ranges([len(b) for b in below]),
                         P.ints([k for b in below for k in b]))
+
+    def scale_problems(self) -> list[tuple[Sdf.Path, str]]:
+        """(control, what is wrong) for every control whose scale channel is authored
+        non-uniform or not positive, in any time sample."""
+        found = []
+        for path, attr in self._scale_channels:
+            why = scale_problem(self.values.track(attr, OP_DEFAULTS[P.SCALE]))
+            if why is not None:
+                found.append((path, f"{attr.GetName()} {why}: a control scales by one uniform positive factor"))
+        return found
+
+    def _check_scales(self) -> None:
+        """Refuse a bad scale channel, once per change of the stage (not when check_scales=False)."""
+        if self._scales_checked is None or self._scales_checked == self.values.version:
+            return
+        problems = self.scale_problems()
+        if problems:
+            path, message = problems[0]
+            raise UsdrigError(f"{self.rig.file}:{path}: {message}")
+        self._scales_checked = self.values.version
 
     def rest_world(self, path: Sdf.Path) -> np.ndarray:
         """The rest world of a control-rig Xform: channels at identity, constraints off."""
@@ -237,6 +267,7 @@ class Evaluator:
             raise UsdrigError(f"{self.rig.file}: times must be numbers") from None
         if times.ndim != 1 or not np.all(np.isfinite(times)):
             raise UsdrigError(f"{self.rig.file}: times must be a list of finite numbers")
+        self._check_scales()
         worlds, local, world = self._run(times, keep_controls=controls)
         return Evaluation(times, local, world, ControlWorlds(worlds, self.index) if controls else None)
 

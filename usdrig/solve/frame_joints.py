@@ -164,7 +164,8 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
         rest_dir, rest_bend = rotate_row(rest_dir, world[carrier], s), rotate_row(rest_bend, world[carrier], s)
     d_vec = sub3(g, a)
     d = norm3(d_vec)
-    reach = (l1 + l2) * cs
+    rest_1, rest_2 = l1 * cs, l2 * cs
+    reach = rest_1 + rest_2  # the same sum as L1 + L2 below at f = 1: a straight chain stays straight
     soft = reach * clip(v[ik.softness[i]], 0.0, 100.0) / 100.0
     solved = d
     if soft > 0.0 and d > reach - soft:  # eases into full extension
@@ -172,7 +173,7 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     elif soft <= 0.0:
         solved = min(d, reach)
     f = 1.0 + stretch * (d / solved - 1.0) if solved > 0.0 else 1.0
-    L1, L2 = l1 * cs * f, l2 * cs * f
+    L1, L2 = rest_1 * f, rest_2 * f
     at_root = d < 1e-9 * reach
     g_hat = rest_dir if at_root else scale3(d_vec, 1.0 / d)
     dc = clip(solved * f, abs(L1 - L2) + 1e-12 * reach, L1 + L2)
@@ -183,8 +184,12 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     if twist != 0.0:
         ang = math.radians(twist)
         b_hat = add3(scale3(b_hat, math.cos(ang)), scale3(cross3(g_hat, b_hat), math.sin(ang)))
-    cos_a = clip((L1 * L1 + dc * dc - L2 * L2) / (2.0 * L1 * dc), -1.0, 1.0)
-    sin_a = math.sqrt(1.0 - cos_a * cos_a)
+    # law of cosines, factored: 1 -+ cos from the triangle's side differences, so a chain at
+    # full reach (L1 + L2 - dc = 0) has sin exactly 0 rather than sqrt(rounding) ~ 1e-8
+    one_minus = max((dc + L2 - L1) * (L1 + L2 - dc), 0.0) / (2.0 * L1 * dc)
+    one_plus = max((L1 + dc - L2) * (L1 + dc + L2), 0.0) / (2.0 * L1 * dc)
+    cos_a = clip(0.5 * (one_plus - one_minus), -1.0, 1.0)
+    sin_a = math.sqrt(one_minus * one_plus)
     mid = add3(a, scale3(add3(scale3(g_hat, cos_a), scale3(b_hat, sin_a)), L1))
     end = add3(a, scale3(g_hat, dc))
     # a lock target near the root or the goal would collapse a segment: the lock fades out
