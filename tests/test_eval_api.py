@@ -142,6 +142,20 @@ def test_evaluator_opens_a_file_and_follows_an_animated_placement(default_rigs, 
     assert np.linalg.norm(moved - np.subtract((-1.0, 0.5, 4.0), PLACE_T)) < 1e-9
 
 
+def test_a_placement_with_one_time_sample_is_held(default_rigs, tmp_path):
+    """A SkelRoot translate with a single time sample (no default): USD holds it at every time."""
+    shot = placed_shot(default_rigs, tmp_path)
+    layer = Sdf.Layer.FindOrOpen(str(shot))
+    path = Sdf.Path("/Biped.xformOp:translate")
+    layer.GetAttributeAtPath(path).ClearDefaultValue()
+    layer.SetTimeSample(path, 7.0, Gf.Vec3d(-3.0, 1.0, 2.0))
+    layer.Save()
+    _, world, _, _ = pxr_joints(shot, 0.0)
+    assert np.abs(world[0, 3, :3] - (-3.0, 1.0, 2.0)).max() < 1e-12  # pxr holds the sample
+    poses = usdrig.Evaluator(shot).evaluate([0.0, 20.0])
+    assert np.abs(poses.joint_worlds() - world).max() < 1e-9
+
+
 # --------------------------------------------------------------------------- usdrig eval
 
 def test_eval_world_space_is_pxrs_world_at_rest(default_rigs, tmp_path, cli):
@@ -292,3 +306,19 @@ def test_a_uniform_scale_evaluates_and_validates(default_rigs, tmp_path, cli):
     assert hips == pytest.approx([0.0, 1.7, 0.0], abs=1e-6)  # 1 m above the world control, scaled
     result = cli("validate", shot, "--format", "json", "--rules", "control.uniform-scale")
     assert result.code == 0 and json.loads(result.out)["findings"] == [], result.out
+
+
+def test_readme_python_example_runs(default_rigs, tmp_path, monkeypatch):
+    """The README's Python API block, run as written beside a shot."""
+    import re
+
+    block = re.search(r"## Python API\n\n```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S).group(1)
+    copy_rig(default_rigs, "biped", tmp_path)
+    layer = Sdf.Layer.CreateNew(str(tmp_path / "shot.usda"))
+    layer.subLayerPaths.append("./rig.usda")
+    layer.Save()
+    monkeypatch.chdir(tmp_path)
+    names: dict = {}
+    exec(compile(block, "README.md", "exec"), names)  # noqa: S102 (the documentation's own code)
+    poses = names["poses"]
+    assert poses.local.shape == (48, 90, 4, 4) and poses.control_worlds().shape == (48, len(poses.controls), 4, 4)

@@ -29,19 +29,22 @@ _IDENTITY = np.eye(4)
 
 class _Placement(NamedTuple):
     """Matrices that carry the solver's spaces into the stage world and skeleton space,
-    each (1, 4, 4) when the placement is static, (T, 4, 4) when it is animated."""
+    each (1, 4, 4) when the placement is static, (T, 4, 4) when it is animated, and None
+    where it is exactly the identity (nothing to multiply: the usual case)."""
 
-    skeleton: np.ndarray  # skeleton space -> world: the Skeleton prim's local-to-world
+    skeleton: np.ndarray | None  # skeleton space -> world: the Skeleton prim's local-to-world
     group_of: np.ndarray  # (controls,) row in the two lists below
-    to_world: list[np.ndarray]  # per placement prim: the solver's control space -> world
-    to_skeleton: list[np.ndarray]  # per placement prim: the solver's control space -> skeleton space
+    to_world: list[np.ndarray | None]  # per holder prim: the solver's control space -> world
+    to_skeleton: list[np.ndarray | None]  # per holder prim: the solver's control space -> skeleton space
 
 
-def _times(matrices: np.ndarray, placement: np.ndarray) -> np.ndarray:
-    """(T, n, 4, 4) @ (1 or T, 4, 4), skipped when the placement is exactly identity."""
-    if np.array_equal(placement, np.broadcast_to(_IDENTITY, placement.shape)):
-        return matrices
-    return matrices @ placement[:, None]
+def _unless_identity(matrices: np.ndarray) -> np.ndarray | None:
+    return None if np.array_equal(matrices, np.broadcast_to(_IDENTITY, matrices.shape)) else matrices
+
+
+def _times(matrices: np.ndarray, placement: np.ndarray | None) -> np.ndarray:
+    """(T, n, 4, 4) @ (1 or T, 4, 4); the matrices themselves for an identity placement."""
+    return matrices if placement is None else matrices @ placement[:, None]
 
 
 class Poses:
@@ -81,11 +84,11 @@ class Poses:
         if key not in self._cache:
             out = self._solved.controls.array[:, self._rows]
             matrices = self._placement.to_world if space == "world" else self._placement.to_skeleton
-            for group, placement in enumerate(matrices):
-                members = np.flatnonzero(self._placement.group_of == group)
-                if len(matrices) == 1:
-                    out = _times(out, placement)
-                else:
+            if len(matrices) == 1:  # every control hangs from one prim, the SkelRoot
+                out = _times(out, matrices[0])
+            else:
+                for group, placement in enumerate(matrices):
+                    members = np.flatnonzero(self._placement.group_of == group)
                     out[:, members] = _times(out[:, members], placement)
             self._cache[key] = out
         return self._cache[key]
@@ -144,7 +147,10 @@ class Evaluator:
         holders = sorted({h for h in self._holders if h is not None}, key=str)
         prims = [skeleton] + [self.stage.GetPrimAtPath(h) for h in holders]
         animated = any(_might_vary(p) for p in prims)
-        caches = [UsdGeom.XformCache(Usd.TimeCode(t)) for t in times] if animated else [UsdGeom.XformCache()]
+        # a static placement is the same at every numeric time (a single time sample is held),
+        # not at the Default time, which ignores samples
+        caches = ([UsdGeom.XformCache(Usd.TimeCode(t)) for t in times] if animated
+                  else [UsdGeom.XformCache(Usd.TimeCode.EarliestTime())])
         skel_world = np.array([_world(c, skeleton) for c in caches])
         to_world, to_skeleton = [], []
         for path in holders:
@@ -158,7 +164,8 @@ class Evaluator:
             to_skeleton.append(np.linalg.inv(skel_world))
         index = {h: i for i, h in enumerate(holders)}
         group_of = np.array([index[h] if h is not None else len(holders) for h in self._holders], np.int64)
-        placement = _Placement(skel_world, group_of, to_world, to_skeleton)
+        placement = _Placement(_unless_identity(skel_world), group_of, [_unless_identity(m) for m in to_world],
+                               [_unless_identity(m) for m in to_skeleton])
         if not animated:
             self._static = (version, placement)
         return placement
