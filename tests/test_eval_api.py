@@ -204,6 +204,24 @@ def test_eval_controls_are_pxrs_xform_worlds_at_rest(default_rigs, tmp_path, cli
     assert len(text) == len(data["joints"]) + len(controls)
 
 
+def test_control_worlds_with_a_control_that_resets_the_transform_stack(default_rigs, tmp_path):
+    """A control authored with '!resetXformStack!' ignores its parents (and the SkelRoot's
+    placement): its world is its own ops, the others still hang from the placed SkelRoot."""
+    shot = placed_shot(default_rigs, tmp_path)
+    stage = Usd.Stage.Open(str(shot))
+    reset = next(p for p in stage.Traverse() if p.GetName() == "ik_hand_L")
+    UsdGeom.Xformable(reset).SetResetXformStack(True)
+    stage.GetRootLayer().Save()
+    poses = usdrig.Evaluator(shot).evaluate([0.0])
+    cache = UsdGeom.XformCache(Usd.TimeCode(0.0))
+    to_skeleton = np.linalg.inv(np.array(cache.GetLocalToWorldTransform(stage.GetPrimAtPath("/Biped/Skeleton"))))
+    for path, world, in_skeleton in zip(poses.controls, poses.control_worlds()[0], poses.control_worlds("skeleton")[0]):
+        expected = np.array(cache.GetLocalToWorldTransform(stage.GetPrimAtPath(path)))
+        assert np.abs(world - expected).max() < 1e-9, path
+        assert np.abs(in_skeleton - expected @ to_skeleton).max() < 1e-9, path
+    assert np.allclose(poses.control_worlds()[0, poses.controls.index(str(reset.GetPath()))], np.eye(4))
+
+
 def test_eval_notes_a_skeleton_without_a_rig(default_rigs, tmp_path, cli):
     """The skeleton layer alone (a plain export of the skeleton): exit 0, its rest pose, and
     one line on stderr saying there is no rig; a rig gets no such line."""

@@ -61,7 +61,7 @@ class Poses:
         self.names: tuple[str, ...] = evaluator.names  # joint leaf names
         self.controls: tuple[str, ...] = evaluator.controls if solved.controls is not None else ()
         self.local: np.ndarray = solved.local  # (T, joints, 4, 4) joint local transforms
-        self._solved, self._placement, self._rows = solved, placement, evaluator._rows
+        self._solved, self._placement = solved, placement
         self._cache: dict[tuple[str, str], np.ndarray] = {}
 
     def joint_worlds(self, space: str = "world") -> np.ndarray:
@@ -82,11 +82,12 @@ class Poses:
             raise UsdrigError("control worlds were not evaluated (evaluate(..., controls=False))")
         key = ("controls", space)
         if key not in self._cache:
-            out = self._solved.controls.array[:, self._rows]
+            out = self._solved.controls.array  # (T, controls, 4, 4): only the controls were kept
             matrices = self._placement.to_world if space == "world" else self._placement.to_skeleton
             if len(matrices) == 1:  # every control hangs from one prim, the SkelRoot
                 out = _times(out, matrices[0])
-            else:
+            else:  # some controls reset the transform stack, or hang from elsewhere
+                out = out.copy()
                 for group, placement in enumerate(matrices):
                     members = np.flatnonzero(self._placement.group_of == group)
                     out[:, members] = _times(out[:, members], placement)
@@ -121,7 +122,7 @@ class Evaluator:
         controls = [p for p in rig.xforms if schema.has_api(stage.GetPrimAtPath(p), schema.CONTROL_API)]
         self.controls: tuple[str, ...] = tuple(str(p) for p in controls)
         self.operators: tuple[str, ...] = tuple(str(op.prim.GetPath()) for op in rig.operators)  # stack order
-        self._rows = np.array([solver.index[p] for p in controls], np.int64)
+        self._control_paths = tuple(controls)  # one tuple, so the solver looks its rows up once
         self._holders = [_holder(rig, p) for p in controls]  # the prim each control's world hangs from
         self._static: tuple[int, _Placement] | None = None
 
@@ -134,7 +135,7 @@ class Evaluator:
     def evaluate(self, times, controls: bool = True) -> Poses:
         """The rig at times (a number or a sequence). controls=False skips the control
         worlds (what baking needs: joint locals), which saves their storage in long batches."""
-        solved = self._solver.evaluate(times, controls)
+        solved = self._solver.evaluate(times, self._control_paths if controls else False)
         return Poses(self, solved, self._placement(solved.times))
 
     # ----------------------------------------------------------------------- placement

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -64,6 +64,7 @@ def _pool(threads: int) -> ThreadPoolExecutor:
     return _POOLS[threads]
 
 
+_NONE_KEPT = np.zeros(0, np.int64)  # no Xform rows copied out beside the full control worlds
 OP_DEFAULTS = {P.SCALE: (1.0, 1.0, 1.0), P.ORIENT: (0.0, 0.0, 0.0, 1.0), P.TRANSFORM: np.eye(4)}
 
 
@@ -107,6 +108,7 @@ class Evaluator:
         self.index = {path: i for i, path in enumerate(self.rig.xform_order)}
         self._scale_channels: list[tuple[Sdf.Path, Usd.Attribute]] = []
         self._scales_checked = -1 if check_scales else None  # the stage version last checked
+        self._kept: tuple | None = None  # _kept_rows' last answer
         xforms, op_slots = self._xforms()
         driven_keys = self._driven_keys(op_slots)
         constraints = {path: Constraint(self, prim, path) for path, prim in self.rig.constraints.items()}
@@ -214,11 +216,14 @@ class Evaluator:
 
     # ----------------------------------------------------------------------- evaluation
 
-    def _run(self, times: np.ndarray, rest: bool = False, keep_controls: bool = True, finite: bool = True):
+    def _run(self, times: np.ndarray, rest: bool = False, keep_controls: bool = True, finite: bool = True,
+             kept: np.ndarray = _NONE_KEPT):
         """Run the compiled frame loop. A long batch is cut into chunks that the threads take
         in turn, so a core busy with something else delays only its chunk, not half the
         batch; frames are independent, so the result is the same bit for bit. A frame whose
-        joints are not finite is an error, unless finite=False (looking for its cause)."""
+        joints are not finite is an error, unless finite=False (looking for its cause).
+        Returns (every Xform's world, or None unless keep_controls; the worlds of the rows
+        `kept`; joint locals; joint worlds)."""
         program = self.program._replace(slots=self.slots.arrays())
         count = len(times)
         joints = 0 if rest else len(self.rig.tokens)
@@ -229,18 +234,19 @@ class Evaluator:
         bounds = np.linspace(0, count, pieces + 1).astype(int)
         chunks = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
         controls = np.empty((count if keep_controls else len(chunks), len(self.index), 4, 4))
+        kept_worlds = np.empty((count, len(kept), 4, 4))
 
         def chunk(i: int) -> int:
             s = chunks[i]
             out = controls[s] if keep_controls else controls[i:i + 1]  # else a scratch per chunk
             work = P.work_for(program)
-            run(program, times[s], work, out, local[s], world[s], rest)
+            run(program, times[s], work, out, kept, kept_worlds[s], local[s], world[s], rest)
             return -1 if work.bad[0] < 0 else s.start + int(work.bad[0])
 
         bad = [chunk(0)] if len(chunks) == 1 else list(_pool(threads).map(chunk, range(len(chunks))))
         if finite and any(f >= 0 for f in bad):
             self._not_finite(times, world, min(f for f in bad if f >= 0))
-        return controls if keep_controls else None, local, world
+        return controls if keep_controls else None, kept_worlds, local, world
 
     def _not_finite(self, times, world, frame: int):
         """One line naming the cause: the first control-rig Xform whose world is degenerate
@@ -258,9 +264,10 @@ class Evaluator:
         raise UsdrigError(f"{self.rig.file}:{self.rig.skeleton.GetPath()}: joint {joint} is not finite "
                           f"(or beyond float range) at time {time:g}")
 
-    def evaluate(self, times, controls: bool = True) -> Evaluation:
-        """Joints (and, unless controls=False, every control-rig Xform's world) at times.
-        A batch that only needs the joints (baking) skips storing the control worlds."""
+    def evaluate(self, times, controls: bool | Sequence[Sdf.Path] = True) -> Evaluation:
+        """Joints and, unless controls=False, every control-rig Xform's world at times, or
+        only those of the Xform paths given. A batch that only needs the joints (baking), or
+        some controls, skips storing the other worlds."""
         try:
             times = np.array(np.atleast_1d(times), dtype=float)  # a writable copy: one compiled type
         except (TypeError, ValueError):
@@ -268,8 +275,20 @@ class Evaluator:
         if times.ndim != 1 or not np.all(np.isfinite(times)):
             raise UsdrigError(f"{self.rig.file}: times must be a list of finite numbers")
         self._check_scales()
-        worlds, local, world = self._run(times, keep_controls=controls)
-        return Evaluation(times, local, world, ControlWorlds(worlds, self.index) if controls else None)
+        if isinstance(controls, bool):
+            worlds, _, local, world = self._run(times, keep_controls=controls)
+            return Evaluation(times, local, world, ControlWorlds(worlds, self.index) if controls else None)
+        rows, index = self._kept_rows(controls)
+        _, worlds, local, world = self._run(times, keep_controls=False, kept=rows)
+        return Evaluation(times, local, world, ControlWorlds(worlds, index))
+
+    def _kept_rows(self, paths: Sequence[Sdf.Path]) -> tuple[np.ndarray, dict[Sdf.Path, int]]:
+        """Xform rows of the paths, and path -> position; kept for the last sequence asked for
+        (a caller that asks for the same controls every pose pays the look-ups once)."""
+        if self._kept is None or self._kept[0] is not paths:
+            paths = tuple(paths) if not isinstance(paths, tuple) else paths
+            self._kept = (paths, P.ints([self.index[p] for p in paths]), {p: k for k, p in enumerate(paths)})
+        return self._kept[1], self._kept[2]
 
 
 def _constraint_table(constraints, index, rest_world) -> P.Constraints:

@@ -21,10 +21,12 @@ from .program import FK, SPLINE_IK, TWO_BONE_IK
 
 
 @kernel(nogil=True)
-def run(p, times, work, controls_out, local_out, world_out, rest):
+def run(p, times, work, controls_out, kept, kept_out, local_out, world_out, rest):
     """Evaluate every time: control worlds into controls_out (T, nx, 4, 4), or a (1, nx, 4,
-    4) scratch reused every frame when they are not wanted, and, unless rest, the joints'
-    local_out and world_out (T, n, 4, 4)."""
+    4) scratch reused every frame when they are not all wanted, the worlds of the Xform
+    rows `kept` into kept_out (T, len(kept), 4, 4) (the controls a caller asked for, without
+    storing every offset and space), and, unless rest, the joints' local_out and world_out
+    (T, n, 4, 4)."""
     v, outputs, scratch, weights = work.values, work.outputs, work.scratch, work.weights
     jt = p.joints
     n = jt.parent.shape[0]
@@ -36,6 +38,8 @@ def run(p, times, work, controls_out, local_out, world_out, rest):
             apply_driven_keys(p.driven_keys, p.slots, v, outputs)
         controls = controls_out[f if controls_out.shape[0] == times.shape[0] else 0]
         control_worlds(p, v, controls, rest, scratch, weights)
+        for k in range(kept.shape[0]):
+            copy4(controls[kept[k]], kept_out[f, k])
         if rest:
             continue
         local, world = local_out[f], world_out[f]
