@@ -10,7 +10,9 @@ plain numpy (each joint's local times its parent's world, batched over frames th
 way). Targets: one pose under 1 ms; the 1,000-frame batch under 50 us per frame. The
 batch is what baking runs (joints only), measured with every core the evaluator may use
 (USDRIG_THREADS) and with one, and once more with every control's world (control_worlds()).
-Each single pose is at a new time, so nothing is served from a previous call.
+Each single pose is at a new time, so nothing is served from a previous call. For
+comparison it also prints one pose through the one-shot usdrig.evaluate(stage, times),
+which loads the rig on every call.
 """
 from __future__ import annotations
 
@@ -99,12 +101,14 @@ def main() -> None:
         threads = thread_count()
         os.environ["USDRIG_THREADS"] = "1"
         serial = median_seconds(lambda: evaluator.evaluate(frames, controls=False), max(3, runs // 2))
+        one_shot = median_seconds(lambda: usdrig.evaluate(stage, [next(pose_times) % 1000.0]), 3)
         fk_one = median_seconds(lambda: plain_fk(rest_local, parents, 1), runs)
         fk_batch = median_seconds(lambda: plain_fk(rest_local, parents, len(frames)), runs)
     print(f"biped: {counts[0]} joints, {counts[2]} joint operators, {counts[1]} controls, "
           f"{animated} animated rotation channels")
     print(f"one pose:     {pose * 1e6:9.1f} us   baseline plain FK {fk_one * 1e6:8.1f} us   "
           f"= {pose / fk_one:6.1f} x   (target < 1000 us)")
+    print(f"one pose through usdrig.evaluate (loads the rig on every call): {one_shot * 1e3:.1f} ms")
     cores = f"{threads} thread{'s' if threads > 1 else ''}"
     for label, seconds in ((cores, batch), ("1 thread", serial), (f"{cores}, with every control's world", with_controls)):
         per_frame = seconds / len(frames)
