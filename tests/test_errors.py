@@ -243,5 +243,6 @@ def test_deleted_part_still_evaluates(cli, default_rigs, tmp_path, part):
     assert not Usd.Stage.Open(str(folder / "rig.usda")).GetPrimAtPath(f"/Biped/Rig/{part}")
     result = run_ok(cli, "eval", folder / "rig.usda", "--matrices")
     full = json.loads(run_ok(cli, "eval", default_rigs["biped"] / "rig.usda", "--matrices").out)
-    for token, matrix in json.loads(result.out).items():  # rest = bind, with or without the part
-        assert abs(np.array(matrix) - np.array(full[token])).max() < 1e-6, token
+    joints = json.loads(result.out)["joints"]
+    for token, matrix in joints.items():  # rest = bind, with or without the part
+        assert abs(np.array(matrix) - np.array(full["joints"][token])).max() < 1e-6, token

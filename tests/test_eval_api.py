@@ -225,12 +225,15 @@ def test_control_worlds_with_a_control_that_resets_the_transform_stack(default_r
 def test_eval_notes_a_skeleton_without_a_rig(default_rigs, tmp_path, cli):
     """The skeleton layer alone (a plain export of the skeleton): exit 0, its rest pose, and
     one line on stderr saying there is no rig; a rig gets no such line."""
+    from usdrig.layerstack import layers_of_build
+
     rig = copy_rig(default_rigs, "biped", tmp_path)
-    result = run_ok(cli, "eval", tmp_path / "rig.skeleton.usda", "--matrices")
+    skeleton = layers_of_build(rig)["skeleton"]
+    result = run_ok(cli, "eval", skeleton, "--matrices")
     notes = [line for line in result.err.splitlines() if "no rig" in line]
     assert len(notes) == 1 and notes[0].startswith("usdrig: note: ") and "/Biped/Skeleton" in notes[0], result.err
     assert "0 controls, 0 joint operators" in notes[0]
-    _, world, _, _ = pxr_joints(tmp_path / "rig.skeleton.usda", 0.0)
+    _, world, _, _ = pxr_joints(skeleton, 0.0)
     assert np.abs(matrices(json.loads(result.out)["joints"]) - world).max() < 1e-9
     assert "no rig" not in run_ok(cli, "eval", rig).err
 
