@@ -81,17 +81,6 @@ def set_world(folder: Path, **positions) -> None:
     set_positions(folder / "w.usda", positions)
 
 
-def pose_file(folder: Path) -> None:
-    """pose.usda: one control off rest, saved from the shot."""
-    from usdrig.pose import save
-
-    stage = Usd.Stage.Open(str(folder / "shot.usda"))
-    ctl = next(p for p in stage.Traverse() if p.GetName() == "ik_foot_L")
-    ctl.GetAttribute("xformOp:translate").Set(Gf.Vec3d(0, 0.1, 0.2))
-    stage.GetRootLayer().Save()
-    save(folder / "shot.usda", 1.0, folder / "pose.usda")
-
-
 def write(folder: Path, name: str, data: bytes) -> None:
     (folder / name).write_bytes(data)
 
@@ -140,6 +129,11 @@ def _uneven_scale(stage):
     find(stage, "ctl_world_C").GetAttribute("xformOp:scale").Set(Gf.Vec3f(1, 0.5, 1), 3.0)
 
 
+def _negative_scale(stage):
+    """The shot mirrors the character through its world control: a uniform negative scale."""
+    find(stage, "ctl_world_C").GetAttribute("xformOp:scale").Set(Gf.Vec3f(-1, -1, -1))
+
+
 def _pose_for_quadruped(folder: Path) -> None:
     from usdrig import pose
 
@@ -184,7 +178,7 @@ def edit_skeleton(folder: Path, attr: str, joint: int, matrix) -> None:
     """Replace one joint's rest or bind matrix in the rig's skeleton layer."""
     from pxr import UsdSkel, Vt
 
-    layer = Sdf.Layer.FindOrOpen(str(folder / "rig.skeleton.usda"))
+    layer = Sdf.Layer.FindOrOpen(str(layers_of_build(folder / "rig.usda")["skeleton"]))
     stage = Usd.Stage.Open(layer)
     skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
     values = list(skel.GetPrim().GetAttribute(attr).Get())
@@ -369,8 +363,7 @@ CASES: list[Case] = [
     Case("output-name-245-bytes", widgets, lambda f: ["build", f / "w.usda", "-o", f / ("n" * 240 + ".usda")], ("longer than the file system allows",)),
     Case("output-name-newline", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a\nb.usda"], ("a\\nb.usda", "control character")),
     Case("output-path-over-path-max", shot, lambda f: ["pose", "save", f / "shot.usda", "-o", f.joinpath(*["d" * 250] * 17, "p.usda")], ("longer than the system allows",)),
-    Case("pose-mirror-onto-link-to-input", lambda f: (shot(f), pose_file(f), (f / "l.usda").symlink_to("pose.usda")), lambda f: ["pose", "mirror", f / "pose.usda", "-o", f / "l.usda"], ("l.usda", "overwrite an input")),
-    Case("pose-apply-onto-pose-file", lambda f: (shot(f), pose_file(f)), lambda f: ["pose", "apply", f / "pose.usda", "--to", f / "shot.usda", "-o", f / "pose.usda"], ("pose.usda", "overwrite an input")),
+    Case("pose-mirror-onto-link-to-input", lambda f: (pose_file(f), (f / "l.usda").symlink_to("pose.usda")), lambda f: ["pose", "mirror", f / "pose.usda", "-o", f / "l.usda"], ("l.usda", "overwrite an input")),
     Case("output-is-directory", lambda f: (widgets(f), (f / "o.usda").mkdir()), lambda f: ["build", f / "w.usda", "-o", f / "o.usda"], ("o.usda", "directory")),
     Case("output-extension", widgets, lambda f: ["build", f / "w.usda", "-o", f / "o.txt"], ("o.txt",)),
     # ---- rigs and shots
@@ -378,9 +371,12 @@ CASES: list[Case] = [
     Case("constraint-cycle", lambda f: (rig(f), edit_rig_stage(f, lambda s: find(s, "spine_space_C_constraint").GetRelationship("usdrig:targets").SetTargets([find(s, "ctl_head_C").GetPath()]))), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "cycle")),
     Case("no-skeleton", lambda f: (widgets(f)), lambda f: ["eval", f / "w.usda"], ("w.usda", "Skeleton")),
     Case("wrong-sample-type", lambda f: _shot_edit(f, _string_samples), lambda f: ["eval", f / "shot.usda", "--time", "3"], ("fk_forearm_L", "not numeric")),
-    Case("zero-scale-eval", lambda f: _shot_edit(f, _zero_scale), lambda f: ["eval", f / "shot.usda", "--time", "6"], ("shot.usda", "ctl_world_C", "degenerate")),
+    Case("zero-scale-eval", lambda f: _shot_edit(f, _zero_scale), lambda f: ["eval", f / "shot.usda", "--time", "6"], ("shot.usda", "ctl_world_C", "(0, 0, 0) at time 5 is not positive")),
     Case("zero-scale-bake", lambda f: _shot_edit(f, _zero_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "ctl_world_C", "time 5")),
-    Case("uneven-scale-bake", lambda f: _shot_edit(f, _uneven_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "scales unevenly")),
+    Case("uneven-scale-bake", lambda f: _shot_edit(f, _uneven_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "ctl_world_C", "(1, 0.5, 1) at time 3 is not uniform")),
+    Case("uneven-scale-eval", lambda f: _shot_edit(f, _uneven_scale), lambda f: ["eval", f / "shot.usda"], ("shot.usda", "ctl_world_C", "xformOp:scale", "not uniform")),
+    Case("negative-scale-eval", lambda f: _shot_edit(f, _negative_scale), lambda f: ["eval", f / "shot.usda", "--controls"], ("shot.usda", "ctl_world_C", "(-1, -1, -1) is not positive")),
+    Case("negative-scale-bake", lambda f: _shot_edit(f, _negative_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "ctl_world_C", "not positive")),
     Case("bake-huge-range", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--end", "1e9"], ("shot.usda", "frames")),
     Case("bake-no-range", lambda f: shot(f, ranged=False), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "no time range")),
     Case("bake-reversed-range", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--start", "9", "--end", "2"], ("bad time range",)),

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -25,6 +25,7 @@ from .jit import needs_compiling
 from .mathx import degenerate
 from .operators import JOINT_OPERATORS, Constraint, input_slot
 from .rigdata import read, target_attr, target_prim
+from .scales import scale_problem
 from .schedule import joint_dependencies, schedule
 from .values import SlotTable, TrackCache
 from .vm import decompose_into, run
@@ -65,6 +66,7 @@ def _pool(threads: int) -> ThreadPoolExecutor:
     return _POOLS[threads]
 
 
+_NONE_KEPT = np.zeros(0, np.int64)  # no Xform rows copied out beside the full control worlds
 OP_DEFAULTS = {P.SCALE: (1.0, 1.0, 1.0), P.ORIENT: (0.0, 0.0, 0.0, 1.0), P.TRANSFORM: np.eye(4)}
 
 
@@ -93,14 +95,21 @@ class Evaluation:
 
 
 class Evaluator:
-    """A rig loaded once from a stage; evaluate() reads the current values each call."""
+    """A rig loaded once from a stage; evaluate() reads the current values each call.
 
-    def __init__(self, stage: Usd.Stage, file: str = "<stage>"):
+    A control's scale channel must be one uniform positive factor (scales.py): loading and
+    every evaluate() after a change refuse one that is not, unless check_scales=False
+    (validate, which reports it as a finding instead)."""
+
+    def __init__(self, stage: Usd.Stage, file: str = "<stage>", check_scales: bool = True):
         self.stage = stage
         self.rig = read(stage, file)
         _announce_compiling()
         self.values = TrackCache(stage)
         self.slots = SlotTable(self.values)
+        self._scale_channels: list[tuple[Sdf.Path, Usd.Attribute]] = []
+        self._scales_checked = -1 if check_scales else None  # the stage version last checked
+        self._kept: tuple | None = None  # _kept_rows' last answer
         constraints = {path: Constraint(self, prim, path) for path, prim in self.rig.constraints.items()}
         operators = [op for op in (JOINT_OPERATORS[d.type_name](self, d) for d in self.rig.operators) if op.active]
         operators, phases = self._schedule(constraints, operators)
@@ -123,6 +132,7 @@ class Evaluator:
             constraints=_constraint_table(list(constraints.values()), self.index, self.rest_world,
                                           self.rig.bind_world),
             stack=_stack(operators), fk=fk, ik=ik, spline=spline, twist=twist)
+        self._check_scales()
 
     def _schedule(self, constraints, operators):
         """Operators in run order, and the control-rig Xforms sorted by phase (parents and
@@ -149,6 +159,8 @@ class Evaluator:
                 default = OP_DEFAULTS.get(kind, 0.0 if P.OP_SIZE[kind] == 1 else (0.0, 0.0, 0.0))
                 slot = self.slots.attribute(op.attr, default, P.OP_SIZE[kind], quaternion=kind == P.ORIENT)
                 op_slots[id(op)] = slot
+                if kind == P.SCALE and op.channel:
+                    self._scale_channels.append((path, op.attr))
                 kinds.append(kind)
                 inverse.append(op.inverse)
                 channel.append(op.channel)
@@ -200,17 +212,40 @@ class Evaluator:
         return P.Joints(P.ints(rig.parents), P.floats(rig.rest_local, (4, 4)), P.ranges([len(b) for b in below]),
                         P.ints([k for b in below for k in b]))
 
+    def scale_problems(self) -> list[tuple[Sdf.Path, str]]:
+        """(control, what is wrong) for every control whose scale channel is authored
+        non-uniform or not positive, in any time sample."""
+        found = []
+        for path, attr in self._scale_channels:
+            why = scale_problem(self.values.track(attr, OP_DEFAULTS[P.SCALE]))
+            if why is not None:
+                found.append((path, f"{attr.GetName()} {why}: a control scales by one uniform positive factor"))
+        return found
+
+    def _check_scales(self) -> None:
+        """Refuse a bad scale channel, once per change of the stage (not when check_scales=False)."""
+        if self._scales_checked is None or self._scales_checked == self.values.version:
+            return
+        problems = self.scale_problems()
+        if problems:
+            path, message = problems[0]
+            raise UsdrigError(f"{self.rig.file}:{path}: {message}")
+        self._scales_checked = self.values.version
+
     def rest_world(self, path: Sdf.Path) -> np.ndarray:
         """The rest world of a control-rig Xform: channels at identity, constraints off."""
         return self._rest_worlds[self.index[path]]
 
     # ----------------------------------------------------------------------- evaluation
 
-    def _run(self, times: np.ndarray, rest: bool = False, keep_controls: bool = True, finite: bool = True):
+    def _run(self, times: np.ndarray, rest: bool = False, keep_controls: bool = True, finite: bool = True,
+             kept: np.ndarray = _NONE_KEPT):
         """Run the compiled frame loop. A long batch is cut into chunks that the threads take
         in turn, so a core busy with something else delays only its chunk, not half the
         batch; frames are independent, so the result is the same bit for bit. A frame whose
-        joints are not finite is an error, unless finite=False (looking for its cause)."""
+        joints are not finite is an error, unless finite=False (looking for its cause).
+        Returns (every Xform's world, or None unless keep_controls; the worlds of the rows
+        `kept`; joint locals; joint worlds)."""
         program = self.program._replace(slots=self.slots.arrays())
         count = len(times)
         joints = 0 if rest else len(self.rig.tokens)
@@ -221,18 +256,19 @@ class Evaluator:
         bounds = np.linspace(0, count, pieces + 1).astype(int)
         chunks = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
         controls = np.empty((count if keep_controls else len(chunks), len(self.index), 4, 4))
+        kept_worlds = np.empty((count, len(kept), 4, 4))
 
         def chunk(i: int) -> int:
             s = chunks[i]
             out = controls[s] if keep_controls else controls[i:i + 1]  # else a scratch per chunk
             work = P.work_for(program)
-            run(program, times[s], work, out, local[s], world[s], rest)
+            run(program, times[s], work, out, kept, kept_worlds[s], local[s], world[s], rest)
             return -1 if work.bad[0] < 0 else s.start + int(work.bad[0])
 
         bad = [chunk(0)] if len(chunks) == 1 else list(_pool(threads).map(chunk, range(len(chunks))))
         if finite and any(f >= 0 for f in bad):
             self._not_finite(times, world, min(f for f in bad if f >= 0))
-        return controls if keep_controls else None, local, world
+        return controls if keep_controls else None, kept_worlds, local, world
 
     def _not_finite(self, times, world, frame: int):
         """One line naming the cause: the first control-rig Xform whose world is degenerate
@@ -249,17 +285,31 @@ class Evaluator:
         raise UsdrigError(f"{self.rig.file}:{self.rig.skeleton.GetPath()}: joint {joint} is not finite "
                           f"(or beyond float range) at time {time:g}")
 
-    def evaluate(self, times, controls: bool = True) -> Evaluation:
-        """Joints (and, unless controls=False, every control-rig Xform's world) at times.
-        A batch that only needs the joints (baking) skips storing the control worlds."""
+    def evaluate(self, times, controls: bool | Sequence[Sdf.Path] = True) -> Evaluation:
+        """Joints and, unless controls=False, every control-rig Xform's world at times, or
+        only those of the Xform paths given. A batch that only needs the joints (baking), or
+        some controls, skips storing the other worlds."""
         try:
             times = np.array(np.atleast_1d(times), dtype=float)  # a writable copy: one compiled type
         except (TypeError, ValueError):
             raise UsdrigError(f"{self.rig.file}: times must be numbers") from None
         if times.ndim != 1 or not np.all(np.isfinite(times)):
             raise UsdrigError(f"{self.rig.file}: times must be a list of finite numbers")
-        worlds, local, world = self._run(times, keep_controls=controls)
-        return Evaluation(times, local, world, ControlWorlds(worlds, self.index) if controls else None)
+        self._check_scales()
+        if isinstance(controls, bool):
+            worlds, _, local, world = self._run(times, keep_controls=controls)
+            return Evaluation(times, local, world, ControlWorlds(worlds, self.index) if controls else None)
+        rows, index = self._kept_rows(controls)
+        _, worlds, local, world = self._run(times, keep_controls=False, kept=rows)
+        return Evaluation(times, local, world, ControlWorlds(worlds, index))
+
+    def _kept_rows(self, paths: Sequence[Sdf.Path]) -> tuple[np.ndarray, dict[Sdf.Path, int]]:
+        """Xform rows of the paths, and path -> position; kept for the last sequence asked for
+        (a caller that asks for the same controls every pose pays the look-ups once)."""
+        if self._kept is None or self._kept[0] is not paths:
+            paths = tuple(paths) if not isinstance(paths, tuple) else paths
+            self._kept = (paths, P.ints([self.index[p] for p in paths]), {p: k for k, p in enumerate(paths)})
+        return self._kept[1], self._kept[2]
 
 
 def _constraint_table(constraints, index, rest_world, bind_world) -> P.Constraints:

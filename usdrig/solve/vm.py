@@ -22,10 +22,12 @@ from .program import FK, SPLINE_IK, TWO_BONE_IK
 
 
 @kernel(nogil=True)
-def run(p, times, work, controls_out, local_out, world_out, rest):
+def run(p, times, work, controls_out, kept, kept_out, local_out, world_out, rest):
     """Evaluate every time: control worlds into controls_out (T, nx, 4, 4), or a (1, nx, 4,
-    4) scratch reused every frame when they are not wanted, and, unless rest, the joints'
-    local_out and world_out (T, n, 4, 4)."""
+    4) scratch reused every frame when they are not all wanted, the worlds of the Xform
+    rows `kept` into kept_out (T, len(kept), 4, 4) (the controls a caller asked for, without
+    storing every offset and space), and, unless rest, the joints' local_out and world_out
+    (T, n, 4, 4)."""
     v, outputs, scratch, weights = work.values, work.outputs, work.scratch, work.weights
     jt = p.joints
     n = jt.parent.shape[0]
@@ -41,6 +43,7 @@ def run(p, times, work, controls_out, local_out, world_out, rest):
         pose = (jt, local, world, valid, stack)
         if rest:
             control_worlds(p, v, controls, True, scratch, weights, 0, phases[phases.shape[0] - 1], pose)
+            keep_rows(controls, kept, kept_out[f])
             continue
         for j in range(n):
             copy4(jt.rest_local[j], local[j])
@@ -63,6 +66,7 @@ def run(p, times, work, controls_out, local_out, world_out, rest):
                 twist_distribution(p.twist, i, pose, influence, scratch)
         last = st.kind.shape[0]
         control_worlds(p, v, controls, False, scratch, weights, phases[last], phases[phases.shape[0] - 1], pose)
+        keep_rows(controls, kept, kept_out[f])
         total = 0.0
         for j in range(n):
             world_of(jt, local, world, valid, stack, j)
@@ -71,6 +75,13 @@ def run(p, times, work, controls_out, local_out, world_out, rest):
                     total += world[j, r, c]
         if not math.isfinite(total) and work.bad[0] < 0:  # NaN and inf reach the sum
             work.bad[0] = f
+
+
+@kernel(inline="always")
+def keep_rows(controls, kept, out):
+    """The worlds of the Xform rows a caller asked for."""
+    for k in range(kept.shape[0]):
+        copy4(controls[kept[k]], out[k])
 
 
 @kernel
