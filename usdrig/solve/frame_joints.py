@@ -339,13 +339,13 @@ def _carried(sp, m, points, u, normals, twist, cs):
 
 
 @kernel
-def _chord_step(sp, m, points, normals, twist, cs, u0, previous, length):
+def _chord_step(sp, m, points, normals, twist, cs, u0, previous, length, guess):
     """The parameter after u0 where joint m sits `length` from the previous joint: Newton
-    steps on the distance (its slope taken along the curve), kept inside a bracket that
-    halves whenever a step would leave it."""
+    steps on the distance (its slope taken along the curve) from a guess (where the joint
+    would sit spanning the curve: close unless the curve changed length much), kept inside
+    a bracket that halves whenever a step would leave it."""
     lo, hi = u0, 1e300
-    speed = norm3(bezier_derivative(points, clip(u0, 0.0, 1.0)))
-    u = u0 + length / speed if speed > 0.0 else u0 + 1.0 / (SPLINE_SAMPLES - 1)
+    u = guess if guess > u0 else u0 + 1.0 / (SPLINE_SAMPLES - 1)
     for _ in range(60):
         diff = sub3(_carried(sp, m, points, u, normals, twist, cs), previous)
         dist = norm3(diff)
@@ -423,15 +423,22 @@ def spline_ik(sp, i, v, controls, pose, influence, scratch, chain, work):
     for n in range(count):  # joint positions: at rest lengths along the curve, or spanning it
         m = a + n
         u_span = parameter_at(pts, work.arc, sp.fractions[m] * length)
-        if n > 0:
-            u_keep = _chord_step(sp, m, pts, work.normals, twist, cs, u_keep, row3(work.kept, n - 1),
-                                 sp.lengths[m - 1] * cs)
-        kept = _carried(sp, m, pts, u_keep, work.normals, twist, cs)
-        work.kept[n, 0], work.kept[n, 1], work.kept[n, 2] = kept
-        spanned = _carried(sp, m, pts, u_span, work.normals, twist, cs)
-        pos = add3(kept, scale3(sub3(spanned, kept), stretch))
+        if stretch < 1.0:
+            if n > 0:
+                u_keep = _chord_step(sp, m, pts, work.normals, twist, cs, u_keep, row3(work.kept, n - 1),
+                                     sp.lengths[m - 1] * cs, u_span)
+            kept = _carried(sp, m, pts, u_keep, work.normals, twist, cs)
+            work.kept[n, 0], work.kept[n, 1], work.kept[n, 2] = kept
+        if stretch <= 0.0:
+            pos, params[n] = kept, u_keep
+        else:
+            spanned = _carried(sp, m, pts, u_span, work.normals, twist, cs)
+            if stretch >= 1.0:
+                pos, params[n] = spanned, u_span
+            else:
+                pos = add3(kept, scale3(sub3(spanned, kept), stretch))
+                params[n] = u_keep + (u_span - u_keep) * stretch
         at[n, 0], at[n, 1], at[n, 2] = pos
-        params[n] = u_keep + (u_span - u_keep) * stretch
     volume = clip(v[sp.volume[i]], 0.0, 1.0)
     held = 1.0  # the girth so far along the chain (its parent: 1), on the half-float grid
     g = work.g
