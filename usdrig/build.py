@@ -62,7 +62,7 @@ def build(widget_file: str | os.PathLike, out: str | os.PathLike, keep_asymmetry
     """Build the rig layers from a widget layer; nothing is written unless everything succeeds."""
     out = check_output_layer(out)
     ws = widgets.read(widget_file)
-    joints = plan_joints(ws, keep_asymmetry)
+    joints = plan_joints(widgets.resolve(ws, keep_asymmetry))
     character = character_name(ws.plan)
     skel_layer, skel_stage = _new_layer(f"{out.stem}.skeleton{out.suffix}")
     author_skeleton(skel_stage, joints, character)

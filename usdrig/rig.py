@@ -16,11 +16,7 @@ from .controls import ControlSpec
 from .frames import aim_frame, mirrored_rest
 from .parts import REGISTRY
 from .skeleton import Joint, JointPlan, skeleton_path
-
-FK_ORDER = 100
-IK_ORDER = 200
-POST_IK_ORDER = 250
-TWIST_ORDER = 300
+from .stack import FK_ORDER, IK_ORDER, TWIST_ORDER
 
 
 class RigBuilder:

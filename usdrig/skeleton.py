@@ -20,8 +20,7 @@ from pxr import Gf, Sdf, Usd, UsdSkel, Vt
 from . import naming
 from .bounds import extent as extent_of
 from .errors import UsdrigError
-from .parts import REGISTRY
-from .widgets import WidgetStage, part_instances, resolved_bends, resolved_positions
+from .resolved import ResolvedWidgets
 
 DEFORM_ATTR = "usdrig:deform"
 COLINEAR_SINE = 1e-3  # limbs straighter than ~0.06 degrees have no bend plane
@@ -79,11 +78,10 @@ def _unit(v: np.ndarray) -> np.ndarray | None:
     return None if n < 1e-12 else v / n
 
 
-def plan_joints(ws: WidgetStage, keep_asymmetry: bool = False) -> JointPlan:
-    """The skeleton's joints from a checked widget stage, in parent-before-child order."""
-    positions = resolved_positions(ws, keep_asymmetry)
-    bends = resolved_bends(ws)
-    widgets = ws.widgets
+def plan_joints(resolved: ResolvedWidgets) -> JointPlan:
+    """The skeleton's joints from a resolved widget stage, in parent-before-child order."""
+    widgets = resolved.by_name()
+    positions = {name: w.position for name, w in widgets.items()}
     joint_widgets = [w for w in widgets.values() if w.kind == "joint"]
     size = _character_size(positions)
 
@@ -100,7 +98,7 @@ def plan_joints(ws: WidgetStage, keep_asymmetry: bool = False) -> JointPlan:
     roots = children.get(None, [])
     if len(roots) != 1:
         names = ", ".join(w.name for w in roots) or "none"
-        raise UsdrigError(f"{ws.file}: the skeleton needs exactly one root joint widget (found: {names})")
+        raise UsdrigError(f"{resolved.file}: the skeleton needs exactly one root joint widget (found: {names})")
 
     def aim_child(w):
         kids = children.get(w.name, [])
@@ -108,7 +106,7 @@ def plan_joints(ws: WidgetStage, keep_asymmetry: bool = False) -> JointPlan:
             if k.part == w.part:
                 return k
         for k in kids:
-            if k.role in REGISTRY[k.part_type].continues_parent:
+            if k.continues_parent:
                 return k
         return None
 
@@ -122,43 +120,34 @@ def plan_joints(ws: WidgetStage, keep_asymmetry: bool = False) -> JointPlan:
     for w in order:  # bone lengths first: a zero-length bone has no direction to frame
         p = joint_parent(w)
         if p is not None and np.linalg.norm(positions[w.name] - positions[p.name]) <= ZERO_LENGTH * size:
-            raise UsdrigError(f"{ws.file}:{w.path}: zero-length bone: '{w.name}' is at the same "
+            raise UsdrigError(f"{resolved.file}:{w.path}: zero-length bone: '{w.name}' is at the same "
                               f"position as its parent '{p.name}'")
 
     joints: list[Joint] = []
     index: dict[str, int] = {}
-    specs = {}
-    for instance, members in part_instances(ws).items():
-        _, layout = REGISTRY[members[0].part_type].layout_matching({m.role for m in members})
-        for m in members:
-            specs[m.name] = next(s for s in layout if s.name == m.role)
-
     for w in order:
         p = joint_parent(w)
-        pos = positions[w.name]
+        pos = positions[w.name].copy()
         parent_index = index[p.name] if p else None
-        rotation = _frame(ws, w, aim_child(w), positions, bends, widgets, joints, parent_index)
-        spec = specs[w.name]
-        joint = Joint(w.name, parent_index, pos, rotation, w.part, w.role, w.side, spec.deform, w.name)
-        index[w.name] = len(joints)
-        joints.append(joint)
         target = aim_child(w)
-        for k in range(1, spec.twist + 1):
+        rotation = _frame(resolved, w, target, widgets, joints, parent_index)
+        index[w.name] = len(joints)
+        joints.append(Joint(w.name, parent_index, pos, rotation, w.part, w.role, w.side, w.deform, w.name))
+        for k in range(1, w.twist + 1):
             if target is None:
                 break
-            t = k / (spec.twist + 1)
+            t = k / (w.twist + 1)
             twist_name = naming.full_name(f"{w.role}_twist_{k:02d}", w.side,
                                           naming.prefix_of(w.name, w.role, w.side))
             joints.append(Joint(twist_name, index[w.name], pos + t * (positions[target.name] - pos),
                                 rotation.copy(), w.part, f"{w.role}_twist_{k:02d}", w.side, True, None))
             index[twist_name] = len(joints) - 1
-    _assign_tokens(joints, ws)
-    parts = {inst: (m[0].part_type, m[0].side) for inst, m in part_instances(ws).items()}
+    _assign_tokens(joints, resolved.file)
     pivots: dict[str, dict[str, np.ndarray]] = {}
     for w in widgets.values():
         if w.kind == "pivot":
-            pivots.setdefault(w.part, {})[w.role] = positions[w.name]
-    return JointPlan(joints, parts, pivots)
+            pivots.setdefault(w.part, {})[w.role] = positions[w.name].copy()
+    return JointPlan(joints, resolved.parts(), pivots)
 
 
 def _character_size(positions: dict[str, np.ndarray]) -> float:
@@ -166,28 +155,26 @@ def _character_size(positions: dict[str, np.ndarray]) -> float:
     return float(np.max(np.ptp(pts, axis=0))) or 1.0
 
 
-def _frame(ws, w, aim, positions, bends, widgets, joints, parent_index) -> np.ndarray:
+def _frame(resolved, w, aim, widgets, joints, parent_index) -> np.ndarray:
     if aim is None:
         return joints[parent_index].rotation.copy() if parent_index is not None else np.eye(3)
-    y = _unit(positions[aim.name] - positions[w.name])
-    hint = bends[w.name]
-    part = REGISTRY[w.part_type]
-    plane = part.plane_of(w.role)
+    y = _unit(aim.position - w.position)
+    hint = w.bend
     z = None
-    if plane is not None:
+    if w.plane is not None:
         members = {m.role: m for m in widgets.values() if m.part == w.part}
-        a, b, c = (positions[members[r].name] for r in plane)
+        a, b, c = (members[r].position for r in w.plane)
         u, f = b - a, c - b
         n = np.cross(u, f)
         if np.linalg.norm(n) <= COLINEAR_SINE * np.linalg.norm(u) * np.linalg.norm(f):
-            names = ", ".join(members[r].name for r in plane)
-            raise UsdrigError(f"{ws.file}:{members[plane[1]].path}: colinear limb ({names} lie on one line): "
-                              f"bend the joint slightly so the limb has a bend plane")
+            names = ", ".join(members[r].name for r in w.plane)
+            raise UsdrigError(f"{resolved.file}:{members[w.plane[1]].path}: colinear limb ({names} lie on one "
+                              f"line): bend the joint slightly so the limb has a bend plane")
         z = _unit(np.cross(n, y))
         if float(np.dot(z, hint)) < 0.0:
             z = -z
     if z is None:
-        for candidate in (hint, ws.conv.forward, ws.conv.up):
+        for candidate in (hint, resolved.conv.forward, resolved.conv.up):
             z = _unit(candidate - np.dot(candidate, y) * y)
             if z is not None:
                 break
@@ -197,15 +184,15 @@ def _frame(ws, w, aim, positions, bends, widgets, joints, parent_index) -> np.nd
     return np.array([x, y, z])
 
 
-def _assign_tokens(joints: list[Joint], ws: WidgetStage) -> None:
+def _assign_tokens(joints: list[Joint], file: str) -> None:
     seen: dict[str, int] = {}
     for i, j in enumerate(joints):
         if not Sdf.Path.IsValidIdentifier(j.name):
-            raise UsdrigError(f"{ws.file}: joint name '{j.name}' is not a valid USD identifier")
+            raise UsdrigError(f"{file}: joint name '{j.name}' is not a valid USD identifier")
         if len(j.name.encode("utf-8")) > naming.MAX_NAME_BYTES:
-            raise UsdrigError(f"{ws.file}: joint name '{j.name}' is longer than {naming.MAX_NAME_BYTES} bytes")
+            raise UsdrigError(f"{file}: joint name '{j.name}' is longer than {naming.MAX_NAME_BYTES} bytes")
         if j.name in seen:
-            raise UsdrigError(f"{ws.file}: joint name '{j.name}' is not unique")
+            raise UsdrigError(f"{file}: joint name '{j.name}' is not unique")
         seen[j.name] = i
         j.token = j.name if j.parent is None else f"{joints[j.parent].token}/{j.name}"
 

@@ -21,6 +21,7 @@ from .checks import numbers_of
 from .errors import UsdrigError
 from .layers import AtomicWriter, Conventions, apply_conventions, open_stage, usdrig_data
 from .parts import DEFAULT_HEIGHT, PLANS, REGISTRY, PartType
+from .resolved import ResolvedWidget, ResolvedWidgets, frozen_vector
 from .template import (MAX_COORDINATE, MIRROR, WIDGETS_ROOT, Placement, author_part_widgets, checked_height,
                        default_attach_position, template_layer)
 
@@ -264,6 +265,25 @@ def resolved_bends(ws: WidgetStage) -> dict[str, np.ndarray]:
         partner = left_partner(ws, w)
         out[w.name] = w.bend.copy() if partner is None else MIRROR @ partner.bend
     return out
+
+
+def resolve(ws: WidgetStage, keep_asymmetry: bool = False) -> ResolvedWidgets:
+    """The stage as the joint planner reads it, once: positions and bends after mirroring,
+    and each widget's part declarations (deform, twist joints, limb plane)."""
+    positions, bends = resolved_positions(ws, keep_asymmetry), resolved_bends(ws)
+    specs = {}
+    for members in part_instances(ws).values():
+        _, layout = REGISTRY[members[0].part_type].layout_matching({m.role for m in members})
+        by_role = {spec.name: spec for spec in layout}
+        specs.update((m.name, by_role[m.role]) for m in members)
+    out = []
+    for w in ws.widgets.values():  # namespace order: parents first
+        part, spec = REGISTRY[w.part_type], specs[w.name]
+        out.append(ResolvedWidget(
+            w.name, str(w.path), w.parent, w.part, w.part_type, w.side, w.role, w.kind,
+            frozen_vector(positions[w.name]), frozen_vector(bends[w.name]), spec.deform, spec.twist,
+            w.role in part.continues_parent, part.plane_of(w.role)))
+    return ResolvedWidgets(ws.file, ws.plan, ws.conv, ws.scale, tuple(out))
 
 
 # --------------------------------------------------------------------------- edit

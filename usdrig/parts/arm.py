@@ -5,6 +5,7 @@ flexion and the IK solution share one plane; a positive bend moves the arm forwa
 Two twist joints are generated on the upper arm and two on the forearm.
 """
 from .base import DOWN, FORWARD, PartType, WidgetSpec
+from .limbs import fk_chain, settings, two_bone
 
 _BIPED = (
     WidgetSpec("clavicle", (0.02, 1.48, 0.03), bend=FORWARD),
@@ -16,8 +17,6 @@ _BIPED = (
 def _rig(ctx) -> None:
     """Clavicle (orient switch spine/body), FK chain, two-bone IK with pole, IK hand space
     switch (world/body/chest), one settings control (ikFk, stretch, lock), twist joints."""
-    from .limbs import fk_chain, settings, two_bone
-
     space = ctx.space("arm_space", ["chest_follow_C"])
     clav_space = ctx.space("clavicle_space", ["chest_follow_C", "ctl_cog_C"], kind="orient", parent=space)
     clav = ctx.control("ctl_clavicle", "clavicle", ctx.bind("clavicle"), 0.07, ("rotate",), clav_space)

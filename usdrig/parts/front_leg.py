@@ -4,6 +4,7 @@ The upper arm and forearm bend in the leg plane; positive bends swing the leg an
 forearm forward, the carpus folds the paw back. Heel and bank widgets are paw-roll pivots.
 """
 from .base import BACKWARD, DOWN, FORWARD, PartType, WidgetSpec
+from .limbs import fk_chain, ik_foot, settings, two_bone
 
 _QUADRUPED = (
     WidgetSpec("scapula", (0.05, 0.62, 0.17), bend=FORWARD),
@@ -22,8 +23,6 @@ def _rig(ctx) -> None:
     """Scapula control (slides and rotates on the ribcage), FK chain, IK paw with roll
     pivots, two-bone IK (upper arm, forearm, carpus) with an elbow pole, paw space switch
     (world/body), one settings control (ikFk, stretch, elbow lock)."""
-    from .limbs import fk_chain, ik_foot, settings, two_bone
-
     space = ctx.space("front_leg_space", ["chest_follow_C"])
     scapula = ctx.control("ctl_scapula", "clavicle", ctx.bind("scapula"), 0.06, ("translate", "rotate"), space)
     ctx.fk("scapula", scapula, "transform", control_space=space)  # the chest moves later (spline)

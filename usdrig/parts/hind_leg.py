@@ -4,6 +4,7 @@ Three segments bend in the leg plane: a positive thigh bend swings the leg forwa
 the stifle flexes backward and the hock forward (closing each joint's angle).
 """
 from .base import BACKWARD, DOWN, FORWARD, PartType, WidgetSpec
+from .limbs import fk_chain, ik_foot, settings, two_bone
 
 _QUADRUPED = (
     WidgetSpec("thigh", (0.07, 0.52, -0.25), bend=FORWARD),
@@ -21,8 +22,6 @@ def _rig(ctx) -> None:
     the toe swings the hock goal (metatarsus held parallel to the paw, by hockAngle degrees
     when overridden), then a two-bone IK of thigh and shin reaches the hock; stifle pole,
     paw space switch, one settings control (ikFk, stretch, stifle lock)."""
-    from .limbs import fk_chain, ik_foot, settings, two_bone
-
     space = ctx.space("hind_leg_space", ["ctl_hips_C"])
     fk_chain(ctx, (("thigh", 0.06), ("shin", 0.05), ("metatarsus", 0.04), ("hind_toe", 0.03)), space)
     ik_space = ctx.space("hind_leg_ik_space", ["ctl_cog_C"])

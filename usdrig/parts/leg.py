@@ -5,6 +5,7 @@ the leg forward, a positive knee bend flexes the knee (foot backward). The heel 
 inner/outer bank widgets are pivots for foot roll, not joints.
 """
 from .base import BACKWARD, DOWN, FORWARD, PartType, WidgetSpec
+from .limbs import fk_chain, ik_foot, settings, two_bone
 
 _BIPED = (
     WidgetSpec("thigh", (0.09, 0.95, 0.0), bend=FORWARD, twist=2),
@@ -21,8 +22,6 @@ def _rig(ctx) -> None:
     """FK chain, two-bone IK with knee pole, IK foot with foot-roll pivots (roll, ankleRoll,
     toeLift, ballLift, bank as driven keys), foot space switch (world/body), one settings
     control (ikFk, stretch, lock) and thigh twist joints."""
-    from .limbs import fk_chain, ik_foot, settings, two_bone
-
     space = ctx.space("leg_space", ["ctl_hips_C"])
     fk_chain(ctx, (("thigh", 0.09), ("knee", 0.07), ("ankle", 0.06), ("ball", 0.045)), space)
     ik_space = ctx.space("leg_ik_space", ["ctl_cog_C"])

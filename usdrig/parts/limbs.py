@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..frames import aim_frame
-from ..rig import IK_ORDER
+from ..stack import IK_ORDER
 
 
 SOFTNESS = 2.0  # the default soft-IK zone, % of the reach (it starts no nearer than the rest pose)

@@ -1,4 +1,5 @@
 """Neck and head: the neck continues the spine; the head ends in a head-end joint."""
+from ..stack import POST_IK_ORDER
 from .base import DOWN, PartType, WidgetSpec
 
 _BIPED = (
@@ -19,8 +20,6 @@ def _rig(ctx) -> None:
     """Neck control on the chest, its orientation following the chest (followChest; 0 = world),
     head control under it with an orient space switch (followNeck / followBody; both 0 =
     world), a neck spline rooted on the chest joint, and head FK."""
-    from ..rig import POST_IK_ORDER
-
     anchor = ctx.space("neck_anchor", ["chest_follow_C"])  # the neck base stays on the chest
     space = ctx.space("neck_space", ["chest_follow_C"], kind="orient", parent=anchor)
     neck = ctx.control("ctl_neck", "neck", ctx.bind("neck_01"), 0.1, ("translate", "rotate"), space)
