@@ -1,22 +1,82 @@
-"""The `usdrig` command line: one small Typer function per command, parsing only."""
+"""The `usdrig` command line: one small function per command, parsing only.
+
+The front is the standard library's argparse, not a CLI framework: a pipeline runs each
+command as a whole process, and Typer's import (pydantic for its argument coercion, rich
+for its help panels) cost about as much as the build itself. Each command imports the
+library modules it needs inside its function, so `usdrig build` never loads the
+evaluator (numba), matplotlib, scipy or trimesh. Usage errors are argparse's own: a
+usage line and one error line, exit 2; errors of the input are one line
+`usdrig: error: ...` with the UsdrigError's exit code. Help text is printed as written.
+"""
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
 from typing import Optional
 
-import typer
-
 from . import __version__
 from .errors import UsdrigError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
-                  help="USD-native procedural auto-rigger for bipeds and quadrupeds.")
-widgets_app = typer.Typer(no_args_is_help=True, help="Read and edit a widget layer without a DCC.")
-app.add_typer(widgets_app, name="widgets")
-pose_app = typer.Typer(no_args_is_help=True, help="The pose library: save, apply (transfer), mirror.")
-app.add_typer(pose_app, name="pose")
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Help as written, with 'Usage:' and the default of every option that has one."""
+
+    def add_usage(self, usage, actions, groups, prefix=None):
+        super().add_usage(usage, actions, groups, "Usage: " if prefix is None else prefix)
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.option_strings and not any(action.default is v for v in (None, False, argparse.SUPPRESS)):
+            text += " [default: %(default)s]"
+        return text
+
+
+def _parser(prog: str, doc: str, **kw) -> argparse.ArgumentParser:
+    return argparse.ArgumentParser(prog=prog, description=doc, formatter_class=_Formatter, **kw)
+
+
+APP = _parser("usdrig", "USD-native procedural auto-rigger for bipeds and quadrupeds.")
+APP.add_argument("--version", action="version", version=__version__, help="Print the usdrig version and exit.")
+_COMMANDS = APP.add_subparsers(title="commands", metavar="COMMAND")
+
+
+def _group(name: str, doc: str):
+    """A command with subcommands (`usdrig widgets set ...`); alone it prints its help."""
+    parser = _COMMANDS.add_parser(name, help=doc, description=doc, formatter_class=_Formatter)
+    parser.set_defaults(_parser=parser)
+    return parser.add_subparsers(title="commands", metavar="COMMAND")
+
+
+
+def arg(*names: str, **options):
+    """One argparse argument of a command: positional by name, or options ('-o', '--output')."""
+    return names, options
+
+
+def command(name: str, *arguments, group=_COMMANDS):
+    """Register a function as a command: its docstring is the help, its keyword
+    parameters are the arguments' destinations."""
+
+    def register(fn):
+        doc = (fn.__doc__ or "").strip()
+        parser = group.add_parser(name, help=doc.splitlines()[0] if doc else None, description=doc,
+                                  formatter_class=_Formatter)
+        for names, options in arguments:
+            parser.add_argument(*names, **options)
+        parser.set_defaults(_run=fn, _parser=parser)
+        return fn
+
+    return register
+
+
+def echo(message: str = "", err: bool = False) -> None:
+    print(message, file=sys.stderr if err else sys.stdout)
+
+
+def _output(help_text: str, required: bool = True):
+    return arg("-o", "--output", dest="out", type=Path, required=required, metavar="FILE", help=help_text)
 
 
 def _parts_list(text: Optional[str]) -> Optional[list[str]]:
@@ -25,18 +85,18 @@ def _parts_list(text: Optional[str]) -> Optional[list[str]]:
     return [p.strip() for p in text.split(",") if p.strip()]
 
 
-@app.command()
-def init(
-    out: Path = typer.Option(..., "-o", "--output", help="The user's widget layer to write (.usda)."),
-    biped: bool = typer.Option(False, "--biped", help="Biped template (A-pose, 1.8 m)."),
-    quadruped: bool = typer.Option(False, "--quadruped", help="Quadruped template (dog, 0.62 m at the withers)."),
-    template: Optional[str] = typer.Option(None, "--template", help="Template by name (biped, quadruped)."),
-    parts: Optional[str] = typer.Option(None, "--parts", help="Comma-separated part types to create (default: all)."),
-    height: Optional[float] = typer.Option(None, "--height", help="Character height in metres (quadruped: at the withers)."),
-    up_axis: str = typer.Option("Y", "--up-axis", help="Y or Z."),
-    meters_per_unit: float = typer.Option(1.0, "--meters-per-unit", help="Stage units: 1 = metres, 0.01 = centimetres."),
-    force: bool = typer.Option(False, "--force", help="Overwrite existing files."),
-):
+@command("init",
+         _output("The user's widget layer to write (.usda)."),
+         arg("--biped", action="store_true", help="Biped template (A-pose, 1.8 m)."),
+         arg("--quadruped", action="store_true", help="Quadruped template (dog, 0.62 m at the withers)."),
+         arg("--template", metavar="NAME", help="Template by name (biped, quadruped)."),
+         arg("--parts", metavar="LIST", help="Comma-separated part types to create (default: all)."),
+         arg("--height", type=float, metavar="M", help="Character height in metres (quadruped: at the withers)."),
+         arg("--up-axis", default="Y", metavar="AXIS", help="Y or Z."),
+         arg("--meters-per-unit", type=float, default=1.0, metavar="M",
+             help="Stage units: 1 = metres, 0.01 = centimetres."),
+         arg("--force", action="store_true", help="Overwrite existing files."))
+def init(out, biped, quadruped, template, parts, height, up_axis, meters_per_unit, force):
     """Write a widget layer (and the template copy it sublayers) to fit to a character."""
     from . import widgets
 
@@ -46,34 +106,31 @@ def init(
     if len(chosen) != 1:
         raise UsdrigError("choose one template: --biped, --quadruped or --template NAME")
     files = widgets.init(out, chosen[0], _parts_list(parts), height, up_axis, meters_per_unit, force)
-    typer.echo(f"wrote {', '.join(str(f) for f in files)}")
+    echo(f"wrote {', '.join(str(f) for f in files)}")
 
 
-@app.command()
-def build(
-    widget_file: Path = typer.Argument(..., help="The widget layer."),
-    out: Path = typer.Option(..., "-o", "--output", help="The rig's root layer to write."),
-    keep_asymmetry: bool = typer.Option(False, "--keep-asymmetry",
-                                        help="Keep right widgets that have their own authored positions."),
-):
+@command("build",
+         arg("widget_file", type=Path, help="The widget layer."),
+         _output("The rig's root layer to write."),
+         arg("--keep-asymmetry", action="store_true", help="Keep right widgets that have their own authored positions."))
+def build(widget_file, out, keep_asymmetry):
     """Build the skeleton and rig layers from a widget layer."""
     from .build import build as run_build
 
     result = run_build(widget_file, out, keep_asymmetry)
-    typer.echo(f"wrote {', '.join(str(f) for f in result.files)} ({len(result.plan.joints)} joints, "
-               f"{result.counts['controls']} controls, {result.counts['operators']} operators)")
+    echo(f"wrote {', '.join(str(f) for f in result.files)} ({len(result.plan.joints)} joints, "
+         f"{result.counts['controls']} controls, {result.counts['operators']} operators)")
 
 
-@app.command("eval")
-def eval_command(
-    shot: Path = typer.Argument(..., help="A rig or a shot layer over one."),
-    time: float = typer.Option(0.0, "--time", help="Time code to evaluate."),
-    format: str = typer.Option("json", "--format", help="json or text."),
-    matrices: bool = typer.Option(False, "--matrices", help="Joint world matrices instead of positions."),
-    space: str = typer.Option("world", "--space", help="world (the stage's: the SkelRoot's placement "
-                              "included) or skeleton (the Skeleton's own space)."),
-    controls: bool = typer.Option(False, "--controls", help="Add every control's world matrix (in --space)."),
-):
+@command("eval",
+         arg("shot", type=Path, help="A rig or a shot layer over one."),
+         arg("--time", type=float, default=0.0, help="Time code to evaluate."),
+         arg("--format", default="json", help="json or text."),
+         arg("--matrices", action="store_true", help="Joint world matrices instead of positions."),
+         arg("--space", default="world", help="world (the stage's: the SkelRoot's placement included) or "
+             "skeleton (the Skeleton's own space)."),
+         arg("--controls", action="store_true", help="Add every control's world matrix (in --space)."))
+def eval_command(shot, time, format, matrices, space, controls):
     """Evaluate the rig at a time: joint world positions (or matrices), optionally the controls'."""
     from .joint_query import query
 
@@ -83,100 +140,97 @@ def eval_command(
         raise UsdrigError(f"--space must be world or skeleton, not '{space}'")
     result = query(shot, time, space, matrices, controls)
     if result.note:
-        typer.echo(result.note, err=True)
+        echo(result.note, err=True)
     if format == "json":
-        typer.echo(json.dumps(result.data, indent=1))
+        echo(json.dumps(result.data, indent=1))
         return
     for token, value in {**result.data["joints"], **result.data.get("controls", {})}.items():
-        typer.echo(f"{token}: {value}")
+        echo(f"{token}: {value}")
 
 
-@app.command()
-def bake(
-    shot: Path = typer.Argument(..., help="A shot layer over a rig (or the rig)."),
-    out: Path = typer.Option(..., "-o", "--output", help="The animation layer to write."),
-    start: Optional[float] = typer.Option(None, "--start", help="First frame (default: the stage's start)."),
-    end: Optional[float] = typer.Option(None, "--end", help="Last frame (default: the stage's end)."),
-    step: float = typer.Option(1.0, "--step", help="Frame step."),
-    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
-    no_sublayer: bool = typer.Option(False, "--no-sublayer", help="Write only the animation (no sublayer to the shot)."),
-):
+@command("bake",
+         arg("shot", type=Path, help="A shot layer over a rig (or the rig)."),
+         _output("The animation layer to write."),
+         arg("--start", type=float, help="First frame (default: the stage's start)."),
+         arg("--end", type=float, help="Last frame (default: the stage's end)."),
+         arg("--step", type=float, default=1.0, help="Frame step."),
+         arg("--quiet", action="store_true", help="No progress bar."),
+         arg("--no-sublayer", action="store_true", help="Write only the animation (no sublayer to the shot)."))
+def bake(shot, out, start, end, step, quiet, no_sublayer):
     """Evaluate the rig over a frame range and write a UsdSkel SkelAnimation."""
     from .bake import bake as run_bake
 
     result = run_bake(shot, out, start, end, step, quiet, sublayer=not no_sublayer)
     if not quiet:
-        typer.echo(f"wrote {result.file} ({result.frames} frames; evaluate {result.evaluate_seconds:.3f} s, "
-                   f"write {result.write_seconds:.3f} s)")
+        echo(f"wrote {result.file} ({result.frames} frames; evaluate {result.evaluate_seconds:.3f} s, "
+             f"write {result.write_seconds:.3f} s)")
 
 
-@pose_app.command("save")
-def pose_save(
-    shot: Path = typer.Argument(...),
-    time: float = typer.Option(0.0, "--time"),
-    out: Path = typer.Option(..., "-o", "--output"),
-):
+_POSE = _group("pose", "The pose library: save, apply (transfer), mirror.")
+
+
+@command("save",
+         arg("shot", type=Path, help="A shot (or rig)."),
+         arg("--time", type=float, default=0.0, help="Time to read the controls at."),
+         _output("The pose layer to write."), group=_POSE)
+def pose_save(shot, time, out):
     """Save the control values at a time (only those off rest) as a pose layer."""
     from . import pose
 
     count = pose.save(shot, time, out)
-    typer.echo(f"wrote {out} ({count} channels)")
+    echo(f"wrote {out} ({count} channels)")
 
 
-@pose_app.command("apply")
-def pose_apply(
-    pose_file: Path = typer.Argument(...),
-    to: Path = typer.Option(..., "--to", help="The shot (or rig) to pose."),
-    time: float = typer.Option(0.0, "--time"),
-    out: Path = typer.Option(..., "-o", "--output"),
-):
+@command("apply",
+         arg("pose_file", type=Path, help="The pose layer."),
+         arg("--to", type=Path, required=True, metavar="FILE", help="The shot (or rig) to pose."),
+         arg("--time", type=float, default=0.0, help="Time to write the pose at."),
+         _output("The posed shot to write."), group=_POSE)
+def pose_apply(pose_file, to, time, out):
     """Write a pose onto a rig's controls at a time (another character: translations scale)."""
     from . import pose
 
     missing = pose.apply(pose_file, to, time, out)
     for name in missing:
-        typer.echo(f"usdrig: warning: {to}: no control channel {name}; skipped", err=True)
-    typer.echo(f"wrote {out}")
+        echo(f"usdrig: warning: {to}: no control channel {name}; skipped", err=True)
+    echo(f"wrote {out}")
 
 
-@pose_app.command("mirror")
-def pose_mirror(
-    pose_file: Path = typer.Argument(...),
-    out: Optional[Path] = typer.Option(None, "-o", "--output"),
-    flip: bool = typer.Option(False, "--flip", help="Mirror the pose file in place."),
-):
+@command("mirror",
+         arg("pose_file", type=Path, help="The pose layer."),
+         _output("The mirrored pose to write.", required=False),
+         arg("--flip", action="store_true", help="Mirror the pose file in place."), group=_POSE)
+def pose_mirror(pose_file, out, flip):
     """Mirror a pose: L and R swap, the centre reflects; twice gives the pose back."""
     from . import pose
 
     if (out is None) == (not flip):
         raise UsdrigError("give -o OUTPUT, or --flip to mirror the pose file in place")
     pose.mirror(pose_file, out)
-    typer.echo(f"wrote {out or pose_file}")
+    echo(f"wrote {out or pose_file}")
 
 
-@app.command()
-def match(
-    shot: Path = typer.Argument(...),
-    part: str = typer.Option(..., "--part", help="Body part instance, e.g. arm_L, leg_R, hind_leg_L."),
-    to: str = typer.Option(..., "--to", help="fk or ik."),
-    time: float = typer.Option(0.0, "--time"),
-    out: Path = typer.Option(..., "-o", "--output"),
-):
+@command("match",
+         arg("shot", type=Path, help="A shot (or rig)."),
+         arg("--part", required=True, help="Body part instance, e.g. arm_L, leg_R, hind_leg_L."),
+         arg("--to", required=True, help="fk or ik."),
+         arg("--time", type=float, default=0.0, help="Time to match at."),
+         _output("The matched shot to write."))
+def match(shot, part, to, time, out):
     """Match FK to IK (or IK to FK) so the limb does not move when the switch flips."""
     from .match import match as run_match
 
     run_match(shot, part, to, time, out)
-    typer.echo(f"wrote {out}")
+    echo(f"wrote {out}")
 
 
-@app.command()
-def validate(
-    file: Optional[Path] = typer.Argument(None, help="A rig (or shot) to check."),
-    format: str = typer.Option("text", "--format", help="text or json."),
-    strict: bool = typer.Option(False, "--strict", help="Warnings fail too."),
-    rules: Optional[str] = typer.Option(None, "--rules", help="Comma-separated rule ids to run (default: all)."),
-    list_rules: bool = typer.Option(False, "--list-rules", help="Print the rules and exit."),
-):
+@command("validate",
+         arg("file", type=Path, nargs="?", help="A rig (or shot) to check."),
+         arg("--format", default="text", help="text or json."),
+         arg("--strict", action="store_true", help="Warnings fail too."),
+         arg("--rules", metavar="LIST", help="Comma-separated rule ids to run (default: all)."),
+         arg("--list-rules", action="store_true", help="Print the rules and exit."))
+def validate(file, format, strict, rules, list_rules):
     """Check a rig for CI: USD compliance, schema integrity, rig criteria. Exit 1 on errors."""
     from . import validate as checks
 
@@ -184,33 +238,32 @@ def validate(
         raise UsdrigError(f"--format must be text or json, not '{format}'")
     if list_rules:
         for rule, (severity, text) in checks.RULES.items():
-            typer.echo(f"{rule:24} {severity:8} {text}")
-        return
+            echo(f"{rule:24} {severity:8} {text}")
+        return 0
     if file is None:
         raise UsdrigError("give a file to validate (or --list-rules)")
     report = checks.validate(file, _parts_list(rules))
     data = report.as_dict()
     if format == "json":
-        typer.echo(json.dumps(data, indent=2))
+        echo(json.dumps(data, indent=2))
     else:
         for f in data["findings"]:
-            typer.echo(f"{f['severity']:7} {f['rule']:22} {f['prim']}: {f['message']}")
-        typer.echo(f"{file}: {data['counts']['error']} error(s), {data['counts']['warning']} warning(s)")
+            echo(f"{f['severity']:7} {f['rule']:22} {f['prim']}: {f['message']}")
+        echo(f"{file}: {data['counts']['error']} error(s), {data['counts']['warning']} warning(s)")
     failed = data["counts"]["error"] > 0 or (strict and data["counts"]["warning"] > 0)
-    raise typer.Exit(1 if failed else 0)
+    return 1 if failed else 0
 
 
-@app.command()
-def render(
-    file: Path = typer.Argument(..., help="A widget layer, a rig or a shot."),
-    out: Path = typer.Option(..., "-o", "--output", help="PNG to write."),
-    view: str = typer.Option("front", "--view", help="front, side, top, three-quarter or all."),
-    time: float = typer.Option(0.0, "--time", help="Time to pose a shot at."),
-    size: str = typer.Option("1600x1200", "--size", help="WIDTHxHEIGHT in pixels."),
-    mesh: Optional[Path] = typer.Option(None, "--mesh", help="A mesh to draw as a silhouette."),
-    labels: bool = typer.Option(False, "--labels", help="Name widgets and joints."),
-    frames: Optional[str] = typer.Option(None, "--frames", help="START:END:STEP, a strip of frames."),
-):
+@command("render",
+         arg("file", type=Path, help="A widget layer, a rig or a shot."),
+         _output("PNG to write."),
+         arg("--view", default="front", help="front, side, top, three-quarter or all."),
+         arg("--time", type=float, default=0.0, help="Time to pose a shot at."),
+         arg("--size", default="1600x1200", help="WIDTHxHEIGHT in pixels."),
+         arg("--mesh", type=Path, metavar="FILE", help="A mesh to draw as a silhouette."),
+         arg("--labels", action="store_true", help="Name widgets and joints."),
+         arg("--frames", metavar="START:END:STEP", help="START:END:STEP, a strip of frames."))
+def render(file, out, view, time, size, mesh, labels, frames):
     """Draw widgets, a rig (bones and control shapes) or a posed frame to a PNG."""
     from .render import render as run_render
 
@@ -222,46 +275,47 @@ def render(
         except (ValueError, AssertionError):
             raise UsdrigError(f"--frames must be START:END:STEP with STEP > 0, not '{frames}'") from None
     run_render(file, out, view=view, time=time, size=size, mesh=mesh, labels=labels, frames=strip)
-    typer.echo(f"wrote {out}")
+    echo(f"wrote {out}")
 
 
-@app.command()
-def bind(
-    rig: Path = typer.Argument(..., help="The rig to bind to."),
-    mesh: Path = typer.Option(..., "--mesh", help="The character mesh (never modified)."),
-    out: Path = typer.Option(..., "-o", "--output", help="The character layer to write (.usda)."),
-    max_influences: int = typer.Option(4, "--max-influences", help="Influences per vertex (1..8)."),
-    method: str = typer.Option("heat", "--method", help="heat (bone heat diffusion) or nearest."),
-    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
-):
+@command("bind",
+         arg("rig", type=Path, help="The rig to bind to."),
+         arg("--mesh", type=Path, required=True, metavar="FILE", help="The character mesh (never modified)."),
+         _output("The character layer to write (.usda)."),
+         arg("--max-influences", type=int, default=4, metavar="N", help="Influences per vertex (1..8)."),
+         arg("--method", default="heat", help="heat (bone heat diffusion) or nearest."),
+         arg("--quiet", action="store_true", help="No progress bar."))
+def bind(rig, mesh, out, max_influences, method, quiet):
     """Compute automatic skin weights and bind a mesh to the rig's skeleton."""
     from .bind import bind as run_bind
 
     result = run_bind(rig, mesh, out, max_influences, method, quiet)
-    typer.echo(f"wrote {', '.join(str(f) for f in result.files)} ({result.vertices} points, "
-               f"{result.influences} influences; solver {result.solver}; visibility {result.visibility}; "
-               f"{result.seconds:.2f} s)")
+    echo(f"wrote {', '.join(str(f) for f in result.files)} ({result.vertices} points, "
+         f"{result.influences} influences; solver {result.solver}; visibility {result.visibility}; "
+         f"{result.seconds:.2f} s)")
 
 
-@app.command("schema-path")
+@command("schema-path")
 def schema_path():
     """Print the schema plugin folder (for PXR_PLUGINPATH_NAME in DCCs)."""
     from .resources import schemas_dir
 
-    typer.echo(str(schemas_dir()))
+    echo(str(schemas_dir()))
 
 
-@app.command()
+@command("version")
 def version():
-    """Print the usdrig version."""
-    typer.echo(__version__)
+    """Print the usdrig version (as `usdrig --version` does)."""
+    echo(__version__)
 
 
-@widgets_app.command("list")
-def widgets_list(
-    widget_file: Path = typer.Argument(...),
-    format: str = typer.Option("text", "--format", help="text or json."),
-):
+_WIDGETS = _group("widgets", "Read and edit a widget layer without a DCC.")
+
+
+@command("list",
+         arg("widget_file", type=Path, help="The widget layer."),
+         arg("--format", default="text", help="text or json."), group=_WIDGETS)
+def widgets_list(widget_file, format):
     """List widgets: name, parent, side, part and world position."""
     from . import widgets
 
@@ -269,22 +323,21 @@ def widgets_list(
         raise UsdrigError(f"--format must be text or json, not '{format}'")
     rows = widgets.listing(widget_file)
     if format == "json":
-        typer.echo(json.dumps(rows, indent=2))
+        echo(json.dumps(rows, indent=2))
         return
     for r in rows:
         x, y, z = r["position"]
-        typer.echo(f"{r['name']:<24} {r['side']} {r['part']:<14} {x:10.4f} {y:10.4f} {z:10.4f}  <- {r['parent'] or '-'}")
+        echo(f"{r['name']:<24} {r['side']} {r['part']:<14} {x:10.4f} {y:10.4f} {z:10.4f}  <- {r['parent'] or '-'}")
 
 
-@widgets_app.command("set", context_settings={"ignore_unknown_options": True})
-def widgets_set(
-    widget_file: Path = typer.Argument(...),
-    name: Optional[str] = typer.Argument(None),
-    x: Optional[float] = typer.Argument(None),
-    y: Optional[float] = typer.Argument(None),
-    z: Optional[float] = typer.Argument(None),
-    from_json: Optional[Path] = typer.Option(None, "--from-json", help="JSON object: widget name -> [x, y, z]."),
-):
+@command("set",
+         arg("widget_file", type=Path, help="The widget layer."),
+         arg("name", nargs="?", help="The widget to move."),
+         arg("x", type=float, nargs="?", help="World position (stage units)."),
+         arg("y", type=float, nargs="?"),
+         arg("z", type=float, nargs="?"),
+         arg("--from-json", type=Path, metavar="FILE", help="JSON object: widget name -> [x, y, z]."), group=_WIDGETS)
+def widgets_set(widget_file, name, x, y, z, from_json):
     """Move widgets to world positions (sparse opinions in the user's layer)."""
     from . import widgets
 
@@ -297,37 +350,47 @@ def widgets_set(
             raise UsdrigError("usage: usdrig widgets set FILE NAME X Y Z (or --from-json FILE)")
         positions = {name: (x, y, z)}
     widgets.set_positions(widget_file, positions)
-    typer.echo(f"moved {len(positions)} widget(s) in {widget_file}")
+    echo(f"moved {len(positions)} widget(s) in {widget_file}")
 
 
-@widgets_app.command("mirror")
-def widgets_mirror(widget_file: Path = typer.Argument(...)):
+@command("mirror", arg("widget_file", type=Path, help="The widget layer."), group=_WIDGETS)
+def widgets_mirror(widget_file):
     """Write the mirrored left positions onto the right widgets (for viewing)."""
     from . import widgets
 
     count = widgets.mirror(widget_file)
-    typer.echo(f"mirrored {count} widget(s) in {widget_file}")
+    echo(f"mirrored {count} widget(s) in {widget_file}")
 
 
-@widgets_app.command("add")
-def widgets_add(
-    widget_file: Path = typer.Argument(...),
-    part: str = typer.Argument(..., help="Part type, e.g. tail, arm, ear."),
-    side: str = typer.Option("C", "--side", help="L, R or C."),
-    parent: str = typer.Option(..., "--parent", help="Widget to attach the part to."),
-    single: bool = typer.Option(False, "--single", help="Sided parts: add only this side, no mirror twin."),
-):
+@command("add",
+         arg("widget_file", type=Path, help="The widget layer."),
+         arg("part", help="Part type, e.g. tail, arm, ear."),
+         arg("--side", default="C", help="L, R or C."),
+         arg("--parent", required=True, metavar="WIDGET", help="Widget to attach the part to."),
+         arg("--single", action="store_true", help="Sided parts: add only this side, no mirror twin."), group=_WIDGETS)
+def widgets_add(widget_file, part, side, parent, single):
     """Add one body part's widgets (a tail on a biped, a second pair of arms)."""
     from . import widgets
 
     added = widgets.add_part(widget_file, part, side, parent, both_sides=not single)
-    typer.echo(f"added {len(added)} widget(s): {', '.join(added)}")
+    echo(f"added {len(added)} widget(s): {', '.join(added)}")
 
 
 def main(argv: Optional[list[str]] = None) -> None:
-    """Entry point: one-line errors and exit code 2 for unusable input (usage errors too)."""
+    """Entry point: one-line errors and exit code 2 for unusable input (usage errors too);
+    a command or group named without its arguments prints its help and exits 2."""
+    namespace, unknown = APP.parse_known_args(argv)
+    options = vars(namespace)
+    run, parser = options.pop("_run", None), options.pop("_parser", APP)
+    if unknown:  # reported by the command they were given to, with its usage
+        parser.error(f"unrecognized arguments: {' '.join(unknown)}")
+    if run is None:
+        parser.print_help()
+        sys.exit(2)
     try:
-        app(args=argv, prog_name="usdrig")
+        code = run(**options)
     except UsdrigError as exc:
-        typer.echo(f"usdrig: error: {exc}", err=True)
+        echo(f"usdrig: error: {exc}", err=True)
         sys.exit(exc.exit_code)
+    if code:
+        sys.exit(code)
