@@ -1,9 +1,13 @@
-"""Bake speed: 1,000 frames of the full biped, split into evaluation and writing.
+"""Bake speed: 1,000 frames of the full biped, split into evaluation and writing, and a
+whole `usdrig bake` command.
 
-    python benchmarks/bench_bake.py [--runs 3]
+    python benchmarks/bench_bake.py [--runs 5]
 
-The baseline, in the same run, is the evaluator alone on the same 1,000 frames. Targets:
-the whole bake under 1 s, and writing no more than 3x the evaluation.
+Baselines, in the same run: the evaluator alone on the same 1,000 frames (in-process),
+and `import pxr.Usd` in a fresh interpreter (taking turns with the command). Targets: the
+bake under 1 s, writing no more than 3x the evaluation, and the whole command, a fresh
+process (interpreter, imports, numba's cached kernels, the bake) at most 5.8 x the pxr.Usd
+import: 0.8 s on the machine where that import takes 137 ms.
 """
 from __future__ import annotations
 
@@ -14,11 +18,14 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _process import PXR_IMPORT, interleaved_medians, usdrig
+
+COMMAND_TARGET = 5.8  # whole command / pxr.Usd import (0.8 s / 0.137 s)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--runs", type=int, default=5)
     runs = parser.parse_args().runs
     from _biped import default_biped, key_rotations
     from pxr import Sdf, Usd
@@ -50,6 +57,9 @@ def main() -> None:
             totals.append(time.perf_counter() - start)
             evals.append(result.evaluate_seconds)
             writes.append(result.write_seconds)
+        medians = interleaved_medians({
+            "pxr": PXR_IMPORT,
+            "command": usdrig("bake", str(folder / "shot.usda"), "-o", str(folder / "cmd.usda"), "--quiet")}, runs)
     base, total = statistics.median(baseline), statistics.median(totals)
     ev, wr = statistics.median(evals), statistics.median(writes)
     print(f"baseline: evaluator alone, 1000 frames   {base * 1e3:8.1f} ms")
@@ -57,6 +67,10 @@ def main() -> None:
           f"   (target < 1000 ms)")
     print(f"  evaluation (load + solve)              {ev * 1e3:8.1f} ms")
     print(f"  writing the SkelAnimation layer        {wr * 1e3:8.1f} ms  = {wr / ev:5.2f} x evaluation (target <= 3)")
+    pxr, command = medians["pxr"], medians["command"]
+    print(f"baseline: import pxr.Usd in a fresh interpreter {pxr * 1e3:8.1f} ms (median of {runs})")
+    print(f"`usdrig bake` command, 1000 frames (fresh process) {command * 1e3:8.1f} ms  = {command / pxr:5.2f} x "
+          f"the pxr.Usd import (target <= {COMMAND_TARGET} x) = {command / total:5.2f} x the bake in-process")
 
 
 if __name__ == "__main__":

@@ -56,13 +56,15 @@ def bake(shot_file: str | os.PathLike, out: str | os.PathLike, start=None, end=N
     evaluator = Evaluator(stage, str(shot_file))
     bar = Progress("baking", len(times), quiet)
     local = np.empty((len(times), len(evaluator.rig.tokens), 4, 4))
+    world = np.empty_like(local)  # skeleton space: the posed extents need it
     for i in range(0, len(times), CHUNK):
-        local[i:i + CHUNK] = evaluator.evaluate(times[i:i + CHUNK], controls=False).local
+        frames = evaluator.evaluate(times[i:i + CHUNK], controls=False)
+        local[i:i + CHUNK], world[i:i + CHUNK] = frames.local, frames.world
         bar.advance(min(i + CHUNK, len(times)))
     bar.close()
     t1 = clock.perf_counter()
     check_similarity(local, times, evaluator, str(shot_file))
-    layer = anim_layer(stage, evaluator, times, local, out, shot_file if sublayer else None)
+    layer = anim_layer(stage, evaluator, times, local, world, out, shot_file if sublayer else None)
     inputs = [l.realPath for l in stage.GetLayerStack(includeSessionLayers=False) if l.realPath]
     with AtomicWriter(protected=inputs) as writer:
         writer.add_layer(out, layer)
@@ -72,11 +74,16 @@ def bake(shot_file: str | os.PathLike, out: str | os.PathLike, start=None, end=N
 def check_similarity(local: np.ndarray, times: np.ndarray, evaluator: Evaluator, file: str) -> None:
     """A SkelAnimation stores rotation and scale per joint; a joint whose local transform
     scales unevenly or shears (a control scaled non-uniformly) cannot be baked faithfully."""
-    rows = np.linalg.norm(local[..., :3, :3], axis=-1)  # (T, n, 3) row lengths
-    gram = np.einsum("...ij,...kj->...ik", local[..., :3, :3], local[..., :3, :3])
-    off = np.abs(gram - np.eye(3) * rows[..., None] ** 2).max(axis=(-1, -2))
-    uneven = (rows.max(axis=-1) - rows.min(axis=-1)) / np.maximum(rows.max(axis=-1), 1e-300)
-    bad = np.argwhere((uneven > 1e-4) | (off > 1e-4 * rows.max(axis=-1) ** 2))
+    x, y, z = (local[..., i, :3] for i in range(3))  # (T, n, 3) rows of each joint's 3x3
+
+    def dot(a, b):
+        return np.einsum("...i,...i->...", a, b)
+
+    rows = np.sqrt(np.stack([dot(x, x), dot(y, y), dot(z, z)], axis=-1))  # (T, n, 3) row lengths
+    off = np.maximum(np.maximum(np.abs(dot(x, y)), np.abs(dot(x, z))), np.abs(dot(y, z)))  # rows not orthogonal
+    longest = rows.max(axis=-1)
+    uneven = (longest - rows.min(axis=-1)) / np.maximum(longest, 1e-300)
+    bad = np.argwhere((uneven > 1e-4) | (off > 1e-4 * longest ** 2))
     if len(bad):
         f, j = bad[0]
         raise UsdrigError(f"{file}: joint {evaluator.rig.tokens[j]} scales unevenly or shears at time "
@@ -92,22 +99,13 @@ def decompose_locals(local: np.ndarray):
     return translation, quat, scale
 
 
-def joint_worlds(local: np.ndarray, parents: np.ndarray) -> np.ndarray:
-    """(T, n, 4, 4) joint locals -> skeleton-space worlds (parents precede children)."""
-    world = np.empty_like(local)
-    for i, parent in enumerate(parents):
-        world[:, i] = local[:, i] if parent < 0 else local[:, i] @ world[:, parent]
-    return world
-
-
-def posed_extents(rig, times, local) -> tuple[Sdf.Path | None, list]:
+def posed_extents(rig, times, world) -> tuple[Sdf.Path | None, list]:
     """The SkelRoot's path and, per frame, the float3 corners of everything it holds posed:
     the joints, and every mesh this skeleton skins (UsdSkel's own skinning of its points)."""
     skel_prim = rig.skeleton.GetPrim()
     root = UsdSkel.Root.Find(skel_prim)
     if not root:
         return None, []
-    world = joint_worlds(local, rig.parents)
     skinning = np.linalg.inv(rig.bind_world)[None] @ world  # UsdSkel's skinning transforms
     cache = UsdSkel.Cache()
     cache.Populate(root, Usd.PrimDefaultPredicate)
@@ -135,7 +133,7 @@ def posed_extents(rig, times, local) -> tuple[Sdf.Path | None, list]:
     return root.GetPath(), list(zip(low, high))
 
 
-def anim_layer(stage: Usd.Stage, evaluator: Evaluator, times, local, out: Path, shot_file) -> Sdf.Layer:
+def anim_layer(stage: Usd.Stage, evaluator: Evaluator, times, local, world, out: Path, shot_file) -> Sdf.Layer:
     skel = evaluator.rig.skeleton
     skel_path = skel.GetPath()
     anim_path = skel_path.GetParentPath().AppendChild("Animation")
@@ -144,7 +142,7 @@ def anim_layer(stage: Usd.Stage, evaluator: Evaluator, times, local, out: Path, 
     layer.startTimeCode, layer.endTimeCode = float(times[0]), float(times[-1])
     layer.defaultPrim = skel_path.pathString.strip("/").split("/")[0]  # the character's SkelRoot
     translation, quat, scale = decompose_locals(local)
-    root_path, extents = posed_extents(evaluator.rig, times, local)
+    root_path, extents = posed_extents(evaluator.rig, times, world)
     with Sdf.ChangeBlock():
         anim = Sdf.CreatePrimInLayer(layer, anim_path)
         anim.specifier = Sdf.SpecifierDef

@@ -33,21 +33,11 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
         return text
 
 
-def _parser(prog: str, doc: str, **kw) -> argparse.ArgumentParser:
-    return argparse.ArgumentParser(prog=prog, description=doc, formatter_class=_Formatter, **kw)
-
-
-APP = _parser("usdrig", "USD-native procedural auto-rigger for bipeds and quadrupeds.")
-APP.add_argument("--version", action="version", version=__version__, help="Print the usdrig version and exit.")
-_COMMANDS = APP.add_subparsers(title="commands", metavar="COMMAND")
-
-
-def _group(name: str, doc: str):
-    """A command with subcommands (`usdrig widgets set ...`); alone it prints its help."""
-    parser = _COMMANDS.add_parser(name, help=doc, description=doc, formatter_class=_Formatter)
-    parser.set_defaults(_parser=parser)
-    return parser.add_subparsers(title="commands", metavar="COMMAND")
-
+DOC = "USD-native procedural auto-rigger for bipeds and quadrupeds."
+GROUPS = {"pose": "The pose library: save, apply (transfer), mirror.",
+          "widgets": "Read and edit a widget layer without a DCC."}
+# ("build",) or ("widgets", "set") -> (function, arguments), in the order of the help listing
+COMMANDS: dict[tuple[str, ...], tuple] = {}
 
 
 def arg(*names: str, **options):
@@ -55,20 +45,54 @@ def arg(*names: str, **options):
     return names, options
 
 
-def command(name: str, *arguments, group=_COMMANDS):
+def command(name: str, *arguments, group: str | None = None):
     """Register a function as a command: its docstring is the help, its keyword
     parameters are the arguments' destinations."""
 
     def register(fn):
-        doc = (fn.__doc__ or "").strip()
-        parser = group.add_parser(name, help=doc.splitlines()[0] if doc else None, description=doc,
-                                  formatter_class=_Formatter)
-        for names, options in arguments:
-            parser.add_argument(*names, **options)
-        parser.set_defaults(_run=fn, _parser=parser)
+        COMMANDS[(group, name) if group else (name,)] = (fn, arguments)
         return fn
 
     return register
+
+
+def _doc(fn) -> str:
+    return (fn.__doc__ or "").strip()
+
+
+def _fill(parser: argparse.ArgumentParser, fn, arguments) -> argparse.ArgumentParser:
+    for names, options in arguments:
+        parser.add_argument(*names, **options)
+    parser.set_defaults(_run=fn, _parser=parser)
+    return parser
+
+
+def parser() -> argparse.ArgumentParser:
+    """The whole command tree: for --help, --version and a mistyped command."""
+    app = argparse.ArgumentParser(prog="usdrig", description=DOC, formatter_class=_Formatter)
+    app.add_argument("--version", action="version", version=__version__, help="Print the usdrig version and exit.")
+    top = app.add_subparsers(title="commands", metavar="COMMAND")
+    groups = {}
+    for path, (fn, arguments) in COMMANDS.items():
+        level = top
+        if len(path) == 2:
+            if path[0] not in groups:  # a group alone prints its help
+                group = top.add_parser(path[0], help=GROUPS[path[0]], description=GROUPS[path[0]],
+                                       formatter_class=_Formatter)
+                group.set_defaults(_parser=group)
+                groups[path[0]] = group.add_subparsers(title="commands", metavar="COMMAND")
+            level = groups[path[0]]
+        _fill(level.add_parser(path[-1], help=_doc(fn).splitlines()[0], description=_doc(fn),
+                               formatter_class=_Formatter), fn, arguments)
+    return app
+
+
+def _command_parser(path: tuple[str, ...]) -> argparse.ArgumentParser:
+    """The parser of one command alone, the same as its place in the tree (same prog,
+    usage and errors): building all of them costs more than a joint plan."""
+    fn, arguments = COMMANDS[path]
+    return _fill(argparse.ArgumentParser(prog=" ".join(("usdrig",) + path), description=_doc(fn),
+                                         formatter_class=_Formatter), fn, arguments)
 
 
 def echo(message: str = "", err: bool = False) -> None:
@@ -166,13 +190,10 @@ def bake(shot, out, start, end, step, quiet, no_sublayer):
              f"write {result.write_seconds:.3f} s)")
 
 
-_POSE = _group("pose", "The pose library: save, apply (transfer), mirror.")
-
-
 @command("save",
          arg("shot", type=Path, help="A shot (or rig)."),
          arg("--time", type=float, default=0.0, help="Time to read the controls at."),
-         _output("The pose layer to write."), group=_POSE)
+         _output("The pose layer to write."), group="pose")
 def pose_save(shot, time, out):
     """Save the control values at a time (only those off rest) as a pose layer."""
     from . import pose
@@ -185,7 +206,7 @@ def pose_save(shot, time, out):
          arg("pose_file", type=Path, help="The pose layer."),
          arg("--to", type=Path, required=True, metavar="FILE", help="The shot (or rig) to pose."),
          arg("--time", type=float, default=0.0, help="Time to write the pose at."),
-         _output("The posed shot to write."), group=_POSE)
+         _output("The posed shot to write."), group="pose")
 def pose_apply(pose_file, to, time, out):
     """Write a pose onto a rig's controls at a time (another character: translations scale)."""
     from . import pose
@@ -199,7 +220,7 @@ def pose_apply(pose_file, to, time, out):
 @command("mirror",
          arg("pose_file", type=Path, help="The pose layer."),
          _output("The mirrored pose to write.", required=False),
-         arg("--flip", action="store_true", help="Mirror the pose file in place."), group=_POSE)
+         arg("--flip", action="store_true", help="Mirror the pose file in place."), group="pose")
 def pose_mirror(pose_file, out, flip):
     """Mirror a pose: L and R swap, the centre reflects; twice gives the pose back."""
     from . import pose
@@ -309,12 +330,9 @@ def version():
     echo(__version__)
 
 
-_WIDGETS = _group("widgets", "Read and edit a widget layer without a DCC.")
-
-
 @command("list",
          arg("widget_file", type=Path, help="The widget layer."),
-         arg("--format", default="text", help="text or json."), group=_WIDGETS)
+         arg("--format", default="text", help="text or json."), group="widgets")
 def widgets_list(widget_file, format):
     """List widgets: name, parent, side, part and world position."""
     from . import widgets
@@ -336,7 +354,7 @@ def widgets_list(widget_file, format):
          arg("x", type=float, nargs="?", help="World position (stage units)."),
          arg("y", type=float, nargs="?"),
          arg("z", type=float, nargs="?"),
-         arg("--from-json", type=Path, metavar="FILE", help="JSON object: widget name -> [x, y, z]."), group=_WIDGETS)
+         arg("--from-json", type=Path, metavar="FILE", help="JSON object: widget name -> [x, y, z]."), group="widgets")
 def widgets_set(widget_file, name, x, y, z, from_json):
     """Move widgets to world positions (sparse opinions in the user's layer)."""
     from . import widgets
@@ -353,7 +371,7 @@ def widgets_set(widget_file, name, x, y, z, from_json):
     echo(f"moved {len(positions)} widget(s) in {widget_file}")
 
 
-@command("mirror", arg("widget_file", type=Path, help="The widget layer."), group=_WIDGETS)
+@command("mirror", arg("widget_file", type=Path, help="The widget layer."), group="widgets")
 def widgets_mirror(widget_file):
     """Write the mirrored left positions onto the right widgets (for viewing)."""
     from . import widgets
@@ -367,7 +385,7 @@ def widgets_mirror(widget_file):
          arg("part", help="Part type, e.g. tail, arm, ear."),
          arg("--side", default="C", help="L, R or C."),
          arg("--parent", required=True, metavar="WIDGET", help="Widget to attach the part to."),
-         arg("--single", action="store_true", help="Sided parts: add only this side, no mirror twin."), group=_WIDGETS)
+         arg("--single", action="store_true", help="Sided parts: add only this side, no mirror twin."), group="widgets")
 def widgets_add(widget_file, part, side, parent, single):
     """Add one body part's widgets (a tail on a biped, a second pair of arms)."""
     from . import widgets
@@ -379,13 +397,16 @@ def widgets_add(widget_file, part, side, parent, single):
 def main(argv: Optional[list[str]] = None) -> None:
     """Entry point: one-line errors and exit code 2 for unusable input (usage errors too);
     a command or group named without its arguments prints its help and exits 2."""
-    namespace, unknown = APP.parse_known_args(argv)
+    argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
+    path = tuple(argv[:2]) if argv[:1] and argv[0] in GROUPS else tuple(argv[:1])
+    app, rest = (_command_parser(path), argv[len(path):]) if path in COMMANDS else (parser(), argv)
+    namespace, unknown = app.parse_known_args(rest)
     options = vars(namespace)
-    run, parser = options.pop("_run", None), options.pop("_parser", APP)
+    run, chosen = options.pop("_run", None), options.pop("_parser", app)
     if unknown:  # reported by the command they were given to, with its usage
-        parser.error(f"unrecognized arguments: {' '.join(unknown)}")
+        chosen.error(f"unrecognized arguments: {' '.join(unknown)}")
     if run is None:
-        parser.print_help()
+        chosen.print_help()
         sys.exit(2)
     try:
         code = run(**options)

@@ -10,9 +10,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, Vt
+from pxr import Gf, Sdf, Vt
 
-from . import schema
+from . import schema, specs
 
 SIDE_RGB = {"L": (0.1, 0.3, 1.0), "R": (1.0, 0.12, 0.1), "C": (1.0, 0.85, 0.05)}
 
@@ -104,17 +104,21 @@ def matrix(m: np.ndarray) -> Gf.Matrix4d:
     return Gf.Matrix4d(*(round(float(v), 12) + 0.0 for v in np.asarray(m).reshape(-1)))
 
 
-def author_shape(stage: Usd.Stage, path: Sdf.Path, shape: str, size: float, rgb) -> None:
+def author_shape(layer: Sdf.Layer, path: Sdf.Path, shape: str, size: float, rgb) -> None:
+    """The control's BasisCurves (linear; purpose guide: drawn in viewers, never rendered)."""
     counts, points, periodic = shape_curves(shape, size)
-    curves = UsdGeom.BasisCurves.Define(stage, path)
-    curves.CreateTypeAttr(UsdGeom.Tokens.linear)
-    curves.CreateWrapAttr(UsdGeom.Tokens.periodic if periodic else UsdGeom.Tokens.nonperiodic)
-    curves.CreateCurveVertexCountsAttr(Vt.IntArray(counts))
-    curves.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(*(round(c, 7) + 0.0 for c in p)) for p in points]))
-    curves.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*rgb)]))
-    curves.CreatePurposeAttr(UsdGeom.Tokens.guide)  # drawn in viewers, never rendered
-    extent = UsdGeom.Boundable.ComputeExtentFromPlugins(curves, Usd.TimeCode.Default())
-    curves.CreateExtentAttr(extent)
+    curves = specs.define(layer, path, "BasisCurves")
+    names = Sdf.ValueTypeNames
+    points = Vt.Vec3fArray([Gf.Vec3f(*(round(c, 7) + 0.0 for c in p)) for p in points])
+    specs.attribute(curves, "type", names.Token, "linear", uniform=True)
+    specs.attribute(curves, "wrap", names.Token, "periodic" if periodic else "nonperiodic", uniform=True)
+    specs.attribute(curves, "curveVertexCounts", names.IntArray, Vt.IntArray(counts))
+    specs.attribute(curves, "points", names.Point3fArray, points)
+    specs.attribute(curves, "primvars:displayColor", names.Color3fArray, Vt.Vec3fArray([Gf.Vec3f(*rgb)]))
+    specs.attribute(curves, "purpose", names.Token, "guide", uniform=True)
+    corners = np.array(points, np.float32)  # unwidened curves: the extent is the points' box
+    specs.attribute(curves, "extent", names.Float3Array,
+                    Vt.Vec3fArray([Gf.Vec3f(*map(float, corners.min(axis=0))), Gf.Vec3f(*map(float, corners.max(axis=0)))]))
 
 
 @dataclass
@@ -130,77 +134,63 @@ class ControlSpec:
     pivot: tuple[float, float, float] | None = None  # a fixed rotate pivot, in the control's rest frame
 
 
-def add_attribute(prim: Usd.Prim, name: str, default: float, lo: float, hi: float) -> Usd.Attribute:
-    """A custom animatable float in the usdrig:attr: namespace, with USD limits."""
-    attr = prim.CreateAttribute(f"usdrig:attr:{name}", Sdf.ValueTypeNames.Float, custom=True)
-    attr.Set(float(default))
-    for limits in (attr.GetHardLimits(), attr.GetSoftLimits()):
-        limits.SetMinimum(float(lo))
-        limits.SetMaximum(float(hi))
+def add_attribute(prim: Sdf.PrimSpec, name: str, default: float, lo: float, hi: float) -> Sdf.AttributeSpec:
+    """A custom animatable float in the usdrig:attr: namespace, with USD limits (hard and soft)."""
+    attr = specs.attribute(prim, f"{schema.ATTR_NAMESPACE}{name}", Sdf.ValueTypeNames.Float, float(default), custom=True)
+    limits = {"minimum": Vt.Float(float(lo)), "maximum": Vt.Float(float(hi))}
+    attr.SetInfo("limits", {"hard": dict(limits), "soft": dict(limits)})
     return attr
 
 
-def author_control(stage: Usd.Stage, parent: Sdf.Path, parent_world: np.ndarray, spec: ControlSpec,
+def author_control(layer: Sdf.Layer, parent: Sdf.Path, parent_world: np.ndarray, spec: ControlSpec,
                    part: str, side: str) -> Sdf.Path:
     """offset Xform (rest, relative to its parent) > [driven Xform] > control Xform (zeroed ops) > shape."""
-    offset = UsdGeom.Xform.Define(stage, parent.AppendChild(f"{spec.name}_offset"))
-    local = spec.rest @ np.linalg.inv(parent_world)
-    offset.AddTransformOp().Set(matrix(local))
+    offset = specs.define(layer, parent.AppendChild(f"{spec.name}_offset"), "Xform")
+    specs.add_op(offset, "transform", matrix(spec.rest @ np.linalg.inv(parent_world)))
     holder = offset
     if spec.driven:
-        holder = UsdGeom.Xform.Define(stage, offset.GetPath().AppendChild(f"{spec.name}_driven"))
-        holder.AddRotateXYZOp(UsdGeom.XformOp.PrecisionFloat, "driven").Set(Gf.Vec3f(0, 0, 0))
-    ctrl = UsdGeom.Xform.Define(stage, holder.GetPath().AppendChild(spec.name))
+        holder = specs.define(layer, offset.path.AppendChild(f"{spec.name}_driven"), "Xform")
+        specs.add_op(holder, "rotateXYZ", Gf.Vec3f(0, 0, 0), "driven")
+    ctrl = specs.define(layer, holder.path.AppendChild(spec.name), "Xform")
     channels = []
     if "translate" in spec.channels:
-        ctrl.AddTranslateOp().Set(Gf.Vec3d(0, 0, 0))
-        channels.append("xformOp:translate")
-    pivot = None
+        channels.append(specs.add_op(ctrl, "translate", Gf.Vec3d(0, 0, 0)))
     if "pivot" in spec.channels:  # a relocatable rotate pivot (the body control)
-        pivot = ctrl.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble, "pivot")
-        pivot.Set(Gf.Vec3d(0, 0, 0))
-        channels.append(pivot.GetName())
+        channels.append(specs.add_op(ctrl, "translate", Gf.Vec3d(0, 0, 0), "pivot"))
     elif spec.pivot is not None:  # a fixed one (not a channel): the chest turns about the mid-spine
-        pivot = ctrl.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble, "pivot")
-        pivot.Set(Gf.Vec3d(*(round(float(c), 9) + 0.0 for c in spec.pivot)))
+        specs.add_op(ctrl, "translate", Gf.Vec3d(*(round(float(c), 9) + 0.0 for c in spec.pivot)), "pivot")
     if "rotate" in spec.channels:
-        order = ROTATION_ORDERS[spec.purpose]
-        op = ctrl.AddXformOp(getattr(UsdGeom.XformOp, f"TypeRotate{order}"), UsdGeom.XformOp.PrecisionFloat)
-        op.Set(Gf.Vec3f(0, 0, 0))
-        channels.append(op.GetName())
-    if pivot is not None:
-        ctrl.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble, "pivot", isInverseOp=True)
+        channels.append(specs.add_op(ctrl, f"rotate{ROTATION_ORDERS[spec.purpose]}", Gf.Vec3f(0, 0, 0)))
+    if "pivot" in spec.channels or spec.pivot is not None:
+        specs.add_op(ctrl, "translate", suffix="pivot", inverse=True)
     if "scale" in spec.channels:
-        ctrl.AddScaleOp().Set(Gf.Vec3f(1, 1, 1))
-        channels.append("xformOp:scale")
-    prim = ctrl.GetPrim()
-    prim.AddAppliedSchema(schema.CONTROL_API)
+        channels.append(specs.add_op(ctrl, "scale", Gf.Vec3f(1, 1, 1)))
+    specs.apply_schema(ctrl, schema.CONTROL_API)
     shape, _ = PURPOSES[spec.purpose]
     for name, vtype, value in (
         (schema.CONTROL_ROLE, Sdf.ValueTypeNames.Token, spec.purpose),
         (schema.CONTROL_PART, Sdf.ValueTypeNames.String, part),
         (schema.CONTROL_SIDE, Sdf.ValueTypeNames.Token, side),
         (schema.CONTROL_SHAPE, Sdf.ValueTypeNames.Token, shape),
+        (schema.CONTROL_CHANNELS, Sdf.ValueTypeNames.TokenArray, Vt.TokenArray(channels)),
     ):
-        prim.CreateAttribute(name, vtype, variability=Sdf.VariabilityUniform).Set(value)
-    prim.CreateAttribute(schema.CONTROL_CHANNELS, Sdf.ValueTypeNames.TokenArray,
-                         variability=Sdf.VariabilityUniform).Set(Vt.TokenArray(channels))
+        specs.attribute(ctrl, name, vtype, value, uniform=True)
     # Unique leaf names: Blender names objects by leaf name.
-    author_shape(stage, ctrl.GetPath().AppendChild(f"{spec.name}_shape"), shape, spec.size, colour(side, spec.purpose))
-    return ctrl.GetPath()
+    author_shape(layer, ctrl.path.AppendChild(f"{spec.name}_shape"), shape, spec.size, colour(side, spec.purpose))
+    return ctrl.path
 
 
-def author_group(stage: Usd.Stage, path: Sdf.Path, local: np.ndarray | None = None) -> Sdf.Path:
-    xf = UsdGeom.Xform.Define(stage, path)
+def author_group(layer: Sdf.Layer, path: Sdf.Path, local: np.ndarray | None = None) -> Sdf.Path:
+    xf = specs.define(layer, path, "Xform")
     if local is not None:
-        xf.AddTransformOp().Set(matrix(local))
-    return xf.GetPath()
+        specs.add_op(xf, "transform", matrix(local))
+    return xf.path
 
 
-def author_pivot(stage: Usd.Stage, parent: Sdf.Path, parent_world: np.ndarray, name: str,
+def author_pivot(layer: Sdf.Layer, parent: Sdf.Path, parent_world: np.ndarray, name: str,
                  rest: np.ndarray) -> Sdf.Path:
     """A foot-roll pivot: a plain Xform at its rest placement with a rotate op for driven keys."""
-    xf = UsdGeom.Xform.Define(stage, parent.AppendChild(name))
-    xf.AddTransformOp().Set(matrix(rest @ np.linalg.inv(parent_world)))
-    xf.AddRotateXYZOp(UsdGeom.XformOp.PrecisionFloat, "driven").Set(Gf.Vec3f(0, 0, 0))
-    return xf.GetPath()
+    xf = specs.define(layer, parent.AppendChild(name), "Xform")
+    specs.add_op(xf, "transform", matrix(rest @ np.linalg.inv(parent_world)))
+    specs.add_op(xf, "rotateXYZ", Gf.Vec3f(0, 0, 0), "driven")
+    return xf.path

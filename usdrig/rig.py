@@ -3,20 +3,26 @@
 Each part type's `rig(ctx)` hook asks a PartContext for controls, spaces and operators;
 the context authors them into the two layers under the part's group, keeping the rest
 world placement of everything it makes so offsets can be authored relative to parents.
+The layers are written as Sdf specs (usdrig/specs.py): no stage is open on them while
+they are built, so no edit waits for a recomposition.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom, Vt
+from pxr import Sdf, Vt
 
-from . import controls, naming, schema
+from . import controls, naming, schema, specs
 from .controls import ControlSpec
 from .frames import aim_frame, mirrored_rest
 from .parts import REGISTRY
 from .skeleton import Joint, JointPlan, skeleton_path
 from .stack import FK_ORDER, IK_ORDER, TWIST_ORDER
+
+
+def _tokens(joints) -> Vt.TokenArray:
+    return Vt.TokenArray([j.token for j in joints])
 
 
 class RigBuilder:
@@ -28,35 +34,33 @@ class RigBuilder:
         self.character = character
         self.scale = scale  # stage units per metre of the default character
         self.controls_layer = Sdf.Layer.CreateAnonymous("controls.usda")
-        self.controls = Usd.Stage.Open(self.controls_layer)
         self.ops_layer = Sdf.Layer.CreateAnonymous("operators.usda")
-        self.ops = Usd.Stage.Open(self.ops_layer)
         self.rest: dict[Sdf.Path, np.ndarray] = {}
         self.names: dict[str, Sdf.Path] = {}
         self.counts = {"controls": 0, "operators": 0}
         self.world_control: Sdf.Path | None = None  # what 'world' space follows (the root's control)
         self.rig_root = Sdf.Path(f"/{character}/Rig")
         self.rest[self.rig_root] = np.eye(4)
-        for stage in (self.controls, self.ops):
-            stage.OverridePrim(self.rig_root)
+        for layer in (self.controls_layer, self.ops_layer):
+            Sdf.CreatePrimInLayer(layer, self.rig_root)  # an over, as Usd.Stage.OverridePrim
 
     def build(self) -> None:
         first_joint = {}
         for i, j in enumerate(self.plan.joints):
             first_joint.setdefault(j.part, i)
-        for instance in sorted(self.plan.parts, key=lambda inst: first_joint.get(inst, 0)):
-            part_type, side = self.plan.parts[instance]
-            hook = REGISTRY[part_type].rig
-            if hook is not None:
-                hook(PartContext(self, instance, part_type, side))
-        self._link_mirrors()
+        with Sdf.ChangeBlock():  # one change notice for the whole rig
+            for instance in sorted(self.plan.parts, key=lambda inst: first_joint.get(inst, 0)):
+                part_type, side = self.plan.parts[instance]
+                hook = REGISTRY[part_type].rig
+                if hook is not None:
+                    hook(PartContext(self, instance, part_type, side))
+            self._link_mirrors()
 
     def _link_mirrors(self) -> None:
         for name, path in sorted(self.names.items()):
             partner = self.names.get(naming.mirror_name(name))
             if partner is not None and partner != path:
-                prim = self.controls.GetPrimAtPath(path)
-                prim.CreateRelationship(schema.CONTROL_MIRROR, custom=False).SetTargets([partner])
+                specs.relationship(self.controls_layer.GetPrimAtPath(path), schema.CONTROL_MIRROR, [partner])
 
 
 @dataclass
@@ -78,15 +82,15 @@ class PartContext:
     def controls_group(self) -> Sdf.Path:
         path = self.group.AppendChild(f"{self.instance}_controls")
         if path not in self.builder.rest:
-            controls.author_group(self.builder.controls, path)
+            controls.author_group(self.builder.controls_layer, path)
             self.builder.rest[path] = np.eye(4)
         return path
 
     @property
     def operators_group(self) -> Sdf.Path:
         path = self.group.AppendChild(f"{self.instance}_operators")
-        if not self.builder.ops.GetPrimAtPath(path):
-            UsdGeom.Scope.Define(self.builder.ops, path)
+        if not self.builder.ops_layer.GetPrimAtPath(path):
+            specs.define(self.builder.ops_layer, path, "Scope")
         return path
 
     @property
@@ -142,7 +146,7 @@ class PartContext:
         if pivot is not None:  # into the control's rest frame (row vectors)
             local_pivot = tuple((np.append(np.asarray(pivot, float), 1.0) @ np.linalg.inv(rest))[:3])
         spec = ControlSpec(self.name(short), purpose, rest, size * self.scale, tuple(channels), driven, local_pivot)
-        path = controls.author_control(self.builder.controls, parent, self.builder.rest[parent], spec,
+        path = controls.author_control(self.builder.controls_layer, parent, self.builder.rest[parent], spec,
                                        self.instance, self.side)
         for ancestor in (path.GetParentPath(), path.GetParentPath().GetParentPath()):
             if ancestor != parent:
@@ -158,17 +162,18 @@ class PartContext:
              mirror_sign: float = 1.0) -> Sdf.Path:
         """A custom attribute; mirror_sign -1 marks centre attributes whose meaning flips
         in a mirrored pose (a sideways wave)."""
-        prim = self.builder.controls.GetPrimAtPath(control)
+        prim = self.builder.controls_layer.GetPrimAtPath(control)
         attr = controls.add_attribute(prim, name, default, lo, hi)
         if mirror_sign != 1.0:
-            attr.SetCustomDataByKey(schema.MIRROR_SIGN, float(mirror_sign))
-        channels = list(prim.GetAttribute(schema.CONTROL_CHANNELS).Get())
-        prim.GetAttribute(schema.CONTROL_CHANNELS).Set(Vt.TokenArray(channels + [attr.GetName()]))
-        return attr.GetPath()
+            specs.set_custom_data(attr, schema.MIRROR_SIGN, float(mirror_sign))
+        channels = specs.property_of(prim, schema.CONTROL_CHANNELS)
+        channels.default = Vt.TokenArray(list(channels.default) + [attr.name])
+        return attr.path
 
     def pivot(self, short: str, rest: np.ndarray, parent: Sdf.Path) -> Sdf.Path:
         rest = mirrored_rest(rest, self.side)
-        path = controls.author_pivot(self.builder.controls, parent, self.builder.rest[parent], self.name(short), rest)
+        path = controls.author_pivot(self.builder.controls_layer, parent, self.builder.rest[parent], self.name(short),
+                                     rest)
         self.builder.rest[path] = rest
         return path
 
@@ -192,7 +197,7 @@ class PartContext:
 
     def _space_group(self, short: str, parent: Sdf.Path | None) -> Sdf.Path:
         parent = parent or self.controls_group
-        path = controls.author_group(self.builder.controls, parent.AppendChild(self.name(short)))
+        path = controls.author_group(self.builder.controls_layer, parent.AppendChild(self.name(short)))
         self.builder.rest[path] = self.builder.rest[parent]
         self.builder.names[self.name(short)] = path  # other parts may follow a space too
         return path
@@ -200,26 +205,26 @@ class PartContext:
     def _constraint(self, short: str, path: Sdf.Path, kind: str, targets: list[Sdf.Path], joints: list[str],
                     weights: list[float]) -> None:
         op = self._operator("UsdrigConstraint", f"{self.name(short)}_constraint")
-        op.CreateAttribute("usdrig:kind", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(kind)
-        op.CreateRelationship("usdrig:constrained", custom=False).SetTargets([path])
-        op.CreateRelationship("usdrig:targets", custom=False).SetTargets(targets)
+        specs.attribute(op, "usdrig:kind", Sdf.ValueTypeNames.Token, kind, uniform=True)
+        specs.relationship(op, "usdrig:constrained", [path])
+        specs.relationship(op, "usdrig:targets", targets)
         if any(joints):
-            op.CreateAttribute("usdrig:targetJoints", Sdf.ValueTypeNames.TokenArray,
-                               variability=Sdf.VariabilityUniform).Set(Vt.TokenArray(joints))
-        op.CreateAttribute("usdrig:weights", Sdf.ValueTypeNames.FloatArray).Set(Vt.FloatArray(weights))
+            specs.attribute(op, "usdrig:targetJoints", Sdf.ValueTypeNames.TokenArray, Vt.TokenArray(joints),
+                            uniform=True)
+        specs.attribute(op, "usdrig:weights", Sdf.ValueTypeNames.FloatArray, Vt.FloatArray(weights))
         if self.builder.world_control is not None:  # 'world' space follows the world control
-            op.CreateRelationship("usdrig:base", custom=False).SetTargets([self.builder.world_control])
+            specs.relationship(op, "usdrig:base", [self.builder.world_control])
 
     # ------------------------------------------------------------------ operators
     def _operator(self, type_name: str, name: str, order: int | None = None,
-                  influence_attr: Sdf.Path | None = None) -> Usd.Prim:
-        prim = self.builder.ops.DefinePrim(self.operators_group.AppendChild(name), type_name)
-        prim.CreateRelationship("usdrig:skeleton", custom=False).SetTargets([skeleton_path(self.builder.character)])
-        prim.CreateAttribute("usdrig:order", Sdf.ValueTypeNames.Int, variability=Sdf.VariabilityUniform).Set(
-            int(order if order is not None else 0))
-        prim.CreateAttribute("usdrig:influence", Sdf.ValueTypeNames.Float).Set(1.0)
+                  influence_attr: Sdf.Path | None = None) -> Sdf.PrimSpec:
+        prim = specs.define(self.builder.ops_layer, self.operators_group.AppendChild(name), type_name)
+        specs.relationship(prim, "usdrig:skeleton", [skeleton_path(self.builder.character)])
+        specs.attribute(prim, "usdrig:order", Sdf.ValueTypeNames.Int, int(order if order is not None else 0),
+                        uniform=True)
+        specs.attribute(prim, "usdrig:influence", Sdf.ValueTypeNames.Float, 1.0)
         if influence_attr is not None:
-            prim.CreateRelationship("usdrig:influenceAttr", custom=False).SetTargets([influence_attr])
+            specs.relationship(prim, "usdrig:influenceAttr", [influence_attr])
         self.builder.counts["operators"] += 1
         return prim
 
@@ -230,56 +235,56 @@ class PartContext:
         applied relative to the joint's parent ('parent' space), so the joint stays attached."""
         j = self.joint(role)
         op = self._operator("UsdrigFkDriver", name or f"drive_{j.name}", order, influence_attr)
-        op.CreateAttribute("usdrig:joint", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(j.token)
-        op.CreateRelationship("usdrig:control", custom=False).SetTargets([control])
-        op.CreateAttribute("usdrig:channels", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(channels)
-        op.CreateAttribute("usdrig:space", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(
-            "parent" if control_space is not None else "world")
+        specs.attribute(op, "usdrig:joint", Sdf.ValueTypeNames.Token, j.token, uniform=True)
+        specs.relationship(op, "usdrig:control", [control])
+        specs.attribute(op, "usdrig:channels", Sdf.ValueTypeNames.Token, channels, uniform=True)
+        specs.attribute(op, "usdrig:space", Sdf.ValueTypeNames.Token,
+                        "parent" if control_space is not None else "world", uniform=True)
         if control_space is not None:
-            op.CreateRelationship("usdrig:controlSpace", custom=False).SetTargets([control_space])
+            specs.relationship(op, "usdrig:controlSpace", [control_space])
 
-    def _float_input(self, op: Usd.Prim, name: str, attr: Sdf.Path | None, default: float = 0.0) -> None:
-        op.CreateAttribute(f"usdrig:{name}", Sdf.ValueTypeNames.Float).Set(float(default))
+    def _float_input(self, op: Sdf.PrimSpec, name: str, attr: Sdf.Path | None, default: float = 0.0) -> None:
+        specs.attribute(op, f"usdrig:{name}", Sdf.ValueTypeNames.Float, float(default))
         if attr is not None:
-            op.CreateRelationship(f"usdrig:{name}Attr", custom=False).SetTargets([attr])
+            specs.relationship(op, f"usdrig:{name}Attr", [attr])
 
     def two_bone_ik(self, roles: tuple[str, str, str], goal: Sdf.Path, pole: Sdf.Path,
                     influence_attr: Sdf.Path | None, stretch_attr: Sdf.Path | None = None,
                     lock_attr: Sdf.Path | None = None, lock_target: Sdf.Path | None = None,
                     softness_attr: Sdf.Path | None = None, volume_attr: Sdf.Path | None = None) -> None:
         op = self._operator("UsdrigTwoBoneIk", f"ik_{self.instance}", IK_ORDER, influence_attr)
-        op.CreateAttribute("usdrig:joints", Sdf.ValueTypeNames.TokenArray, variability=Sdf.VariabilityUniform).Set(
-            Vt.TokenArray([self.joint(r).token for r in roles]))
-        op.CreateRelationship("usdrig:goal", custom=False).SetTargets([goal])
-        op.CreateRelationship("usdrig:pole", custom=False).SetTargets([pole])
+        specs.attribute(op, "usdrig:joints", Sdf.ValueTypeNames.TokenArray, _tokens(self.joint(r) for r in roles),
+                        uniform=True)
+        specs.relationship(op, "usdrig:goal", [goal])
+        specs.relationship(op, "usdrig:pole", [pole])
         self._float_input(op, "twist", None)
         self._float_input(op, "stretch", stretch_attr)
         self._float_input(op, "lock", lock_attr)
         self._float_input(op, "softness", softness_attr)
         self._float_input(op, "volume", volume_attr, 1.0)
-        op.CreateRelationship("usdrig:lockTarget", custom=False).SetTargets([lock_target or pole])
+        specs.relationship(op, "usdrig:lockTarget", [lock_target or pole])
 
     def spline(self, roles: list[str], start: Sdf.Path, end: Sdf.Path, mid: Sdf.Path | None = None,
                influence_attr: Sdf.Path | None = None, stretch_attr: Sdf.Path | None = None,
                stretch: float = 0.0, volume_attr: Sdf.Path | None = None) -> None:
         op = self._operator("UsdrigSplineIk", f"spline_{self.instance}", IK_ORDER, influence_attr)
-        op.CreateAttribute("usdrig:joints", Sdf.ValueTypeNames.TokenArray, variability=Sdf.VariabilityUniform).Set(
-            Vt.TokenArray([self.joint(r).token for r in roles]))
-        op.CreateRelationship("usdrig:startControl", custom=False).SetTargets([start])
-        op.CreateRelationship("usdrig:endControl", custom=False).SetTargets([end])
+        specs.attribute(op, "usdrig:joints", Sdf.ValueTypeNames.TokenArray, _tokens(self.joint(r) for r in roles),
+                        uniform=True)
+        specs.relationship(op, "usdrig:startControl", [start])
+        specs.relationship(op, "usdrig:endControl", [end])
         if mid is not None:
-            op.CreateRelationship("usdrig:midControl", custom=False).SetTargets([mid])
+            specs.relationship(op, "usdrig:midControl", [mid])
         self._float_input(op, "stretch", stretch_attr, stretch)
         self._float_input(op, "volume", volume_attr, 1.0)
 
     def driven_key(self, name: str, driver: Sdf.Path, driven: Sdf.Path, channel: str,
                    keys: list[tuple[float, float]]) -> None:
         op = self._operator("UsdrigDrivenKey", f"dk_{self.name(name)}")
-        op.CreateRelationship("usdrig:driver", custom=False).SetTargets([driver])
-        op.CreateRelationship("usdrig:driven", custom=False).SetTargets([driven])
-        op.CreateAttribute("usdrig:drivenChannel", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(channel)
-        op.CreateAttribute("usdrig:driverValues", Sdf.ValueTypeNames.FloatArray).Set(Vt.FloatArray([k[0] for k in keys]))
-        op.CreateAttribute("usdrig:drivenValues", Sdf.ValueTypeNames.FloatArray).Set(Vt.FloatArray([k[1] for k in keys]))
+        specs.relationship(op, "usdrig:driver", [driver])
+        specs.relationship(op, "usdrig:driven", [driven])
+        specs.attribute(op, "usdrig:drivenChannel", Sdf.ValueTypeNames.Token, channel, uniform=True)
+        specs.attribute(op, "usdrig:driverValues", Sdf.ValueTypeNames.FloatArray, Vt.FloatArray([k[0] for k in keys]))
+        specs.attribute(op, "usdrig:drivenValues", Sdf.ValueTypeNames.FloatArray, Vt.FloatArray([k[1] for k in keys]))
 
     def twist(self, bone_role: str, source_token: str, counter: bool) -> None:
         """Distribute a source joint's twist over the bone's generated twist joints.
@@ -295,12 +300,10 @@ class PartContext:
         n = len(joints)
         fractions = [(n - k) / (n + 1) if counter else (k + 1) / (n + 1) for k in range(n)]
         op = self._operator("UsdrigTwistDistribution", f"twist_{self.joint(bone_role).name}", TWIST_ORDER)
-        op.CreateAttribute("usdrig:joints", Sdf.ValueTypeNames.TokenArray, variability=Sdf.VariabilityUniform).Set(
-            Vt.TokenArray([j.token for j in joints]))
-        op.CreateAttribute("usdrig:fractions", Sdf.ValueTypeNames.FloatArray).Set(Vt.FloatArray(fractions))
-        op.CreateAttribute("usdrig:source", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(source_token)
-        op.CreateAttribute("usdrig:reference", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(
-            self.joint(bone_role).token)
+        specs.attribute(op, "usdrig:joints", Sdf.ValueTypeNames.TokenArray, _tokens(joints), uniform=True)
+        specs.attribute(op, "usdrig:fractions", Sdf.ValueTypeNames.FloatArray, Vt.FloatArray(fractions))
+        specs.attribute(op, "usdrig:source", Sdf.ValueTypeNames.Token, source_token, uniform=True)
+        specs.attribute(op, "usdrig:reference", Sdf.ValueTypeNames.Token, self.joint(bone_role).token, uniform=True)
 
     # ------------------------------------------------------------------ geometry helpers
     @property
@@ -336,15 +339,15 @@ class PartContext:
     def bind_weights(self, space: Sdf.Path, attrs: list[Sdf.Path], invert: list[bool] | None = None) -> None:
         """Drive a space's constraint weights by control attributes, one per target
         (inverted ones use 1 - value)."""
-        op = self.builder.ops.GetPrimAtPath(self.operators_group.AppendChild(f"{space.name}_constraint"))
-        targets = op.GetRelationship("usdrig:targets").GetTargets()
+        op = self.builder.ops_layer.GetPrimAtPath(self.operators_group.AppendChild(f"{space.name}_constraint"))
+        targets = list(specs.property_of(op, "usdrig:targets").targetPathList.explicitItems)
         wanted = self._space_targets[space]
         by_target = dict(zip(wanted, attrs))
         unique = list(dict.fromkeys(by_target[t] for t in targets))  # a relationship holds each once
-        op.CreateRelationship("usdrig:weightAttrs", custom=False).SetTargets(unique)
-        op.CreateAttribute("usdrig:weightAttrIndices", Sdf.ValueTypeNames.IntArray).Set(
-            Vt.IntArray([unique.index(by_target[t]) for t in targets]))
+        specs.relationship(op, "usdrig:weightAttrs", unique)
+        specs.attribute(op, "usdrig:weightAttrIndices", Sdf.ValueTypeNames.IntArray,
+                        Vt.IntArray([unique.index(by_target[t]) for t in targets]))
         if invert is not None:
             flags = dict(zip(wanted, invert))
-            op.CreateAttribute("usdrig:invertWeights", Sdf.ValueTypeNames.BoolArray).Set(
-                Vt.BoolArray([bool(flags[t]) for t in targets]))
+            specs.attribute(op, "usdrig:invertWeights", Sdf.ValueTypeNames.BoolArray,
+                            Vt.BoolArray([bool(flags[t]) for t in targets]))

@@ -9,12 +9,38 @@ view's references cost half of the run time.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
+import sys
 from pathlib import Path
 
-from numba import njit
-from numba.core import caching
+
+@contextlib.contextmanager
+def _scipy_out_of_reach():
+    """numba imports scipy when it loads (a version check) and scipy.linalg when it first
+    loads its numpy support (a probe for BLAS, for np.dot and kin): together a third of a
+    `usdrig bake` command's start-up. These kernels never call BLAS, so while numba
+    loads, those imports fail at once (a None in sys.modules); afterwards scipy imports
+    as usual, and numba code compiled later in the process that calls np.dot finds it
+    (numba imports it again when compiling such a call); only np.convolve-style inner
+    products use numba's own loop. A process that has loaded scipy.linalg is left as it is.
+    """
+    hidden = next((name for name in ("scipy", "scipy.linalg") if name not in sys.modules), None)
+    if hidden is not None:
+        sys.modules[hidden] = None
+    try:
+        yield
+    finally:
+        if hidden is not None and sys.modules.get(hidden, 0) is None:
+            del sys.modules[hidden]
+
+
+with _scipy_out_of_reach():
+    from numba import njit
+    from numba.core import caching
+    import numba.np.arraymath  # noqa: F401  (numba's numpy support, loaded now rather than at the first call)
+
 
 KERNEL_SOURCES = ("jit.py", "linalg.py", "program.py", "frame_controls.py", "frame_joints.py", "vm.py")
 _HERE = Path(__file__).resolve().parent

@@ -1,0 +1,126 @@
+"""The command line itself: --version, plain help text, usage errors, and what each command imports."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import usdrig
+from usdrig import cli as usdrig_cli
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _children(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    return {name: sub for action in parser._actions if isinstance(action, argparse._SubParsersAction)
+            for name, sub in action.choices.items()}
+
+
+def command_paths(parser: argparse.ArgumentParser | None = None, prefix=()) -> list[tuple[str, ...]]:
+    """Every command and group, read from the parser (a new command is covered unasked)."""
+    out = [prefix]
+    for name, sub in _children(parser or usdrig_cli.parser()).items():
+        out += command_paths(sub, prefix + (name,))
+    return out
+
+
+def test_every_command_is_found():
+    paths = command_paths()
+    assert ("build",) in paths and ("widgets", "set") in paths and ("pose", "mirror") in paths
+    assert len(paths) >= 20
+
+
+def test_one_command_parser_is_its_place_in_the_tree():
+    """main() builds only the parser of the command given: it must be the tree's, to the letter."""
+    tree = usdrig_cli.parser()
+    for path in usdrig_cli.COMMANDS:
+        node = tree
+        for name in path:
+            node = _children(node)[name]
+        assert usdrig_cli._command_parser(path).format_help() == node.format_help(), path
+
+
+def test_version_flag_and_command(cli):
+    flag, command = cli("--version"), cli("version")
+    assert flag.code == 0 and command.code == 0
+    assert flag.out.strip() == command.out.strip() == usdrig.__version__
+
+
+def _emoji(text: str) -> list[str]:
+    """Characters in the emoji and pictograph blocks (what rich's :name: codes turn into)."""
+    return [c for c in text if 0x2190 <= ord(c) <= 0x2BFF or 0x1F000 <= ord(c) <= 0x1FAFF or ord(c) == 0xFE0F]
+
+
+@pytest.mark.parametrize("path", command_paths(), ids=lambda p: " ".join(p) or "usdrig")
+def test_help_is_plain_text(cli, path):
+    result = cli(*path, "--help")
+    assert result.code == 0, result.err
+    assert result.out.startswith("Usage: usdrig"), result.out[:80]
+    assert not _emoji(result.out), _emoji(result.out)
+    assert result.out.isascii(), [c for c in result.out if not c.isascii()]
+
+
+def test_render_help_shows_the_frame_syntax_literally(cli):
+    out = cli("render", "--help").out
+    assert "START:END:STEP" in out
+    assert "--frames START:END:STEP" in " ".join(out.split())
+
+
+def test_usage_error_is_a_usage_line_and_one_error(cli, tmp_path):
+    result = cli("build", tmp_path / "w.usda", "--nope", "-o", tmp_path / "rig.usda")
+    assert result.code == 2
+    lines = result.err.strip().splitlines()
+    assert lines[0].startswith("Usage: usdrig build")
+    assert lines[-1] == "usdrig build: error: unrecognized arguments: --nope"
+    assert "Traceback" not in result.err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_command_or_group_alone_prints_its_help(cli):
+    for path in ((), ("widgets",), ("pose",)):
+        result = cli(*path)
+        assert result.code == 2
+        assert result.out.startswith("Usage: usdrig" + "".join(f" {p}" for p in path))
+
+
+def test_negative_numbers_are_values(cli, fresh):
+    folder = fresh("biped")
+    assert cli("widgets", "set", folder / "w.usda", "hand_L", "0.6", "-1.1", "-0.05").code == 0
+    rows = {r["name"]: r for r in json.loads(cli("widgets", "list", folder / "w.usda", "--format", "json").out)}
+    assert rows["hand_L"]["position"] == pytest.approx([0.6, -1.1, -0.05], abs=1e-9)
+
+
+def _modules_after(args: list[str], cwd: Path) -> set[str]:
+    """The top-level modules a fresh interpreter holds after running one command."""
+    code = ("import json, sys\nfrom usdrig.cli import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit as e:\n"
+            "    assert not e.code, e.code\nprint(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    run = subprocess.run([sys.executable, "-c", code, *args], cwd=cwd, capture_output=True, text=True, env=env,
+                         check=True)
+    return set(json.loads(run.stdout.strip().splitlines()[-1]))
+
+
+HEAVY = {"numba", "matplotlib", "scipy", "trimesh", "typer", "pydantic", "rich", "llvmlite"}
+
+
+def test_build_imports_only_what_it_needs(default_rigs, tmp_path):
+    modules = _modules_after(["build", str(default_rigs["biped"] / "w.usda"), "-o", str(tmp_path / "rig.usda")],
+                             tmp_path)
+    assert {"pxr", "numpy", "usdrig"} <= modules
+    assert not modules & HEAVY, sorted(modules & HEAVY)
+    assert (tmp_path / "rig.usda").exists()
+
+
+def test_bake_imports_no_plotting_meshing_or_cli_framework(default_rigs, tmp_path):
+    shot = tmp_path / "shot.usda"
+    shot.write_text(f'#usda 1.0\n(\n    subLayers = [@{default_rigs["biped"] / "rig.usda"}@]\n'
+                    "    startTimeCode = 1\n    endTimeCode = 3\n)\n")
+    modules = _modules_after(["bake", str(shot), "-o", str(tmp_path / "a.usda"), "--quiet"], tmp_path)
+    assert "numba" in modules
+    unwanted = HEAVY - {"numba", "llvmlite"}
+    assert not modules & unwanted, sorted(modules & unwanted)
