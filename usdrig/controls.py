@@ -109,14 +109,14 @@ def author_shape(layer: Sdf.Layer, path: Sdf.Path, shape: str, size: float, rgb)
     counts, points, periodic = shape_curves(shape, size)
     curves = specs.define(layer, path, "BasisCurves")
     names = Sdf.ValueTypeNames
-    points = Vt.Vec3fArray([Gf.Vec3f(*(round(c, 7) + 0.0 for c in p)) for p in points])
+    points = Vt.Vec3fArray.FromNumpy((np.round(np.array(points, float), 7) + 0.0).astype(np.float32))
     specs.attribute(curves, "type", names.Token, "linear", uniform=True)
     specs.attribute(curves, "wrap", names.Token, "periodic" if periodic else "nonperiodic", uniform=True)
     specs.attribute(curves, "curveVertexCounts", names.IntArray, Vt.IntArray(counts))
     specs.attribute(curves, "points", names.Point3fArray, points)
     specs.attribute(curves, "primvars:displayColor", names.Color3fArray, Vt.Vec3fArray([Gf.Vec3f(*rgb)]))
     specs.attribute(curves, "purpose", names.Token, "guide", uniform=True)
-    corners = np.array(points, np.float32)  # unwidened curves: the extent is the points' box
+    corners = np.array(points)  # unwidened curves: the extent is the points' box
     specs.attribute(curves, "extent", names.Float3Array,
                     Vt.Vec3fArray([Gf.Vec3f(*map(float, corners.min(axis=0))), Gf.Vec3f(*map(float, corners.max(axis=0)))]))
 

@@ -33,11 +33,9 @@ def define(layer: Sdf.Layer, path: Sdf.Path, type_name: str = "") -> Sdf.PrimSpe
 
 def attribute(prim: Sdf.PrimSpec, name: str, value_type, value=None, uniform: bool = False,
               custom: bool = False) -> Sdf.AttributeSpec:
-    """An attribute (custom: not declared by the prim's schemas), with its default value."""
-    attr = prim.layer.GetAttributeAtPath(prim.path.AppendProperty(name))  # (prim.attributes.get: 15x slower)
-    if attr is None:
-        attr = Sdf.AttributeSpec(prim, name, value_type, UNIFORM if uniform else Sdf.VariabilityVarying,
-                                 declaresCustom=custom)
+    """A new attribute (custom: not declared by the prim's schemas), with its default value."""
+    attr = Sdf.AttributeSpec(prim, name, value_type, UNIFORM if uniform else Sdf.VariabilityVarying,
+                             declaresCustom=custom)
     if value is not None:
         attr.default = value
     return attr
@@ -57,10 +55,12 @@ def add_op(prim: Sdf.PrimSpec, op_type: str, value=None, suffix: str = "", inver
     name = f"xformOp:{op_type}" + (f":{suffix}" if suffix else "")
     if not inverse:
         attribute(prim, name, value_type or OP_TYPES[op_type], value)
-    order = prim.layer.GetAttributeAtPath(prim.path.AppendProperty(OP_ORDER))
-    current = list(order.default) if order is not None and order.default else []
-    attribute(prim, OP_ORDER, Sdf.ValueTypeNames.TokenArray,
-              Vt.TokenArray(current + [f"!invert!{name}" if inverse else name]), uniform=True)
+    entry = f"!invert!{name}" if inverse else name
+    order = property_of(prim, OP_ORDER)
+    if order is None:
+        attribute(prim, OP_ORDER, Sdf.ValueTypeNames.TokenArray, Vt.TokenArray([entry]), uniform=True)
+    else:
+        order.default = Vt.TokenArray(list(order.default) + [entry])
     return name
 
 
