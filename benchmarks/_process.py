@@ -46,5 +46,5 @@ def interleaved_medians(commands: dict[str, list[str]], runs: int, cwd=None) -> 
 PXR_IMPORT = [sys.executable, "-c", "import pxr.Usd"]
 
 
-def usdrig(*args: str) -> list[str]:
+def usdrig_command(*args: str) -> list[str]:
     return [sys.executable, "-m", "usdrig", *args]

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _process import PXR_IMPORT, interleaved_medians, usdrig
+from _process import PXR_IMPORT, interleaved_medians, usdrig_command
 
 COMMAND_TARGET = 5.8  # whole command / pxr.Usd import (0.8 s / 0.137 s)
 
@@ -57,9 +57,8 @@ def main() -> None:
             totals.append(time.perf_counter() - start)
             evals.append(result.evaluate_seconds)
             writes.append(result.write_seconds)
-        medians = interleaved_medians({
-            "pxr": PXR_IMPORT,
-            "command": usdrig("bake", str(folder / "shot.usda"), "-o", str(folder / "cmd.usda"), "--quiet")}, runs)
+        command = usdrig_command("bake", str(folder / "shot.usda"), "-o", str(folder / "cmd.usda"), "--quiet")
+        medians = interleaved_medians({"pxr": PXR_IMPORT, "command": command}, runs)
     base, total = statistics.median(baseline), statistics.median(totals)
     ev, wr = statistics.median(evals), statistics.median(writes)
     print(f"baseline: evaluator alone, 1000 frames   {base * 1e3:8.1f} ms")

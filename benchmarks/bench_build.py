@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _process import PXR_IMPORT, interleaved_medians, usdrig
+from _process import PXR_IMPORT, interleaved_medians, usdrig_command
 
 COMMAND_TARGET = 2.5  # whole command / pxr.Usd import
 
@@ -27,7 +27,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--runs", type=int, default=7)
     runs = parser.parse_args().runs
-    import usdrig as _  # noqa: F401
+    import usdrig  # noqa: F401  (registers the schema first)
     from usdrig.build import build
     from usdrig.widgets import init
 
@@ -37,7 +37,7 @@ def main() -> None:
             init(folder / f"{plan}.usda", plan)
         medians = interleaved_medians({
             "baseline": PXR_IMPORT,
-            "command": usdrig("build", str(folder / "biped.usda"), "-o", str(folder / "cmd.usda"))}, runs)
+            "command": usdrig_command("build", str(folder / "biped.usda"), "-o", str(folder / "cmd.usda"))}, runs)
         baseline, command = medians["baseline"], medians["command"]
         print(f"baseline: import pxr.Usd in a fresh interpreter  {baseline * 1e3:8.1f} ms (median of {runs})")
         for plan in ("biped", "quadruped"):

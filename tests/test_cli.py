@@ -1,19 +1,13 @@
-"""The command line itself: --version, plain help text, usage errors, and what each command imports."""
+"""The command line itself: --version, plain help text, usage errors, one parser per command."""
 from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
 import usdrig
 from usdrig import cli as usdrig_cli
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def _children(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
@@ -93,34 +87,3 @@ def test_negative_numbers_are_values(cli, fresh):
     assert cli("widgets", "set", folder / "w.usda", "hand_L", "0.6", "-1.1", "-0.05").code == 0
     rows = {r["name"]: r for r in json.loads(cli("widgets", "list", folder / "w.usda", "--format", "json").out)}
     assert rows["hand_L"]["position"] == pytest.approx([0.6, -1.1, -0.05], abs=1e-9)
-
-
-def _modules_after(args: list[str], cwd: Path) -> set[str]:
-    """The top-level modules a fresh interpreter holds after running one command."""
-    code = ("import json, sys\nfrom usdrig.cli import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit as e:\n"
-            "    assert not e.code, e.code\nprint(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    run = subprocess.run([sys.executable, "-c", code, *args], cwd=cwd, capture_output=True, text=True, env=env,
-                         check=True)
-    return set(json.loads(run.stdout.strip().splitlines()[-1]))
-
-
-HEAVY = {"numba", "matplotlib", "scipy", "trimesh", "typer", "pydantic", "rich", "llvmlite"}
-
-
-def test_build_imports_only_what_it_needs(default_rigs, tmp_path):
-    modules = _modules_after(["build", str(default_rigs["biped"] / "w.usda"), "-o", str(tmp_path / "rig.usda")],
-                             tmp_path)
-    assert {"pxr", "numpy", "usdrig"} <= modules
-    assert not modules & HEAVY, sorted(modules & HEAVY)
-    assert (tmp_path / "rig.usda").exists()
-
-
-def test_bake_imports_no_plotting_meshing_or_cli_framework(default_rigs, tmp_path):
-    shot = tmp_path / "shot.usda"
-    shot.write_text(f'#usda 1.0\n(\n    subLayers = [@{default_rigs["biped"] / "rig.usda"}@]\n'
-                    "    startTimeCode = 1\n    endTimeCode = 3\n)\n")
-    modules = _modules_after(["bake", str(shot), "-o", str(tmp_path / "a.usda"), "--quiet"], tmp_path)
-    assert "numba" in modules
-    unwanted = HEAVY - {"numba", "llvmlite"}
-    assert not modules & unwanted, sorted(modules & unwanted)

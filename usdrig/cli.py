@@ -136,7 +136,8 @@ def init(out, biped, quadruped, template, parts, height, up_axis, meters_per_uni
 @command("build",
          arg("widget_file", type=Path, help="The widget layer."),
          _output("The rig's root layer to write."),
-         arg("--keep-asymmetry", action="store_true", help="Keep right widgets that have their own authored positions."))
+         arg("--keep-asymmetry", action="store_true",
+             help="Keep right widgets that have their own authored positions."))
 def build(widget_file, out, keep_asymmetry):
     """Build the skeleton and rig layers from a widget layer."""
     from .build import build as run_build

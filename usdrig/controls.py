@@ -117,8 +117,8 @@ def author_shape(layer: Sdf.Layer, path: Sdf.Path, shape: str, size: float, rgb)
     specs.attribute(curves, "primvars:displayColor", names.Color3fArray, Vt.Vec3fArray([Gf.Vec3f(*rgb)]))
     specs.attribute(curves, "purpose", names.Token, "guide", uniform=True)
     corners = np.array(points)  # unwidened curves: the extent is the points' box
-    specs.attribute(curves, "extent", names.Float3Array,
-                    Vt.Vec3fArray([Gf.Vec3f(*map(float, corners.min(axis=0))), Gf.Vec3f(*map(float, corners.max(axis=0)))]))
+    lo, hi = (Gf.Vec3f(*map(float, c)) for c in (corners.min(axis=0), corners.max(axis=0)))
+    specs.attribute(curves, "extent", names.Float3Array, Vt.Vec3fArray([lo, hi]))
 
 
 @dataclass
@@ -136,7 +136,8 @@ class ControlSpec:
 
 def add_attribute(prim: Sdf.PrimSpec, name: str, default: float, lo: float, hi: float) -> Sdf.AttributeSpec:
     """A custom animatable float in the usdrig:attr: namespace, with USD limits (hard and soft)."""
-    attr = specs.attribute(prim, f"{schema.ATTR_NAMESPACE}{name}", Sdf.ValueTypeNames.Float, float(default), custom=True)
+    attr = specs.attribute(prim, f"{schema.ATTR_NAMESPACE}{name}", Sdf.ValueTypeNames.Float, float(default),
+                           custom=True)
     limits = {"minimum": Vt.Float(float(lo)), "maximum": Vt.Float(float(hi))}
     attr.SetInfo("limits", {"hard": dict(limits), "soft": dict(limits)})
     return attr

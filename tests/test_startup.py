@@ -1,0 +1,67 @@
+"""A command is a whole process: what `usdrig build` and `usdrig bake` load to do their work.
+
+Timings live in benchmarks/ (bench_build.py, bench_bake.py); these tests pin down the
+imports that made the difference: no CLI framework, no plotting or meshing libraries for
+build and bake, and numba loaded without scipy (its BLAS probe), with scipy and numba's
+np.dot still working afterwards in the same process.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+HEAVY = {"numba", "matplotlib", "scipy", "trimesh", "typer", "pydantic", "rich", "llvmlite"}
+
+
+def _python(code: str, *args: str, cwd: Path) -> str:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    run = subprocess.run([sys.executable, "-c", code, *args], cwd=cwd, capture_output=True, text=True, env=env)
+    assert run.returncode == 0, run.stderr
+    return run.stdout.strip().splitlines()[-1]
+
+
+def _modules_after(args: list[str], cwd: Path) -> set[str]:
+    """The top-level modules a fresh interpreter holds after running one command."""
+    code = ("import json, sys\nfrom usdrig.cli import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit as e:\n"
+            "    assert not e.code, e.code\nprint(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
+    return set(json.loads(_python(code, *args, cwd=cwd)))
+
+
+def test_build_imports_only_what_it_needs(default_rigs, tmp_path):
+    modules = _modules_after(["build", str(default_rigs["biped"] / "w.usda"), "-o", str(tmp_path / "rig.usda")],
+                             tmp_path)
+    assert {"pxr", "numpy", "usdrig"} <= modules
+    assert not modules & HEAVY, sorted(modules & HEAVY)
+    assert (tmp_path / "rig.usda").exists()
+
+
+def test_bake_imports_no_plotting_meshing_or_cli_framework(default_rigs, tmp_path):
+    shot = tmp_path / "shot.usda"
+    shot.write_text(f'#usda 1.0\n(\n    subLayers = [@{default_rigs["biped"] / "rig.usda"}@]\n'
+                    "    startTimeCode = 1\n    endTimeCode = 3\n)\n")
+    modules = _modules_after(["bake", str(shot), "-o", str(tmp_path / "a.usda"), "--quiet"], tmp_path)
+    assert "numba" in modules
+    unwanted = HEAVY - {"numba", "llvmlite"}
+    assert not modules & unwanted, sorted(modules & unwanted)
+
+
+def test_scipy_and_numba_linear_algebra_still_work_after_the_evaluator_loads(tmp_path):
+    """The evaluator loads numba with scipy out of reach; afterwards scipy imports and numba
+    code that calls BLAS (np.dot) compiles and is right."""
+    code = """
+import json, sys
+import numpy as np
+import usdrig.solve
+assert "scipy.linalg" not in sys.modules
+import scipy.linalg
+from numba import njit
+dot = njit(lambda a, b: np.dot(a, b))
+a, b = np.arange(6.0).reshape(2, 3), np.arange(12.0).reshape(3, 4)
+print(json.dumps([float(np.abs(dot(a, b) - a @ b).max()), float(scipy.linalg.det(np.eye(3) * 2))]))
+"""
+    error, det = json.loads(_python(code, cwd=tmp_path))
+    assert error == 0.0 and abs(det - 8.0) < 1e-12
