@@ -2,8 +2,9 @@
 
 Timings live in benchmarks/ (bench_build.py, bench_bake.py); these tests pin down the
 imports that made the difference: no CLI framework, no plotting or meshing libraries for
-build and bake, and numba loaded without scipy (its BLAS probe), with scipy and numba's
-np.dot still working afterwards in the same process.
+build and bake, numba imported without scipy and its cached kernels loaded without its
+context refresh (with scipy and numba's np.dot still working afterwards in the same
+process), and one OpenBLAS thread where a command has no use for more.
 """
 from __future__ import annotations
 
@@ -17,17 +18,17 @@ ROOT = Path(__file__).resolve().parent.parent
 HEAVY = {"numba", "matplotlib", "scipy", "trimesh", "typer", "pydantic", "rich", "llvmlite"}
 
 
-def _python(code: str, *args: str, cwd: Path) -> str:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+def _python(code: str, *args: str, cwd: Path, env: dict | None = None) -> str:
+    env = {**(os.environ if env is None else env), "PYTHONPATH": str(ROOT)}
     run = subprocess.run([sys.executable, "-c", code, *args], cwd=cwd, capture_output=True, text=True, env=env)
     assert run.returncode == 0, run.stderr
     return run.stdout.strip().splitlines()[-1]
 
 
 def _modules_after(args: list[str], cwd: Path) -> set[str]:
-    """The top-level modules a fresh interpreter holds after running one command."""
+    """The modules (and their top-level packages) a fresh interpreter holds after one command."""
     code = ("import json, sys\nfrom usdrig.cli import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit as e:\n"
-            "    assert not e.code, e.code\nprint(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
+            "    assert not e.code, e.code\nprint(json.dumps(sorted(set(sys.modules) | {m.split('.')[0] for m in sys.modules})))")
     return set(json.loads(_python(code, *args, cwd=cwd)))
 
 
@@ -43,20 +44,28 @@ def test_bake_imports_no_plotting_meshing_or_cli_framework(default_rigs, tmp_pat
     shot = tmp_path / "shot.usda"
     shot.write_text(f'#usda 1.0\n(\n    subLayers = [@{default_rigs["biped"] / "rig.usda"}@]\n'
                     "    startTimeCode = 1\n    endTimeCode = 3\n)\n")
-    modules = _modules_after(["bake", str(shot), "-o", str(tmp_path / "a.usda"), "--quiet"], tmp_path)
+    args = ["bake", str(shot), "-o", str(tmp_path / "a.usda"), "--quiet"]
+    _modules_after(args, tmp_path)  # compiles the kernels where the cache is cold
+    modules = _modules_after(args, tmp_path)
     assert "numba" in modules
     unwanted = HEAVY - {"numba", "llvmlite"}
     assert not modules & unwanted, sorted(modules & unwanted)
+    # the kernels came from the cache without numba's context refresh (its numpy support)
+    assert "numba.np.arraymath" not in modules
 
 
 def test_scipy_and_numba_linear_algebra_still_work_after_the_evaluator_loads(tmp_path):
-    """The evaluator loads numba with scipy out of reach; afterwards scipy imports and numba
-    code that calls BLAS (np.dot) compiles and is right."""
+    """The evaluator imports numba with scipy out of reach and loads its kernels without
+    numba's context refresh; afterwards scipy imports, and numba code that calls BLAS
+    (np.dot) compiles and is right."""
     code = """
 import json, sys
 import numpy as np
 import usdrig.solve
-assert "scipy.linalg" not in sys.modules
+from usdrig.solve.vm import decompose_into
+t, q, s = np.empty((1, 1, 3)), np.empty((1, 1, 4)), np.empty((1, 1))
+decompose_into(np.eye(4)[None, None] * 2, t, q, s)  # a kernel from the cache
+assert "scipy" not in sys.modules and abs(s[0, 0] - 2) < 1e-12
 import scipy.linalg
 from numba import njit
 dot = njit(lambda a, b: np.dot(a, b))
@@ -65,3 +74,21 @@ print(json.dumps([float(np.abs(dot(a, b) - a @ b).max()), float(scipy.linalg.det
 """
     error, det = json.loads(_python(code, cwd=tmp_path))
     assert error == 0.0 and abs(det - 8.0) < 1e-12
+
+
+def test_one_openblas_thread_unless_the_command_needs_more_or_the_user_says(default_rigs, tmp_path):
+    """numpy starts OpenBLAS's thread pool when it loads; commands with only 4x4 algebra ask
+    for one thread, bind keeps the default, and a user's own setting wins."""
+    code = """
+import json, os, sys
+import usdrig.cli as cli
+assert "numpy" not in sys.modules
+{call}
+import numpy
+print(json.dumps(os.environ.get("OPENBLAS_NUM_THREADS")))
+"""
+    build = f"cli.main(['build', {str(default_rigs['biped'] / 'w.usda')!r}, '-o', {str(tmp_path / 'rig.usda')!r}])"
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    assert json.loads(_python(code.format(call=build), cwd=tmp_path, env=env)) == "1"
+    assert json.loads(_python(code.format(call="cli._blas_threads(('bind',))"), cwd=tmp_path, env=env)) is None
+    assert json.loads(_python(code.format(call=build), cwd=tmp_path, env={**env, "OPENBLAS_NUM_THREADS": "3"})) == "3"

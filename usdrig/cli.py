@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Optional
@@ -93,6 +94,20 @@ def _command_parser(path: tuple[str, ...]) -> argparse.ArgumentParser:
     fn, arguments = COMMANDS[path]
     return _fill(argparse.ArgumentParser(prog=" ".join(("usdrig",) + path), description=_doc(fn),
                                          formatter_class=_Formatter), fn, arguments)
+
+
+# Commands whose linear algebra is heavy enough for OpenBLAS's threads; every other
+# command's numpy work is 4x4 matrices, which OpenBLAS never spreads over threads.
+THREADED_BLAS = {("bind",)}
+
+
+def _blas_threads(path: tuple[str, ...]) -> None:
+    """One OpenBLAS thread for a command that does not use more, unless the user says
+    otherwise: numpy starts OpenBLAS's thread pool when it loads, and that start was 40 %
+    of numpy's import on 2 cores (more on many), for threads these commands never use.
+    Only before numpy loads (a pipeline calling main() in its own process is left alone)."""
+    if path not in THREADED_BLAS and "numpy" not in sys.modules:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 def echo(message: str = "", err: bool = False) -> None:
@@ -400,6 +415,7 @@ def main(argv: Optional[list[str]] = None) -> None:
     a command or group named without its arguments prints its help and exits 2."""
     argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
     path = tuple(argv[:2]) if argv[:1] and argv[0] in GROUPS else tuple(argv[:1])
+    _blas_threads(path)
     app, rest = (_command_parser(path), argv[len(path):]) if path in COMMANDS else (parser(), argv)
     namespace, unknown = app.parse_known_args(rest)
     options = vars(namespace)

@@ -9,37 +9,31 @@ view's references cost half of the run time.
 """
 from __future__ import annotations
 
-import contextlib
 import functools
 import hashlib
 import sys
 from pathlib import Path
 
 
-@contextlib.contextmanager
-def _scipy_out_of_reach():
-    """numba imports scipy when it loads (a version check) and scipy.linalg when it first
-    loads its numpy support (a probe for BLAS, for np.dot and kin): together a third of a
-    `usdrig bake` command's start-up. These kernels never call BLAS, so while numba
-    loads, those imports fail at once (a None in sys.modules); afterwards scipy imports
-    as usual, and numba code compiled later in the process that calls np.dot finds it
-    (numba imports it again when compiling such a call); only np.convolve-style inner
-    products use numba's own loop. A process that has loaded scipy.linalg is left as it is.
+def _import_numba_without_scipy():
+    """numba's import checks scipy's version by importing it, and scipy was a tenth of a
+    `usdrig bake` command's start-up; the kernels never use it. While numba imports,
+    scipy is out of reach (a None in sys.modules: the import fails at once and numba skips
+    the check), unless the process has imported it already; afterwards it imports as usual.
     """
-    hidden = next((name for name in ("scipy", "scipy.linalg") if name not in sys.modules), None)
-    if hidden is not None:
-        sys.modules[hidden] = None
+    hidden = "scipy" not in sys.modules
+    if hidden:
+        sys.modules["scipy"] = None
     try:
-        yield
+        import numba  # noqa: F401
     finally:
-        if hidden is not None and sys.modules.get(hidden, 0) is None:
-            del sys.modules[hidden]
+        if hidden and sys.modules.get("scipy", 0) is None:
+            del sys.modules["scipy"]
 
 
-with _scipy_out_of_reach():
-    from numba import njit
-    from numba.core import caching
-    import numba.np.arraymath  # noqa: F401  (numba's numpy support, loaded now rather than at the first call)
+_import_numba_without_scipy()
+from numba import njit  # noqa: E402
+from numba.core import caching  # noqa: E402
 
 
 KERNEL_SOURCES = ("jit.py", "linalg.py", "program.py", "frame_controls.py", "frame_joints.py", "vm.py")
@@ -70,6 +64,23 @@ class _Impl(caching.CompileResultCacheImpl):
 
 class _Cache(caching.FunctionCache):
     _impl_class = _Impl
+
+    def load_overload(self, sig, target_context):
+        """Machine code from the cache without refreshing numba's target context first.
+
+        numba refreshes its context (every typing and lowering registry of its numpy
+        support, and a BLAS probe that imports scipy.linalg) before it reads a cache file:
+        most of the evaluator's start-up in a fresh process. Loaded kernels need none of
+        it: they are typed and lowered already, use no NRT (_nrt=False), and the C helpers
+        and math functions they call are in LLVM's symbol table from the context's
+        creation. A cache miss compiles, and compiling refreshes the context itself; a load
+        that fails here is retried numba's way.
+        """
+        try:
+            with self._guard_against_spurious_io_errors():
+                return self._load_overload(sig, target_context)
+        except Exception:  # noqa: BLE001 (numba internals changed: load as numba does)
+            return super().load_overload(sig, target_context)
 
 
 def kernel(fn=None, **options):
