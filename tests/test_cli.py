@@ -83,7 +83,12 @@ def test_command_or_group_alone_prints_its_help(cli):
 
 
 def test_negative_numbers_are_values(cli, fresh):
+    """'-1.1', '-5e-2' and '-inf' are numbers, as arguments and as option values."""
     folder = fresh("biped")
-    assert cli("widgets", "set", folder / "w.usda", "hand_L", "0.6", "-1.1", "-0.05").code == 0
+    assert cli("widgets", "set", folder / "w.usda", "hand_L", "0.6", "-1.1", "-5e-2").code == 0
     rows = {r["name"]: r for r in json.loads(cli("widgets", "list", folder / "w.usda", "--format", "json").out)}
     assert rows["hand_L"]["position"] == pytest.approx([0.6, -1.1, -0.05], abs=1e-9)
+    result = cli("widgets", "set", folder / "w.usda", "hand_L", "0.6", "-inf", "0")
+    assert result.code == 2 and "hand_L" in result.err and "Usage" not in result.err
+    result = cli("init", "--biped", "--height", "-1E3", "-o", folder / "x.usda")
+    assert result.code == 2 and result.err.startswith("usdrig: error:") and "height" in result.err

@@ -13,6 +13,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
+import signal
 import sys
 from pathlib import Path
 from typing import Optional
@@ -57,6 +59,16 @@ def command(name: str, *arguments, group: str | None = None):
     return register
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, reading '-1e308', '-inf' and '-nan' as the negative numbers they are
+    (argparse knows only '-2' and '-0.5'; no usdrig option looks like a number)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$",
+                                                   re.IGNORECASE)
+
+
 def _doc(fn) -> str:
     return (fn.__doc__ or "").strip()
 
@@ -70,9 +82,9 @@ def _fill(parser: argparse.ArgumentParser, fn, arguments) -> argparse.ArgumentPa
 
 def parser() -> argparse.ArgumentParser:
     """The whole command tree: for --help, --version and a mistyped command."""
-    app = argparse.ArgumentParser(prog="usdrig", description=DOC, formatter_class=_Formatter)
+    app = _Parser(prog="usdrig", description=DOC, formatter_class=_Formatter)
     app.add_argument("--version", action="version", version=__version__, help="Print the usdrig version and exit.")
-    top = app.add_subparsers(title="commands", metavar="COMMAND")
+    top = app.add_subparsers(title="commands", metavar="COMMAND")  # subparsers are _Parser too
     groups = {}
     for path, (fn, arguments) in COMMANDS.items():
         level = top
@@ -92,8 +104,8 @@ def _command_parser(path: tuple[str, ...]) -> argparse.ArgumentParser:
     """The parser of one command alone, the same as its place in the tree (same prog,
     usage and errors): building all of them costs more than a joint plan."""
     fn, arguments = COMMANDS[path]
-    return _fill(argparse.ArgumentParser(prog=" ".join(("usdrig",) + path), description=_doc(fn),
-                                         formatter_class=_Formatter), fn, arguments)
+    return _fill(_Parser(prog=" ".join(("usdrig",) + path), description=_doc(fn), formatter_class=_Formatter),
+                 fn, arguments)
 
 
 # Commands whose linear algebra is heavy enough for OpenBLAS's threads; every other
@@ -412,7 +424,8 @@ def widgets_add(widget_file, part, side, parent, single):
 
 def main(argv: Optional[list[str]] = None) -> None:
     """Entry point: one-line errors and exit code 2 for unusable input (usage errors too);
-    a command or group named without its arguments prints its help and exits 2."""
+    a command or group named without its arguments prints its help and exits 2; Ctrl-C
+    exits 130 with one line."""
     argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
     path = tuple(argv[:2]) if argv[:1] and argv[0] in GROUPS else tuple(argv[:1])
     _blas_threads(path)
@@ -430,5 +443,8 @@ def main(argv: Optional[list[str]] = None) -> None:
     except UsdrigError as exc:
         echo(f"usdrig: error: {exc}", err=True)
         sys.exit(exc.exit_code)
+    except KeyboardInterrupt:  # Ctrl-C (outputs already cleaned up): one line, the shell's code
+        echo("usdrig: interrupted", err=True)
+        sys.exit(128 + signal.SIGINT)
     if code:
         sys.exit(code)
