@@ -72,6 +72,7 @@ class PartContext:
 
     def __post_init__(self):
         self._space_targets: dict[Sdf.Path, list[Sdf.Path | None]] = {}
+        self._joints = {j.role: j for j in self.builder.plan.joints if j.part == self.instance}
 
     # ------------------------------------------------------------------ lookups
     @property
@@ -98,10 +99,10 @@ class PartContext:
         return self.builder.scale
 
     def joints(self) -> dict[str, Joint]:
-        return {j.role: j for j in self.builder.plan.joints if j.part == self.instance}
+        return dict(self._joints)
 
     def joint(self, role: str) -> Joint:
-        return self.joints()[role]
+        return self._joints[role]
 
     def bind(self, role: str) -> np.ndarray:
         j = self.joint(role)
