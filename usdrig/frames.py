@@ -11,6 +11,12 @@ def unit(v) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
+def cross3(a, b) -> np.ndarray:
+    """a x b of two 3-vectors, as np.cross computes it (same products and differences, so the
+    same bits) without its axis handling, which cost ~50 us a call in the rig build."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]], float)
+
+
 def compose(rotation_rows: np.ndarray, position) -> np.ndarray:
     m = np.eye(4)
     m[:3, :3] = rotation_rows
@@ -23,7 +29,7 @@ def aim_frame(position, y_axis, z_hint) -> np.ndarray:
     y = unit(y_axis)
     z = np.asarray(z_hint, float) - np.dot(z_hint, y) * y
     z = unit(z)
-    x = np.cross(y, z)
+    x = cross3(y, z)
     return compose(np.array([x, y, z]), position)
 
 

@@ -20,6 +20,7 @@ from pxr import Gf, Sdf, Usd, UsdSkel, Vt
 from . import naming
 from .bounds import extent as extent_of
 from .errors import UsdrigError
+from .frames import cross3
 from .resolved import ResolvedWidgets
 
 DEFORM_ATTR = "usdrig:deform"
@@ -165,12 +166,12 @@ def _frame(resolved, w, aim, widgets, joints, parent_index) -> np.ndarray:
         members = {m.role: m for m in widgets.values() if m.part == w.part}
         a, b, c = (members[r].position for r in w.plane)
         u, f = b - a, c - b
-        n = np.cross(u, f)
+        n = cross3(u, f)
         if np.linalg.norm(n) <= COLINEAR_SINE * np.linalg.norm(u) * np.linalg.norm(f):
             names = ", ".join(members[r].name for r in w.plane)
             raise UsdrigError(f"{resolved.file}:{members[w.plane[1]].path}: colinear limb ({names} lie on one "
                               f"line): bend the joint slightly so the limb has a bend plane")
-        z = _unit(np.cross(n, y))
+        z = _unit(cross3(n, y))
         if float(np.dot(z, hint)) < 0.0:
             z = -z
     if z is None:
@@ -178,9 +179,9 @@ def _frame(resolved, w, aim, widgets, joints, parent_index) -> np.ndarray:
             z = _unit(candidate - np.dot(candidate, y) * y)
             if z is not None:
                 break
-    x = np.cross(y, z)
+    x = cross3(y, z)
     x /= np.linalg.norm(x)
-    z = np.cross(x, y)
+    z = cross3(x, y)
     return np.array([x, y, z])
 
 
