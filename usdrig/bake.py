@@ -23,6 +23,7 @@ from .layers import AtomicWriter, apply_metadata, new_layer, open_stage, stage_m
 from .progress import Progress
 from .shot import relative_asset
 from .solve import Evaluator
+from .solve.evaluator import announce_compiling
 from .solve.vm import decompose_into
 
 CHUNK = 250  # frames evaluated per step (progress granularity)
@@ -95,6 +96,7 @@ def decompose_locals(local: np.ndarray):
     local = np.ascontiguousarray(local, dtype=np.float64)
     translation, quat, scale = np.empty(local.shape[:2] + (3,)), np.empty(local.shape[:2] + (4,)), \
         np.empty(local.shape[:2])
+    announce_compiling(decompose_into)
     decompose_into(local, translation, quat, scale)
     return translation, quat, scale
 

@@ -28,7 +28,7 @@ from .rigdata import read, target_attr, target_prim
 from .scales import scale_problem
 from .schedule import joint_dependencies, schedule
 from .values import SlotTable, TrackCache
-from .vm import decompose_into, run
+from .vm import run
 from .xforms import OP_KINDS, SINGLE_AXIS
 
 FRAMES_PER_CHUNK = 64  # below this, handing frames to a thread costs more than it saves
@@ -47,17 +47,19 @@ def thread_count() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
-def _announce_compiling() -> None:
-    """One line on stderr before the first, otherwise silent ~20 s compile on a machine
-    (checked once per process)."""
-    if _CHECKED:
+def announce_compiling(*kernels) -> None:
+    """One line on stderr before the first, otherwise silent ~20 s compile on a machine.
+    Each caller names the kernels it is about to run (the evaluator its frame loop, bake
+    its decomposition), so a kernel that only a later command compiles never makes every
+    process announce; each set is checked once per process."""
+    if kernels in _CHECKED:
         return
-    _CHECKED.append(True)
-    if needs_compiling(run, curve_frames, decompose_into):
+    _CHECKED.add(kernels)
+    if needs_compiling(*kernels):
         print("usdrig: compiling the evaluator for this machine (once, about 20 s)", file=sys.stderr, flush=True)
 
 
-_CHECKED: list[bool] = []
+_CHECKED: set[tuple] = set()
 
 
 def _pool(threads: int) -> ThreadPoolExecutor:
@@ -104,7 +106,7 @@ class Evaluator:
     def __init__(self, stage: Usd.Stage, file: str = "<stage>", check_scales: bool = True):
         self.stage = stage
         self.rig = read(stage, file)
-        _announce_compiling()
+        announce_compiling(run, curve_frames)
         self.values = TrackCache(stage)
         self.slots = SlotTable(self.values)
         self._scale_channels: list[tuple[Sdf.Path, Usd.Attribute]] = []
