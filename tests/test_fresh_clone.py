@@ -1,8 +1,9 @@
 """A newcomer's first minutes: the README's two commands, exactly as written, on a fresh clone
 with nothing beside it (no ../shared) in a new virtual environment.
 
-The inner test run is the whole suite; it skips only this test (it would recurse), and the
-outer assertion checks that nothing else skipped, so missing data can never hide a test.
+The inner test run is the whole suite; it skips this test (it would recurse), and the outer
+assertion checks that nothing else skipped but the full-tmpfs test on a machine that cannot
+mount one, so missing data can never hide a test.
 """
 from __future__ import annotations
 
@@ -55,5 +56,9 @@ def test_readme_commands_work_on_a_fresh_clone(tmp_path):
     summary = outputs[1].strip().splitlines()[-1]  # pytest's last line: "N passed, 1 skipped in ..."
     assert re.search(r"\d+ passed", summary), summary
     skipped = re.findall(r"^SKIPPED \[\d+\] (.*)$", outputs[1], re.M)
-    assert len(skipped) == 1 and "fresh clone" in skipped[0], skipped
+    # only this test skips itself; a machine that cannot mount a tmpfs skips the full-disk
+    # test (the ENOSPC-injection test still runs); nothing ever skips for want of data
+    allowed = ("fresh clone", "cannot mount a tmpfs")
+    assert any("fresh clone" in s for s in skipped), skipped
+    assert all(any(a in s for a in allowed) for s in skipped), skipped
     assert "failed" not in summary and "error" not in summary, summary
