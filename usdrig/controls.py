@@ -134,12 +134,26 @@ class ControlSpec:
     pivot: tuple[float, float, float] | None = None  # a fixed rotate pivot, in the control's rest frame
 
 
-def add_attribute(prim: Sdf.PrimSpec, name: str, default: float, lo: float, hi: float) -> Sdf.AttributeSpec:
-    """A custom animatable float in the usdrig:attr: namespace, with USD limits (hard and soft)."""
+def display_group(name: str, part_type: str) -> str:
+    """The default displayGroup of a custom attribute: the space switches ('follow*') of
+    every part together as 'Space', the rest under their part type ('Arm', 'Hand')."""
+    return "Space" if name.startswith("follow") else part_type.replace("_", " ").title()
+
+
+def add_attribute(prim: Sdf.PrimSpec, name: str, default: float, lo: float, hi: float, doc: str,
+                  group: str) -> Sdf.AttributeSpec:
+    """A custom animatable float in the usdrig:attr: namespace, with USD limits (hard and
+    soft), its one-line `documentation` and its `displayGroup`: metadata every USD
+    application reads, so the attribute explains itself without usdrig."""
+    doc = " ".join(str(doc).split())
+    if not doc:
+        raise ValueError(f"{prim.path}: attribute '{name}' needs a one-line doc")
     attr = specs.attribute(prim, f"{schema.ATTR_NAMESPACE}{name}", Sdf.ValueTypeNames.Float, float(default),
                            custom=True)
     limits = {"minimum": Vt.Float(float(lo)), "maximum": Vt.Float(float(hi))}
     attr.SetInfo("limits", {"hard": dict(limits), "soft": dict(limits)})
+    attr.documentation = doc
+    attr.displayGroup = group
     return attr
 
 

@@ -160,11 +160,17 @@ class PartContext:
         return path
 
     def attr(self, control: Sdf.Path, name: str, default: float, lo: float = -180.0, hi: float = 180.0,
-             mirror_sign: float = 1.0) -> Sdf.Path:
+             mirror_sign: float = 1.0, *, doc: str, group: str | None = None) -> Sdf.Path:
         """A custom attribute; mirror_sign -1 marks centre attributes whose meaning flips
-        in a mirrored pose (a sideways wave)."""
+        in a mirrored pose (a sideways wave).
+
+        `doc` (required, one line) is what the attribute does: it becomes the attribute's
+        `documentation` metadata, which usdview and DCCs show and `usdrig controls` lists,
+        so it lives here, with the part that knows the meaning. `group` is its
+        `displayGroup`: by default 'Space' for the follow* switches, else the part type."""
         prim = self.builder.controls_layer.GetPrimAtPath(control)
-        attr = controls.add_attribute(prim, name, default, lo, hi)
+        attr = controls.add_attribute(prim, name, default, lo, hi, doc,
+                                      group or controls.display_group(name, self.part_type))
         if mirror_sign != 1.0:
             specs.set_custom_data(attr, schema.MIRROR_SIGN, float(mirror_sign))
         channels = specs.property_of(prim, schema.CONTROL_CHANNELS)

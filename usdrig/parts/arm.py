@@ -20,14 +20,16 @@ def _rig(ctx) -> None:
     space = ctx.space("arm_space", ["chest_follow_C"])
     clav_space = ctx.space("clavicle_space", ["chest_follow_C", "ctl_cog_C"], kind="orient", parent=space)
     clav = ctx.control("ctl_clavicle", "clavicle", ctx.bind("clavicle"), 0.07, ("rotate",), clav_space)
-    ctx.bind_weights(clav_space, [ctx.attr(clav, "followSpine", 1.0, 0.0, 1.0),
-                                  ctx.attr(clav, "followBody", 0.0, 0.0, 1.0)])
+    ctx.bind_weights(clav_space, [
+        ctx.attr(clav, "followSpine", 1.0, 0.0, 1.0, doc="Shoulder orientation follows the chest (both 0: world)."),
+        ctx.attr(clav, "followBody", 0.0, 0.0, 1.0, doc="Shoulder orientation follows the body control.")])
     ctx.fk("clavicle", clav, control_space=space)  # the orient switch counts, the chest is not counted twice
     fk_chain(ctx, (("upperarm", 0.07), ("forearm", 0.06), ("hand", 0.05)), clav)
     ik_space = ctx.space("arm_ik_space", ["ctl_cog_C", "chest_follow_C"])
     ik_hand = ctx.control("ik_hand", "ik_goal", ctx.bind("hand"), 0.05, ("translate", "rotate"), ik_space)
-    ctx.bind_weights(ik_space, [ctx.attr(ik_hand, "followBody", 0.0, 0.0, 1.0),
-                                ctx.attr(ik_hand, "followChest", 0.0, 0.0, 1.0)])
+    ctx.bind_weights(ik_space, [
+        ctx.attr(ik_hand, "followBody", 0.0, 0.0, 1.0, doc="The IK hand follows the body control (both 0: world)."),
+        ctx.attr(ik_hand, "followChest", 0.0, 0.0, 1.0, doc="The IK hand follows the chest.")])
     switches = settings(ctx, "settings_arm", ctx.position("hand") + ctx.up * 0.08 * ctx.scale, space, 0.0)
     two_bone(ctx, ("upperarm", "forearm", "hand"), ik_hand, "pole_arm", 0.03, ik_space, switches)
     ctx.twist("forearm", ctx.joint("hand").token, counter=False)

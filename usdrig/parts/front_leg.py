@@ -32,7 +32,8 @@ def _rig(ctx) -> None:
     paw, carpus_goal, toe_goal, _ = ik_foot(ctx, "ik_front_paw", "carpus", "metacarpus", "front_toe_end",
                                             "front_heel", "front_bank_in", "front_bank_out", ik_space, 0.05,
                                             toe_role="metacarpus")
-    ctx.bind_weights(ik_space, [ctx.attr(paw, "followBody", 0.0, 0.0, 1.0)])
+    ctx.bind_weights(ik_space, [ctx.attr(paw, "followBody", 0.0, 0.0, 1.0,
+                                         doc="The IK paw follows the body control (0: world).")])
     switches = settings(ctx, "settings_front_leg", ctx.position("carpus") + ctx.up * 0.1 * ctx.scale, space, 1.0)
     two_bone(ctx, ("upperarm", "forearm", "carpus"), carpus_goal, "pole_front_leg", 0.025, ik_space, switches,
              "metacarpus", toe_goal)

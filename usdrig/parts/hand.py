@@ -64,6 +64,21 @@ _SPREAD = {"index": 15.0, "middle": 0.0, "ring": -15.0, "pinky": -30.0}
 _MID_SPREAD = {"index": 8.0, "middle": 0.0, "ring": -8.0, "pinky": -16.0}
 
 
+HAND_DOCS = {  # the hand attributes: 0 rest, 100 the full pose (the degrees of hand_poses)
+    "curl": "Curls every finger toward the palm (100: a fist).",
+    "thumbCurl": "Curls the thumb's two outer joints toward the palm.",
+    "scrunch": "Claws the fingers: the knuckles bend back, the outer joints curl.",
+    "thumbScrunch": "Claws the thumb: its middle joint bends back, its tip curls.",
+    "relax": "A relaxed hand: the fingers curl progressively, least the index, most the pinky.",
+    "cup": "Cups the palm: the metacarpals of the middle, ring and pinky and the thumb base bend in.",
+    "spread": "Fans the fingers apart at the knuckles (the middle finger stays).",
+    "midSpread": "Fans the metacarpals apart (the middle finger stays).",
+    "thumbSpread": "Spreads the thumb at its base (thumb_01 about Z).",
+    "twist": "Rolls every finger about its own length at the knuckle.",
+    "lean": "Leans every finger sideways toward the thumb at the knuckle.",
+}
+
+
 def hand_poses() -> dict[str, list[tuple[str, str, float]]]:
     """attribute -> [(joint role, channel, degrees at 100)]: the hand's driven keys."""
     poses: dict[str, list[tuple[str, str, float]]] = {name: [] for name in (
@@ -94,7 +109,7 @@ def _rig(ctx) -> None:
     joints = ctx.joints()
     space = ctx.joint_space("hand_space", ctx.parent_joint())  # the hand joint, FK, IK or between
     holder = ctx.control("settings_hand", "settings", ctx.bind("middle_meta"), 0.012, (), space)
-    attrs = {name: ctx.attr(holder, name, 0.0) for name in hand_poses()}
+    attrs = {name: ctx.attr(holder, name, 0.0, doc=HAND_DOCS[name]) for name in hand_poses()}
     driven: dict[str, object] = {}
     for chain in ("thumb",) + _FINGER_NAMES:
         parent = space

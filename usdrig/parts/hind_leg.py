@@ -27,10 +27,12 @@ def _rig(ctx) -> None:
     ik_space = ctx.space("hind_leg_ik_space", ["ctl_cog_C"])
     paw, paw_goal, toe_goal, _ = ik_foot(ctx, "ik_hind_paw", "hind_toe", "hind_toe", "hind_toe_end",
                                          "hind_heel", "hind_bank_in", "hind_bank_out", ik_space, 0.05)
-    ctx.bind_weights(ik_space, [ctx.attr(paw, "followBody", 0.0, 0.0, 1.0)])
+    ctx.bind_weights(ik_space, [ctx.attr(paw, "followBody", 0.0, 0.0, 1.0,
+                                         doc="The IK paw follows the body control (0: world).")])
     hock = ctx.pivot("piv_hind_paw_hock", ctx.bind("hind_toe"), paw_goal.GetParentPath())
     hock_goal = ctx.pivot("goal_hind_paw_hock", ctx.bind("metatarsus"), hock)
-    ctx.driven_key("hock_angle", ctx.attr(paw, "hockAngle", 0.0), hock, "rotateX", [(0, 0), (90, 90)])
+    hock_angle = ctx.attr(paw, "hockAngle", 0.0, doc="Swings the hock about the paw (degrees, about the paw's X).")
+    ctx.driven_key("hock_angle", hock_angle, hock, "rotateX", [(0, 0), (90, 90)])
     switches = settings(ctx, "settings_hind_leg", ctx.position("metatarsus") + ctx.up * 0.1 * ctx.scale,
                         space, 1.0)
     two_bone(ctx, ("thigh", "shin", "metatarsus"), hock_goal, "pole_hind_leg", 0.025, ik_space, switches,

@@ -27,7 +27,8 @@ def _rig(ctx) -> None:
     ik_space = ctx.space("leg_ik_space", ["ctl_cog_C"])
     foot, ankle_goal, ball_goal, _ = ik_foot(ctx, "ik_foot", "ankle", "ball", "toe", "heel", "bank_in",
                                              "bank_out", ik_space, 0.08)
-    ctx.bind_weights(ik_space, [ctx.attr(foot, "followBody", 0.0, 0.0, 1.0)])
+    ctx.bind_weights(ik_space, [ctx.attr(foot, "followBody", 0.0, 0.0, 1.0,
+                                         doc="The IK foot follows the body control (0: world).")])
     switches = settings(ctx, "settings_leg", ctx.position("ankle") - ctx.forward * 0.12 * ctx.scale, space, 1.0)
     two_bone(ctx, ("thigh", "knee", "ankle"), ankle_goal, "pole_leg", 0.04, ik_space, switches, "ball", ball_goal)
     parent_token = ctx.parent_token("thigh")

@@ -41,9 +41,23 @@ def settings(ctx, name: str, at, space, ik_default: float):
     softness (soft IK: 0 off to 100, the whole reach; a curl-style attribute in the usual
     +-180 range)."""
     ctl = ctx.control(name, "settings", ctx.upright(at), 0.025, (), space)
-    return (ctx.attr(ctl, "ikFk", ik_default, 0.0, 1.0), ctx.attr(ctl, "stretch", 0.0, 0.0, 1.0),
-            ctx.attr(ctl, "lock", 0.0, 0.0, 1.0), ctx.attr(ctl, "softness", SOFTNESS),
-            ctx.attr(ctl, "volume", 1.0, 0.0, 1.0))
+    return (ctx.attr(ctl, "ikFk", ik_default, 0.0, 1.0, doc="IK (1) or FK (0) limb; between: a blend."),
+            ctx.attr(ctl, "stretch", 0.0, 0.0, 1.0,
+                     doc="IK stretch: 1 lengthens the limb to reach a goal beyond its length."),
+            ctx.attr(ctl, "lock", 0.0, 0.0, 1.0, doc="Pins the elbow (knee) to the pole control."),
+            ctx.attr(ctl, "softness", SOFTNESS,
+                     doc="Soft IK: the % of the reach (0..100) over which the limb eases into full extension."),
+            ctx.attr(ctl, "volume", 1.0, 0.0, 1.0,
+                     doc="Share of its volume a stretched segment keeps (girth by length ratio^(-volume/2))."))
+
+
+FOOT_DOCS = {  # the foot (paw) roll attributes, degrees
+    "roll": "> 0 lifts the heel about the ball up to 30, then rolls onto the toe tip; < 0 rocks back on the heel.",
+    "ankleRoll": "Turns the whole foot, toes included, about the ankle.",
+    "toeLift": "> 0 lifts the toes about the ball.",
+    "ballLift": "Lifts the heel about the ball.",
+    "bank": "> 0 rolls onto the outer edge of the foot, < 0 onto the inner edge.",
+}
 
 
 def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, bank_in: str, bank_out: str,
@@ -66,7 +80,7 @@ def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, ban
 
     control = ctx.control(goal_name, "ik_goal", frame(ankle), size, ("translate", "rotate"), space)
     names = ("roll", "ankleRoll", "toeLift", "ballLift", "bank") if ankle != ball else ("roll", "toeLift", "bank")
-    attrs = {name: ctx.attr(control, name, 0.0) for name in names}
+    attrs = {name: ctx.attr(control, name, 0.0, doc=FOOT_DOCS[name]) for name in names}
     tag = goal_name.removeprefix("ik_")  # pivot names stay unique per limb: piv_foot_heel_L
 
     def pivot(kind, rest, parent):

@@ -23,13 +23,17 @@ def _rig(ctx) -> None:
     anchor = ctx.space("neck_anchor", ["chest_follow_C"])  # the neck base stays on the chest
     space = ctx.space("neck_space", ["chest_follow_C"], kind="orient", parent=anchor)
     neck = ctx.control("ctl_neck", "neck", ctx.bind("neck_01"), 0.1, ("translate", "rotate"), space)
-    ctx.bind_weights(space, [ctx.attr(neck, "followChest", 1.0, 0.0, 1.0)])
+    ctx.bind_weights(space, [ctx.attr(neck, "followChest", 1.0, 0.0, 1.0,
+                                      doc="Neck orientation follows the chest (0: world); its base stays on it.")])
     head_space = ctx.space("head_space", ["ctl_neck_C", "ctl_cog_C"], kind="orient", parent=neck)
     head = ctx.control("ctl_head", "head", ctx.upright(ctx.position("head")), 0.13, ("translate", "rotate"), head_space)
-    ctx.bind_weights(head_space, [ctx.attr(head, "followNeck", 1.0, 0.0, 1.0),
-                                  ctx.attr(head, "followBody", 0.0, 0.0, 1.0)])
-    stretch = ctx.attr(head, "neckStretch", 0.0, 0.0, 1.0)
-    volume = ctx.attr(head, "neckVolume", 1.0, 0.0, 1.0)
+    ctx.bind_weights(head_space, [
+        ctx.attr(head, "followNeck", 1.0, 0.0, 1.0, doc="Head orientation follows the neck (both 0: world)."),
+        ctx.attr(head, "followBody", 0.0, 0.0, 1.0, doc="Head orientation follows the body control.")])
+    stretch = ctx.attr(head, "neckStretch", 0.0, 0.0, 1.0,
+                       doc="0: the neck keeps its rest lengths; 1: it spans the curve to the head control.")
+    volume = ctx.attr(head, "neckVolume", 1.0, 0.0, 1.0,
+                      doc="Share of its volume a stretched neck keeps (girth by length ratio^(-volume/2)).")
     ctx.spline(["neck_01", "neck_02", "head"], neck, head, stretch_attr=stretch, volume_attr=volume)
     ctx.fk("head", head, order=POST_IK_ORDER)
 

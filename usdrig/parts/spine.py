@@ -41,9 +41,12 @@ def _rig(ctx) -> None:
     mid_ctl = ctx.control("ctl_spine_mid", "spline_mid", ctx.upright(ctx.position(mid_role)), 0.1, ("translate",), space)
     settings = ctx.control("settings_spine", "settings",
                            ctx.upright(ctx.position(hips) - ctx.forward * 0.25 * ctx.scale), 0.03, (), space)
-    ikfk = ctx.attr(settings, "ikFk", 1.0, 0.0, 1.0)
-    stretch = ctx.attr(settings, "stretch", 0.0, 0.0, 1.0)
-    volume = ctx.attr(settings, "volume", 1.0, 0.0, 1.0)
+    ikfk = ctx.attr(settings, "ikFk", 1.0, 0.0, 1.0, doc="Spline spine (1) or FK spine (0); between: a blend.")
+    stretch = ctx.attr(settings, "stretch", 0.0, 0.0, 1.0,
+                       doc="0: the spine keeps its rest lengths along the curve; 1: it spans the curve to the chest "
+                           "control.")
+    volume = ctx.attr(settings, "volume", 1.0, 0.0, 1.0,
+                      doc="Share of its volume a stretched spine keeps (girth by length ratio^(-volume/2)).")
     ctx.fk(hips, hips_ctl, "transform")
     parent = space
     for role in spine:

@@ -18,10 +18,14 @@ def _rig(ctx) -> None:
     space = ctx.space("tail_space", ["ctl_hips_C"])
     settings = ctx.control("settings_tail", "settings", ctx.upright(ctx.position(roles[0]) + ctx.up * 0.08 * ctx.scale),
                            0.02, (), space)
-    ikfk = ctx.attr(settings, "ikFk", 0.0, 0.0, 1.0)
-    stretch = ctx.attr(settings, "stretch", 0.0, 0.0, 1.0)
-    volume = ctx.attr(settings, "volume", 1.0, 0.0, 1.0)
-    curl, wave = ctx.attr(settings, "curl", 0.0), ctx.attr(settings, "wave", 0.0, mirror_sign=-1.0)
+    ikfk = ctx.attr(settings, "ikFk", 0.0, 0.0, 1.0, doc="Spline tail (1) or FK tail (0); between: a blend.")
+    stretch = ctx.attr(settings, "stretch", 0.0, 0.0, 1.0,
+                       doc="0: the spline tail keeps its rest lengths; 1: it spans the curve to the tip control.")
+    volume = ctx.attr(settings, "volume", 1.0, 0.0, 1.0,
+                      doc="Share of its volume a stretched tail keeps (girth by length ratio^(-volume/2)).")
+    curl = ctx.attr(settings, "curl", 0.0, doc="Curls the FK tail upward: 100 raises every joint 25 degrees.")
+    wave = ctx.attr(settings, "wave", 0.0, mirror_sign=-1.0,
+                    doc="Waves the FK tail sideways: 100 turns the joints 20 degrees about Z, alternating.")
     parent, previous = space, space
     for i, role in enumerate(roles):
         parent = ctx.control(f"fk_{role}", "fk_tail", ctx.bind(role), 0.04, ("rotate",), parent, driven=True)
