@@ -45,5 +45,10 @@ def is_registered() -> bool:
 
 
 def has_api(prim: Usd.Prim, api_name: str) -> bool:
-    """Applied-schema test that also works where the plugin is not registered."""
-    return api_name in prim.GetAppliedSchemas()
+    """Applied-schema test that also works where the schema is not registered.
+
+    Usd.Prim.GetAppliedSchemas (and HasAPI) list only the schemas the registry knows:
+    without our plugin (another process, a DCC, a rig of a newer usdrig with an API this
+    one lacks) they drop UsdrigControlAPI and every control vanishes. The prim type info
+    keeps the composed apiSchemas list as authored, known or not."""
+    return api_name in prim.GetPrimTypeInfo().GetAppliedAPISchemas()
