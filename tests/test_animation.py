@@ -128,9 +128,11 @@ def test_bake_errors(default_rigs, cli, tmp_path):
 
 def test_pose_save_apply_roundtrip(shot, cli, tmp_path):
     run_ok(cli, "pose", "save", shot, "--time", "30", "-o", tmp_path / "pose.usda")
-    pose = Sdf.Layer.FindOrOpen(str(tmp_path / "pose.usda"))
-    text = pose.ExportToString()
-    assert "ik_hand_L" in text and "fk_upperarm_L" not in text  # sparse: only non-rest values
+    text = Sdf.Layer.FindOrOpen(str(tmp_path / "pose.usda")).ExportToString()
+    assert "ik_hand_L" in text and "fk_upperarm_L" in text  # every channel, rest ones too
+    run_ok(cli, "pose", "save", shot, "--time", "30", "-o", tmp_path / "sparse.usda", "--only-changed")
+    text = Sdf.Layer.FindOrOpen(str(tmp_path / "sparse.usda")).ExportToString()
+    assert "ik_hand_L" in text and "fk_upperarm_L" not in text  # only the values off rest
     blank = write_shot(tmp_path, name="blank.usda")
     run_ok(cli, "pose", "apply", tmp_path / "pose.usda", "--to", blank, "--time", "5", "-o", tmp_path / "posed.usda")
     source = Evaluator(Usd.Stage.Open(str(shot))).evaluate([30.0]).world[0]

@@ -218,15 +218,23 @@ def bake(shot, out, start, end, step, quiet, no_sublayer):
              f"write {result.write_seconds:.3f} s)")
 
 
+def _selection(only_changed: str):
+    """The options that choose which controls a pose holds (save) or writes (apply)."""
+    return (arg("--parts", metavar="LIST", help="Only the controls of these part instances (arm_L,hand_L)."),
+            arg("--controls", metavar="LIST", help="Only these controls (ik_hand_L,ctl_head_C); with --parts: both."),
+            arg("--only-changed", action="store_true", help=only_changed))
+
+
 @command("save",
          arg("shot", type=Path, help="A shot (or rig)."),
          arg("--time", type=float, default=0.0, help="Time to read the controls at."),
-         _output("The pose layer to write."), group="pose")
-def pose_save(shot, time, out):
-    """Save the control values at a time (only those off rest) as a pose layer."""
+         _output("The pose layer to write."),
+         *_selection("Only the channels off rest: a sparse pose, which leaves the rest to the target."), group="pose")
+def pose_save(shot, time, out, parts, controls, only_changed):
+    """Save the controls' values at a time (every channel, rest ones too) as a pose layer."""
     from . import pose
 
-    count = pose.save(shot, time, out)
+    count = pose.save(shot, time, out, _parts_list(parts), _parts_list(controls), only_changed)
     echo(f"wrote {out} ({count} channels)")
 
 
@@ -234,12 +242,13 @@ def pose_save(shot, time, out):
          arg("pose_file", type=Path, help="The pose layer."),
          arg("--to", type=Path, required=True, metavar="FILE", help="The shot (or rig) to pose."),
          arg("--time", type=float, default=0.0, help="Time to write the pose at."),
-         _output("The posed shot to write."), group="pose")
-def pose_apply(pose_file, to, time, out):
+         _output("The posed shot to write."),
+         *_selection("Skip the pose's channels at rest: the target keeps its own values there."), group="pose")
+def pose_apply(pose_file, to, time, out, parts, controls, only_changed):
     """Write a pose onto a rig's controls at a time (another character: translations scale)."""
     from . import pose
 
-    missing = pose.apply(pose_file, to, time, out)
+    missing = pose.apply(pose_file, to, time, out, _parts_list(parts), _parts_list(controls), only_changed)
     for name in missing:
         echo(f"usdrig: warning: {to}: no control channel {name}; skipped", err=True)
     echo(f"wrote {out}")
@@ -271,6 +280,20 @@ def match(shot, part, to, time, out):
 
     run_match(shot, part, to, time, out)
     echo(f"wrote {out}")
+
+
+@command("controls",
+         arg("rig", type=Path, help="A rig (or a shot over one)."),
+         arg("--format", default="text", help="text or json."),
+         arg("--part", metavar="PART", help="Only this part instance (arm_L, hand_R, spine_C)."))
+def controls_command(rig, format, part):
+    """List every control: part, side, purpose, channels, rotation order, attributes with docs."""
+    from .control_list import listing, text_lines
+
+    if format not in ("text", "json"):
+        raise UsdrigError(f"--format must be text or json, not '{format}'")
+    rows = listing(rig, part)
+    echo(json.dumps({"controls": rows}, indent=1) if format == "json" else "\n".join(text_lines(rows)))
 
 
 @command("validate",

@@ -1,10 +1,14 @@
 """The pose library: save, apply (and transfer between characters), mirror.
 
-A pose is a sparse layer of control values: overs on control prims with default values,
-only where a channel is off its rest value. Its customLayerData records the template, the
-source time, and each part's size (the sum of its bone lengths), which `apply` uses to
-scale translations when the pose goes to a character of other proportions. Controls are
-matched by identity (their unique control name, with its part and purpose checked).
+A pose is a layer of control values: overs on control prims with default values. By
+default it holds every channel of the controls it covers, rest values too, so applying it
+reproduces the saved pose whatever the target frame held; `only_changed` keeps a sparse
+pose (the channels off rest only), which layers onto whatever the target holds. A pose
+covers every control of the rig unless `parts` / `control_names` choose some (a hand pose,
+a face pose). Its customLayerData records the template, the source time, which channels
+it holds and each part's size (the sum of its bone lengths), which `apply` uses to scale
+translations when the pose goes to a character of other proportions. Controls are matched
+by identity (their unique control name, with its part checked).
 """
 from __future__ import annotations
 
@@ -18,9 +22,8 @@ from pxr import Sdf, Usd
 from . import naming, schema
 from .checks import number, numbers_of
 from .errors import UsdrigError
-from .layers import (STAGE_METADATA, AtomicWriter, apply_metadata, new_layer, open_layer, open_stage,
-                     stage_metadata, usdrig_data)
-from .shot import CHANNEL_TYPES, ShotCopy, channel_size, channels, controls, value_at
+from .layers import AtomicWriter, apply_metadata, new_layer, open_layer, open_stage, stage_metadata, usdrig_data
+from .shot import CHANNEL_TYPES, ShotCopy, channel_size, channels, controls, typed_value, value_at
 from .solve.rigdata import find_skeleton
 
 REST_TOLERANCE = 1e-9
@@ -48,28 +51,58 @@ def part_sizes(stage: Usd.Stage, file: str) -> dict[str, float]:
     return sizes
 
 
-def save(shot_file: str | os.PathLike, time: float, out: str | os.PathLike) -> int:
-    """Write the non-rest control values at a time; returns how many channels."""
+def select(parts_of: dict[str, str], parts: list[str] | None, names: list[str] | None, where: str) -> set[str]:
+    """The controls (of `parts_of`: control name -> part) that `parts` and `names` choose
+    together (all when both are None); a part or control not there is an error, never an
+    empty pose."""
+    if parts is None and names is None:
+        return set(parts_of)
+    if not (parts or names):
+        raise UsdrigError(f"{where}: --parts and --controls name no control")
+    known = set(parts_of.values())
+    for part in parts or []:
+        if part not in known:
+            raise UsdrigError(f"{where}: no part '{part}' (parts: {', '.join(sorted(known))})")
+    for name in names or []:
+        if name not in parts_of:
+            raise UsdrigError(f"{where}: no control '{name}'")
+    return {c for c, part in parts_of.items() if part in (parts or []) or c in (names or [])}
+
+
+def _is_rest(value: tuple, rest: tuple) -> bool:
+    return np.allclose(value, rest, atol=REST_TOLERANCE, rtol=0)
+
+
+def save(shot_file: str | os.PathLike, time: float, out: str | os.PathLike, parts: list[str] | None = None,
+         control_names: list[str] | None = None, only_changed: bool = False) -> int:
+    """Write the chosen controls' values at a time (every channel, or with `only_changed`
+    those off rest); returns how many channels."""
     time = number(time, "--time")
     stage = open_stage(shot_file)
     layer = new_layer(out)
     apply_metadata(layer, stage_metadata(stage))
+    found = controls(stage)
+    chosen = select({name: _part_of(prim.GetPath()) for name, prim in found.items()}, parts, control_names,
+                    str(shot_file))
     count = 0
-    for name, prim in sorted(controls(stage).items()):
+    for name, prim in found.items():  # namespace order
+        if name not in chosen:
+            continue
         for ch in channels(prim):
             attr = prim.GetAttribute(ch.attr)
             value = numbers_of(value_at(attr, time), f"{shot_file}:{attr.GetPath()}", limit=MAX_VALUE)
-            if not value or np.allclose(value, ch.rest, atol=REST_TOLERANCE, rtol=0):
+            if not value or (only_changed and _is_rest(value, ch.rest)):
                 continue
             spec = Sdf.CreatePrimInLayer(layer, prim.GetPath())
             attr_spec = Sdf.AttributeSpec(spec, ch.attr, attr.GetTypeName(),
                                           Sdf.VariabilityVarying, declaresCustom=attr.IsCustom())
-            attr_spec.default = attr.Get(time)
+            attr_spec.default = typed_value(attr, [v + 0.0 for v in value])  # -0.0 written as 0
             sign = attr.GetCustomDataByKey(schema.MIRROR_SIGN)  # a key path: customData usdrig.mirrorSign
             if sign is not None:
                 attr_spec.customData = {"usdrig": {"mirrorSign": float(sign)}}
             count += 1
-    data = {"role": "pose", "time": float(time), "sizes": part_sizes(stage, str(shot_file))}
+    data = {"role": "pose", "time": float(time), "channels": "changed" if only_changed else "all",
+            "sizes": part_sizes(stage, str(shot_file))}
     template = _template(stage)
     if template:
         data["template"] = template
@@ -152,18 +185,24 @@ def _part_of(path: Sdf.Path) -> str:
     return elements[3] if len(elements) > 3 and elements[2] == "Rig" else ""
 
 
-def apply(pose_file: str | os.PathLike, shot_file: str | os.PathLike, time: float,
-          out: str | os.PathLike) -> list[str]:
-    """Write a pose onto a rig at a time (translations scaled by part size); returns what was missing."""
+def apply(pose_file: str | os.PathLike, shot_file: str | os.PathLike, time: float, out: str | os.PathLike,
+          parts: list[str] | None = None, control_names: list[str] | None = None,
+          only_changed: bool = False) -> list[str]:
+    """Write a pose (or the chosen parts / controls of it) onto a rig at a time, translations
+    scaled by part size; `only_changed` skips the pose's rest values, so the target keeps its
+    own there. Returns the channels the target lacks."""
     time = number(time, "--time")
     pose = read(pose_file)
     copy = ShotCopy(shot_file, out, inputs=[pose_file])
     if pose.template and _template(copy.stage) and pose.template != _template(copy.stage):
         raise UsdrigError(f"{pose_file}: a {pose.template} pose cannot go on a {_template(copy.stage)} rig "
                           f"({shot_file})")
+    chosen = select({pv.control: pv.part for pv in pose.values}, parts, control_names, str(pose_file))
     sizes = part_sizes(copy.stage, str(shot_file))
     missing = []
     for pv in pose.values:
+        if pv.control not in chosen:
+            continue
         prim = copy.controls.get(pv.control)
         if prim is None or not prim.GetAttribute(pv.attr):
             missing.append(f"{pv.control}.{pv.attr}")
@@ -172,6 +211,8 @@ def apply(pose_file: str | os.PathLike, shot_file: str | os.PathLike, time: floa
         if len(pv.value) != channel_size(prim.GetAttribute(pv.attr)):
             raise UsdrigError(f"{where}: {len(pv.value)} value(s), but {pv.control}.{pv.attr} of {shot_file} "
                               f"takes {channel_size(prim.GetAttribute(pv.attr))}")
+        if only_changed and _is_rest(pv.value, _rest_of(prim, pv.attr)):
+            continue
         value = pv.value
         if pv.attr.startswith("xformOp:translate"):  # scaled to the target's proportions: check again
             ratio = _ratio(pose.sizes, sizes, pv.part)
@@ -179,6 +220,10 @@ def apply(pose_file: str | os.PathLike, shot_file: str | os.PathLike, time: floa
         copy.set(pv.control, pv.attr, value, time)
     copy.save()
     return missing
+
+
+def _rest_of(prim: Usd.Prim, attr: str) -> tuple:
+    return next(ch.rest for ch in channels(prim) if ch.attr == attr)
 
 
 def _ratio(source: dict[str, float], target: dict[str, float], part: str) -> float:
@@ -201,27 +246,57 @@ def mirror_value(attr: str, value: tuple, side: str, sign: float) -> tuple:
 
 
 def mirror(pose_file: str | os.PathLike, out: str | os.PathLike | None = None) -> int:
-    """Swap L and R and reflect the centre; mirroring twice gives the pose back.
+    """Swap L and R and reflect the centre; mirroring twice gives the pose back, byte for byte.
 
-    Without `out` the pose file is mirrored in place (through a symbolic link, the file it
-    points to); an `out` that is the pose file, by any path or link, is refused."""
+    The mirrored layer is the pose layer with every prim renamed to its partner's, in the
+    same order, and each value mirrored: metadata, customData (the mirror signs) and
+    documentation carry over, and the part sizes swap sides with their parts. Without `out`
+    the pose file is mirrored in place (through a symbolic link, the file it points to); an
+    `out` that is the pose file, by any path or link, is refused."""
     pose_path = Path(pose_file)
     pose = read(pose_file)
     source = Sdf.Layer.FindOrOpen(str(pose_path))  # read() above opened it safely
     layer = new_layer(out or pose_path)
-    apply_metadata(layer, {k: source.pseudoRoot.GetInfo(k) for k in STAGE_METADATA if source.pseudoRoot.HasInfo(k)})
-    layer.customLayerData = source.customLayerData
-    for pv in pose.values:
-        path = pv.path
-        side = pv.control.rsplit("_", 1)[-1] if pv.control[-2:] in ("_L", "_R", "_C") else "C"
-        target_path = Sdf.Path("/" + "/".join(naming.mirror_name(e) for e in path.pathString.strip("/").split("/")))
-        spec = Sdf.CreatePrimInLayer(layer, target_path)
-        original = source.GetAttributeAtPath(path.AppendProperty(pv.attr))
-        attr = Sdf.AttributeSpec(spec, pv.attr, original.typeName, original.variability,
-                                 declaresCustom=original.custom)
-        value = mirror_value(pv.attr, pv.value, side, pv.sign)
-        attr.default = type(original.default)(*value) if not isinstance(original.default, (int, float)) \
-            else float(value[0])
+    _copy_info(source.pseudoRoot, layer.pseudoRoot)
+    layer.customLayerData = _mirrored_layer_data(source.customLayerData)
+    values = {pv.path.AppendProperty(pv.attr): pv for pv in pose.values}
+    stack = list(reversed(source.rootPrims))  # depth first, in namespace order: parents first
+    while stack:
+        spec = stack.pop()
+        target = layer.GetPrimAtPath(_mirrored_path(spec.path)) or \
+            Sdf.CreatePrimInLayer(layer, _mirrored_path(spec.path))
+        _copy_info(spec, target)
+        for prop in spec.properties:
+            Sdf.CopySpec(source, prop.path, layer, target.path.AppendProperty(prop.name))
+            pv = values.get(prop.path)
+            if pv is not None:
+                attr = layer.GetAttributeAtPath(target.path.AppendProperty(prop.name))
+                side = pv.control[-1] if pv.control[-2:] in ("_L", "_R", "_C") else "C"
+                value = mirror_value(pv.attr, pv.value, side, pv.sign)
+                attr.default = type(prop.default)(*value) if not isinstance(prop.default, (int, float)) \
+                    else float(value[0])
+        stack.extend(reversed(spec.nameChildren))
     with AtomicWriter(protected=[] if out is None else [str(pose_path)]) as writer:
         writer.add_layer(out or pose_path, layer)
     return len(pose.values)
+
+
+def _mirrored_path(path: Sdf.Path) -> Sdf.Path:
+    return Sdf.Path("/" + "/".join(naming.mirror_name(e) for e in path.pathString.strip("/").split("/")))
+
+
+def _copy_info(source: Sdf.Spec, target: Sdf.Spec) -> None:
+    """Every metadata field of a spec (its children and properties aside)."""
+    for key in source.ListInfoKeys():
+        target.SetInfo(key, source.GetInfo(key))
+
+
+def _mirrored_layer_data(data: dict) -> dict:
+    """customLayerData with the part sizes under their mirrored parts (a character built
+    with --keep-asymmetry has different sides); everything else as it was."""
+    data = dict(data)
+    usdrig = dict(data.get("usdrig", {}))
+    if isinstance(usdrig.get("sizes"), dict):
+        usdrig["sizes"] = {naming.mirror_name(k): v for k, v in usdrig["sizes"].items()}
+        data["usdrig"] = usdrig
+    return data
