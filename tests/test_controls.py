@@ -74,7 +74,10 @@ def test_controls_of_one_part_and_the_text_format(default_rigs, cli):
     assert result.code == 2 and result.out == "" and result.err.count("\n") == 1
     assert "no part 'tail_C' (parts: arm_L, arm_R," in result.err
     result = cli("controls", default_rigs["biped"] / "w.usda")
-    assert result.code == 2 and "no usdrig controls" in result.err
+    assert result.code == 2 and "no usdrig controls" in result.err and result.err.count("\n") == 1
+    for args, message in (((rig.with_name("nope.usda"),), "nope.usda"), ((rig, "--format", "xml"), "--format")):
+        result = cli("controls", *args)
+        assert result.code == 2 and message in result.err and result.err.count("\n") == 1 and result.out == ""
 
 
 def test_mirror_signs_listed(default_rigs, cli):
