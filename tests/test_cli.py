@@ -1,6 +1,7 @@
 """The command line itself: --version, plain help text, usage errors, one parser per command."""
 from __future__ import annotations
 
+import os
 import argparse
 import json
 
@@ -92,3 +93,13 @@ def test_negative_numbers_are_values(cli, fresh):
     assert result.code == 2 and "hand_L" in result.err and "Usage" not in result.err
     result = cli("init", "--biped", "--height", "-1E3", "-o", folder / "x.usda")
     assert result.code == 2 and result.err.startswith("usdrig: error:") and "height" in result.err
+
+
+def test_a_reader_that_leaves_early_gets_no_traceback(default_rigs):
+    """`usdrig controls rig.usda | head -1`: the pipe closes, usdrig stops quietly."""
+    import subprocess
+    import sys
+
+    run = subprocess.run(f"'{sys.executable}' -m usdrig controls '{default_rigs['biped'] / 'rig.usda'}' | head -1",
+                         shell=True, capture_output=True, text=True, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    assert run.stdout.count("\n") == 1 and "Traceback" not in run.stderr and "Error" not in run.stderr, run.stderr

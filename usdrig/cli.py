@@ -469,5 +469,9 @@ def main(argv: Optional[list[str]] = None) -> None:
     except KeyboardInterrupt:  # Ctrl-C (outputs already cleaned up): one line, the shell's code
         echo("usdrig: interrupted", err=True)
         sys.exit(128 + signal.SIGINT)
+    except BrokenPipeError:  # `usdrig controls rig.usda | head`: the reader left, so do we, quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes stdout at exit
+        sys.exit(128 + signal.SIGPIPE)
     if code:
         sys.exit(code)
