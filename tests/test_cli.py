@@ -1,9 +1,9 @@
 """The command line itself: --version, plain help text, usage errors, one parser per command."""
 from __future__ import annotations
 
-import os
 import argparse
 import json
+import os
 
 import pytest
 
