@@ -680,3 +680,38 @@ def test_spine_in_fk_carries_neck_and_arms(biped):
     w = biped.world()
     chest_motion = np.linalg.inv(bind["chest_C"]) @ w["chest_C"]
     assert np.allclose(w["hand_L"][3, :3], (bind["hand_L"] @ chest_motion)[3, :3], atol=1e-3)
+
+
+def test_weighted_spaces_blend_as_an_ordered_stack(biped):
+    """Two partial weights (the IK hand's followBody 0.3 and followChest 0.4): from the base
+    (the world control, weight 0.3), each target blends in by its share of the weight so far,
+    rotations by slerp and the space's origin linearly - what a DCC's constraint stack does."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    biped.rotate("ctl_world_C", (0.0, 25.0, 0.0))
+    biped.translate("ctl_cog_C", (0.1, -0.05, 0.1))
+    biped.rotate("ctl_cog_C", (10.0, 40.0, -5.0))
+    biped.rotate("ctl_chest_C", (-20.0, -35.0, 15.0))
+    biped.set("ik_hand_L", "followBody", 0.3)
+    biped.set("ik_hand_L", "followChest", 0.4)
+    ev = biped.evaluator
+    path = next(p for p in ev.rig.xforms if p.name == "arm_ik_space_L")
+    controls = ev.evaluate([0.0]).controls
+
+    def motion(name):
+        p = next(x for x in ev.rig.xforms if x.name == name)
+        return np.linalg.inv(ev.rest_world(p)) @ controls[p][0]
+
+    origin = np.append(ev.rest_world(path)[3, :3], 1.0)
+    rot, pos = Rotation.from_matrix(motion("ctl_world_C")[:3, :3].T), (origin @ motion("ctl_world_C"))[:3]
+    body, chest = float(np.float32(0.3)), float(np.float32(0.4))  # the attributes are floats
+    held = 1.0 - body - chest
+    for name, w in (("ctl_cog_C", body), ("chest_follow_C", chest)):
+        held += w
+        m = motion(name)
+        rot = Slerp([0, 1], Rotation.concatenate([rot, Rotation.from_matrix(m[:3, :3].T)]))(w / held)
+        pos = pos + ((origin @ m)[:3] - pos) * w / held
+    got = controls[path][0]
+    want_rot = (ev.rest_world(path)[:3, :3] @ rot.as_matrix().T)
+    assert np.abs(got[3, :3] - pos).max() < 1e-9
+    assert np.abs(got[:3, :3] - want_rot).max() < 1e-9

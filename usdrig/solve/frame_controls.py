@@ -8,6 +8,7 @@ import math
 from .frame_joints import world_of
 from .jit import kernel
 from .linalg import (
+    add3,
     affine_inverse,
     axis_rotation,
     blend,
@@ -16,9 +17,12 @@ from .linalg import (
     identity,
     mul,
     quat_from_rows,
+    scale3,
     scale_of,
     set_quat,
     slerp,
+    sub3,
+    transform_point,
     translation,
 )
 from .program import (
@@ -230,38 +234,27 @@ def constrain(c, i, v, worlds, out, scratch, weights, pose):
     elif live == 1 and weights[last - a] >= 1.0:  # one full target: a plain parent
         mul(c.inverse_rest[last], target_world(c, last, worlds, pose), result)
         mul(c.rest[i], result, result)
-    else:
+    else:  # an ordered stack: from the base, each target blends in by its share so far
         norm = max(1.0, total)
-        base_w = 1.0 - total / norm
-        base_s = scale_of(base)
-        base_q, base_t = quat_from_rows(base, base_s), translation(base)
+        held = 1.0 - total / norm  # the base's weight
+        origin = translation(c.rest[i])
+        bs = scale_of(base)
+        q, s, p = quat_from_rows(base, bs), bs, transform_point(origin, base)
         motion = scratch[4]  # the base is read out: reuse its matrix
-        qx = qy = qz = qw = 0.0
-        tx = ty = tz = 0.0
-        sb = 0.0
-        first = True
-        ref = (0.0, 0.0, 0.0, 1.0)
         for k in range(a, b):
-            if weights[k - a] <= 0.0:
-                continue
             w = weights[k - a] / norm
+            if w <= 0.0:
+                continue
+            held += w
             mul(c.inverse_rest[k], target_world(c, k, worlds, pose), motion)
-            s = scale_of(motion)
-            q = quat_from_rows(motion, s)
-            if first:
-                ref, first = q, False
-            elif q[0] * ref[0] + q[1] * ref[1] + q[2] * ref[2] + q[3] * ref[3] < 0.0:
-                q = (-q[0], -q[1], -q[2], -q[3])
-            qx, qy, qz, qw = qx + w * q[0], qy + w * q[1], qz + w * q[2], qw + w * q[3]
-            tx, ty, tz = tx + w * motion[3, 0], ty + w * motion[3, 1], tz + w * motion[3, 2]
-            sb += w * s
-        if base_q[0] * ref[0] + base_q[1] * ref[1] + base_q[2] * ref[2] + base_q[3] * ref[3] < 0.0:
-            base_q = (-base_q[0], -base_q[1], -base_q[2], -base_q[3])
-        qx, qy, qz, qw = qx + base_w * base_q[0], qy + base_w * base_q[1], qz + base_w * base_q[2], \
-            qw + base_w * base_q[3]
-        tx, ty, tz = tx + base_w * base_t[0], ty + base_w * base_t[1], tz + base_w * base_t[2]
-        n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        set_quat(motion, (qx / n, qy / n, qz / n, qw / n), sb + base_w * base_s, (tx, ty, tz))
+            share = w / held
+            ts = scale_of(motion)
+            q = slerp(q, quat_from_rows(motion, ts), share)
+            s += (ts - s) * share
+            p = add3(p, scale3(sub3(transform_point(origin, motion), p), share))
+        set_quat(motion, q, s, (0.0, 0.0, 0.0))  # the blended motion, placing the origin at p
+        shift = sub3(p, transform_point(origin, motion))
+        motion[3, 0], motion[3, 1], motion[3, 2] = shift
         mul(c.rest[i], motion, result)
     kind = c.kind[i]
     if kind == PARENT:
