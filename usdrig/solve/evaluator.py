@@ -386,7 +386,8 @@ def _operator_tables(operators, index):
     tw = columns(P.TWIST)
     first, joints = ragged(tw("joints"))
     tw_table = P.Twists(P.ints(tw("source")), P.ints(tw("reference")), first, P.ints(joints),
-                        P.floats(ragged(tw("fractions"))[1]), P.floats(tw("rest_relative_t"), (3, 3)))
+                        P.floats(ragged(tw("fractions"))[1]), P.floats(tw("rest_relative_t"), (3, 3)),
+                        P.bools(tw("axis_on_source")))
     return fk_table, ik_table, sp_table, tw_table
 
 

@@ -493,29 +493,45 @@ def aim_rows(out, direction):
 
 @kernel
 def twist_distribution(tw, i, pose, influence, scratch):
-    """UsdrigTwistDistribution: twist joints take fractions of the source's twist about Y."""
+    """UsdrigTwistDistribution: twist joints take fractions of the twist, about the axis
+    joint's +Y, of the source's rotation relative to the reference since rest (swing-twist)."""
     jt, local, world, valid, stack = pose
     world_of(jt, local, world, valid, stack, tw.source[i])
     world_of(jt, local, world, valid, stack, tw.reference[i])
     src, ref = world[tw.source[i]], world[tw.reference[i]]
     ss, sr = scale_of(src), scale_of(ref)
-    delta = scratch[7]
-    for r in range(3):  # rest_relative_t @ (src_rot @ ref_rot^T), in the reference's frame
+    rel, delta = scratch[7], scratch[8]
+    for r in range(3):  # src_rot @ ref_rot^T: the source's rotation in the reference's frame
+        for c in range(3):
+            acc = 0.0
+            for m in range(3):
+                acc += src[r, m] / ss * ref[c, m] / sr
+            rel[r, c] = acc
+    on_source = tw.axis_on_source[i]
+    for r in range(3):  # its motion since rest, in the axis joint's frame (row vectors)
         for c in range(3):
             acc = 0.0
             for k in range(3):
-                rel = 0.0
-                for m in range(3):
-                    rel += src[k, m] / ss * ref[c, m] / sr
-                acc += tw.rest_relative_t[i, r, k] * rel
+                if on_source:  # rel @ rest_relative_t: in the source's rest frame
+                    acc += rel[r, k] * tw.rest_relative_t[i, k, c]
+                else:  # rest_relative_t @ rel: in the reference's frame
+                    acc += tw.rest_relative_t[i, r, k] * rel[k, c]
             delta[r, c] = acc
     q = quat_from_rows(delta, 1.0)
-    angle = 2.0 * math.degrees(math.atan2(q[1], q[3])) + 180.0
-    angle = angle - 360.0 * math.floor(angle / 360.0) - 180.0
-    twist, wanted = scratch[8], scratch[9]
+    angle = twist_angle(q[1], q[3])
+    twist, wanted = scratch[9], scratch[10]
     for n in range(tw.first[i], tw.first[i + 1]):
         j = tw.joints[n]
         axis_rotation(twist, 1, tw.fractions[n] * angle)
         mul(twist, jt.rest_local[j], wanted)
         blend(local[j], wanted, influence, local[j])
         changed(jt, valid, j)
+
+
+@kernel(inline="always")
+def twist_angle(qy, qw):
+    """The twist (degrees) about +Y of the rotation with quaternion components y and w,
+    2 atan2(y, w), in [-180, 180): continuous everywhere but at a half turn, where a
+    stateless measure must wrap (q and -q are the same rotation)."""
+    angle = 2.0 * math.degrees(math.atan2(qy, qw)) + 180.0
+    return angle - 360.0 * math.floor(angle / 360.0) - 180.0

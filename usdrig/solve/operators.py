@@ -247,7 +247,17 @@ class TwistDistribution(JointOperator):
         bind = self.ev.rig.bind_world
         rest_relative_t = (bind[self.source, :3, :3] @ bind[self.reference, :3, :3].T).T
         return dict(source=self.source, reference=self.reference, joints=self.twist_joints,
-                    fractions=self.fractions, rest_relative_t=rest_relative_t)
+                    fractions=self.fractions, rest_relative_t=rest_relative_t,
+                    axis_on_source=self._below(self.source, self.reference))
+
+    def _below(self, joint: int, other: int) -> bool:
+        """Whether `other` is an ancestor of `joint`: then the twist axis is `joint`'s own
+        (the hand below the forearm), so bending it about its other axes twists nothing."""
+        parents = self.ev.rig.parents
+        k = parents[joint]
+        while k >= 0 and k != other:
+            k = parents[k]
+        return k == other
 
 
 JOINT_OPERATORS = {

@@ -149,7 +149,8 @@ class Twists(NamedTuple):
     first: np.ndarray
     joints: np.ndarray
     fractions: np.ndarray
-    rest_relative_t: np.ndarray  # (n, 3, 3)
+    rest_relative_t: np.ndarray  # (n, 3, 3) the source's bind rotation in the reference's frame, transposed
+    axis_on_source: np.ndarray  # bool: the twist axis is the source's +Y (else the reference's)
 
 
 class Program(NamedTuple):
