@@ -22,6 +22,7 @@ PURPOSES: dict[str, tuple[str, float]] = {
     "cog": ("octagon", 0.0),
     "pivot": ("locator", 0.3),
     "fk": ("circle", 0.0),
+    "fk_ball": ("double_circle", 0.0),
     "ik_goal": ("box", 0.0),
     "pole": ("diamond", 0.0),
     "settings": ("cross", 0.5),
@@ -35,9 +36,13 @@ PURPOSES: dict[str, tuple[str, float]] = {
     "neck": ("square", 0.35),
 }
 
-# Rotation orders (USD op types) by purpose: the least used axis sits in the middle.
+# Rotation orders (USD op types: the first axis is applied first, innermost) by purpose: the
+# least used axis sits in the middle, where 90 degrees locks the other two together. Limb
+# FK controls twist about Y (first), bend sideways about Z and forward about X (last); the
+# ball joint at a limb's root (shoulder, hip) raises through 90 degrees about Z, so its
+# order is XYZ: forward swing first, the raise last, its twist in the middle.
 ROTATION_ORDERS: dict[str, str] = {
-    "world": "ZXY", "cog": "ZXY", "ik_goal": "ZXY", "head": "ZXY", "spline": "ZXY",
+    "world": "ZXY", "cog": "ZXY", "ik_goal": "ZXY", "head": "ZXY", "spline": "ZXY", "fk_ball": "XYZ",
     "fk": "YZX", "fk_finger": "YZX", "fk_tail": "YZX", "clavicle": "YZX", "jaw": "YZX",
     "pole": "XYZ", "settings": "XYZ", "spline_mid": "ZXY", "pivot": "XYZ", "neck": "ZXY",
 }
@@ -65,6 +70,8 @@ def shape_curves(shape: str, size: float) -> tuple[list[int], list[tuple], bool]
     r = size
     if shape == "circle":
         return [24], _circle(r), True
+    if shape == "double_circle":  # two rings: a ball joint (a limb's root)
+        return [24, 24], _circle(r) + _circle(0.8 * r), True
     if shape == "half_circle":
         pts = [(r * math.cos(math.pi * i / 12), 0.0, r * math.sin(math.pi * i / 12)) for i in range(13)]
         return [13], pts, False

@@ -18,10 +18,13 @@ SOFTNESS = 2.0  # the default soft-IK zone, % of the reach (it starts no nearer 
 def fk_chain(ctx, roles_and_sizes, parent):
     """FK controls nested down the chain, each driving its joint in parent space (its motion
     relative to the control above it), so a parent joint moved later in the stack (by a
-    spline or IK) carries the chain instead of being counted twice; returns the controls."""
+    spline or IK) carries the chain instead of being counted twice; returns the controls.
+    The first is the limb's ball joint (shoulder, hip: purpose fk_ball, its own rotation
+    order), the others hinges and the wrist or ankle (fk)."""
     out = []
     for role, size in roles_and_sizes:
-        control = ctx.control(f"fk_{role}", "fk", ctx.bind(role), size, ("rotate",), parent)
+        purpose = "fk" if out else "fk_ball"
+        control = ctx.control(f"fk_{role}", purpose, ctx.bind(role), size, ("rotate",), parent)
         ctx.fk(role, control, control_space=parent)
         out.append(control)
         parent = control
