@@ -16,36 +16,10 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from .errors import UsdrigError
+from .rotations import rotation_value
 from .shot import ShotCopy, rotate_op
 from .solve import Evaluator, mathx
 from .solve.rigdata import target_prim
-
-ORDERS = {"XYZ": (0, 1, 2), "XZY": (0, 2, 1), "YXZ": (1, 0, 2), "YZX": (1, 2, 0), "ZXY": (2, 0, 1), "ZYX": (2, 1, 0)}
-
-
-def euler(rot: np.ndarray, order: str) -> np.ndarray:
-    """Euler angles (degrees, indexed x, y, z) of a row-vector rotation for a USD rotate order."""
-    i, j, k = ORDERS[order]
-    # rot = R_i(ai) R_j(aj) R_k(ak): in column form rot^T = R_k^T R_j^T R_i^T, a standard
-    # decomposition of the column matrix M = rot^T = Rk(ak) Rj(aj) Ri(ai) in extrinsic order i, j, k.
-    m = rot.T
-    parity = 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
-    sj = -parity * m[k, i]
-    aj = np.arcsin(np.clip(sj, -1.0, 1.0))
-    if abs(sj) < 1.0 - 1e-12:
-        ai = np.arctan2(parity * m[k, j], m[k, k])
-        ak = np.arctan2(parity * m[j, i], m[i, i])
-    else:  # gimbal: put everything in the first angle
-        ai = np.arctan2(-parity * m[j, k], m[j, j])
-        ak = 0.0
-    out = np.zeros(3)
-    out[i], out[j], out[k] = np.degrees(ai), np.degrees(aj), np.degrees(ak)
-    return out
-
-
-def _rotation_order(op: UsdGeom.XformOp) -> str:
-    return op.GetOpType().name.replace("TypeRotate", "")
-
 
 def _local_in_parent(evaluation, prim: Usd.Prim, world: np.ndarray) -> np.ndarray:
     parent = prim.GetParent().GetPath()
@@ -92,9 +66,9 @@ def match(shot_file: str | os.PathLike, part: str, to: str, time: float, out: st
                 s_rest = evaluator.rest_world(s_prim.GetPath()) if s_prim else np.eye(4)
                 target = target @ np.linalg.inv(p_now) @ p_rest @ np.linalg.inv(s_rest) @ s_now
             local = _local_in_parent(evaluation, control, target)
-            rot = rotate_op(control)
+            rot = rotate_op(control, str(shot_file))
             _, rows, _ = mathx.decompose(local[None])
-            copy.set(control.GetName(), rot.GetName(), euler(rows[0], _rotation_order(rot)), time)
+            copy.set(control.GetName(), rot.GetName(), rotation_value(rot.GetName(), rows[0]), time)
         copy.set(switch_prim.GetName(), switch_attr, (0.0,), time)
     else:
         joints = [index[str(t)] for t in ik.GetAttribute("usdrig:joints").Get()]
@@ -170,7 +144,7 @@ def _set_transform(copy, evaluation, control, target_world, time, evaluator) -> 
     for op in ops:
         if op.GetOpType() == UsdGeom.XformOp.TypeTranslate and not op.IsInverseOp() and "pivot" not in op.GetName():
             copy.set(control.GetName(), op.GetName(), tuple(translation[0]), time)
-    rot = rotate_op(control)
+    rot = rotate_op(control, str(copy.shot_file))
     if rot is not None:
-        copy.set(control.GetName(), rot.GetName(), euler(rows[0], _rotation_order(rot)), time)
+        copy.set(control.GetName(), rot.GetName(), rotation_value(rot.GetName(), rows[0]), time)
 

@@ -20,7 +20,7 @@ from .checks import number, numbers_of
 from .errors import UsdrigError
 from .layers import (STAGE_METADATA, AtomicWriter, apply_metadata, new_layer, open_layer, open_stage,
                      stage_metadata, usdrig_data)
-from .shot import CHANNEL_TYPES, ShotCopy, channel_size, channels, controls, value_at
+from .shot import CHANNEL_TYPES, ShotCopy, channel_value, channels, controls, typed_value
 from .solve.rigdata import find_skeleton
 
 REST_TOLERANCE = 1e-9
@@ -58,13 +58,14 @@ def save(shot_file: str | os.PathLike, time: float, out: str | os.PathLike) -> i
     for name, prim in sorted(controls(stage).items()):
         for ch in channels(prim):
             attr = prim.GetAttribute(ch.attr)
-            value = numbers_of(value_at(attr, time), f"{shot_file}:{attr.GetPath()}", limit=MAX_VALUE)
+            value = numbers_of(channel_value(prim, ch.attr, time, str(shot_file)), f"{shot_file}:{attr.GetPath()}",
+                               limit=MAX_VALUE)
             if not value or np.allclose(value, ch.rest, atol=REST_TOLERANCE, rtol=0):
                 continue
             spec = Sdf.CreatePrimInLayer(layer, prim.GetPath())
             attr_spec = Sdf.AttributeSpec(spec, ch.attr, attr.GetTypeName(),
                                           Sdf.VariabilityVarying, declaresCustom=attr.IsCustom())
-            attr_spec.default = attr.Get(time)
+            attr_spec.default = typed_value(attr, value)
             sign = attr.GetCustomDataByKey(schema.MIRROR_SIGN)  # a key path: customData usdrig.mirrorSign
             if sign is not None:
                 attr_spec.customData = {"usdrig": {"mirrorSign": float(sign)}}
@@ -164,14 +165,14 @@ def apply(pose_file: str | os.PathLike, shot_file: str | os.PathLike, time: floa
     sizes = part_sizes(copy.stage, str(shot_file))
     missing = []
     for pv in pose.values:
-        prim = copy.controls.get(pv.control)
-        if prim is None or not prim.GetAttribute(pv.attr):
+        size = copy.takes(pv.control, pv.attr)  # a rotation: through the control's rotate op in this shot
+        if size is None:
             missing.append(f"{pv.control}.{pv.attr}")
             continue
         where = f"{pose_file}:{pv.path.AppendProperty(pv.attr)}"
-        if len(pv.value) != channel_size(prim.GetAttribute(pv.attr)):
+        if len(pv.value) != size:
             raise UsdrigError(f"{where}: {len(pv.value)} value(s), but {pv.control}.{pv.attr} of {shot_file} "
-                              f"takes {channel_size(prim.GetAttribute(pv.attr))}")
+                              f"takes {size}")
         value = pv.value
         if pv.attr.startswith("xformOp:translate"):  # scaled to the target's proportions: check again
             ratio = _ratio(pose.sizes, sizes, pv.part)

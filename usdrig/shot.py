@@ -16,6 +16,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdUtils
 from . import schema
 from .errors import UsdrigError
 from .layers import AtomicWriter, apply_metadata, new_layer, open_stage, refuse_overwrite, stage_metadata
+from .rotations import convert_rotation, rotation_channel, rotation_kind, rotation_size
 
 
 @dataclass(frozen=True)
@@ -58,21 +59,40 @@ def _rig_default(attr: Usd.Attribute) -> float:
 
 
 def value_at(attr: Usd.Attribute, time: float) -> tuple:
+    """The value as numbers (a quaternion as x, y, z, w)."""
     v = attr.Get(time)
     if v is None:
         return ()
     if isinstance(v, (int, float)):
         return (float(v),)
+    if isinstance(v, _QUATERNION_TYPES):
+        return (*map(float, v.GetImaginary()), float(v.GetReal()))
     return tuple(float(c) for c in v)
+
+
+def channel_value(prim: Usd.Prim, name: str, time: float, file: str = "<shot>") -> tuple:
+    """A control channel's value at a time, in the form its declared name gives (a shot may
+    rotate the control through another rotate op: its rotation is converted)."""
+    kind = rotation_kind(name)
+    op = rotate_op(prim, file) if kind is not None else None
+    if op is None or op.GetName() == name:
+        return value_at(prim.GetAttribute(name), time)
+    return convert_rotation(op.GetName(), value_at(op.GetAttr(), time), name)
 
 
 # the value types of control channels: how many numbers each holds, and its Python type
 CHANNEL_TYPES = {Sdf.ValueTypeNames.Float: (1, float), Sdf.ValueTypeNames.Double: (1, float),
                  Sdf.ValueTypeNames.Float3: (3, Gf.Vec3f), Sdf.ValueTypeNames.Double3: (3, Gf.Vec3d)}
+# orient ops' types (Gf's constructors take the real part first; values here are x, y, z, w)
+QUATERNION_TYPES = {Sdf.ValueTypeNames.Quatf: Gf.Quatf, Sdf.ValueTypeNames.Quatd: Gf.Quatd,
+                    Sdf.ValueTypeNames.Quath: Gf.Quath}
+_QUATERNION_TYPES = tuple(QUATERNION_TYPES.values())
 
 
 def channel_size(attr: Usd.Attribute) -> int:
-    """How many numbers the attribute's value holds (1 or 3)."""
+    """How many numbers the attribute's value holds (1 or 3, 4 for an orient)."""
+    if attr.GetTypeName() in QUATERNION_TYPES:
+        return 4
     entry = CHANNEL_TYPES.get(attr.GetTypeName())
     if entry is None:
         raise UsdrigError(f"{attr.GetPath()}: cannot write a value of type {attr.GetTypeName()}")
@@ -82,6 +102,9 @@ def channel_size(attr: Usd.Attribute) -> int:
 def typed_value(attr: Usd.Attribute, values) -> object:
     """A Python tuple -> the attribute's own value type."""
     size = channel_size(attr)
+    if size == 4:
+        x, y, z, w = map(float, values[:4])
+        return QUATERNION_TYPES[attr.GetTypeName()](w, x, y, z)
     return CHANNEL_TYPES[attr.GetTypeName()][1](*map(float, values[:size]))
 
 
@@ -104,8 +127,26 @@ class ShotCopy:
         self.controls = controls(self.stage)
 
     def set(self, control: str, attr: str, value, time: float) -> None:
-        a = self.controls[control].GetAttribute(attr)
+        """Set a channel at a time; a rotation goes through the rotate op the control
+        carries in this shot (converted when `attr` names another rotate op)."""
+        prim = self.controls[control]
+        if rotation_kind(attr) is not None:
+            op = rotate_op(prim, str(self.shot_file))
+            if op is not None and op.GetName() != attr:
+                value, attr = convert_rotation(attr, value, op.GetName()), op.GetName()
+        a = prim.GetAttribute(attr)
         a.Set(typed_value(a, value), Usd.TimeCode(time))
+
+    def takes(self, control: str, attr: str) -> int | None:
+        """How many numbers set() takes for the channel (a rotation: as many as `attr`'s
+        op holds, whatever op the control rotates through); None: the control lacks it."""
+        prim = self.controls.get(control)
+        if prim is None:
+            return None
+        if rotation_kind(attr) is not None and rotate_op(prim, str(self.shot_file)) is not None:
+            return rotation_size(attr)
+        found = prim.GetAttribute(attr)
+        return channel_size(found) if found else None
 
     def save(self) -> None:
         with AtomicWriter(protected=self.inputs) as writer:
@@ -130,9 +171,9 @@ def relative_asset(path: str, out: Path) -> str:
     return rel if rel.startswith("..") else f"./{rel}"
 
 
-def rotate_op(prim: Usd.Prim) -> UsdGeom.XformOp | None:
-    for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
-        if op.GetOpType().name.startswith("TypeRotate") and not op.IsInverseOp():
-            return op
-    return None
+def rotate_op(prim: Usd.Prim, file: str = "<shot>") -> UsdGeom.XformOp | None:
+    """The op a control rotates through in this shot, by the evaluator's rule
+    (rotations.rotation_channel): its one rotate op without a suffix, of any type; None for
+    a control that does not rotate. A control with two, or an inverted one, is refused."""
+    return rotation_channel(prim, [str(c) for c in prim.GetAttribute(schema.CONTROL_CHANNELS).Get() or []], file)
 

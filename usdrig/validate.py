@@ -35,7 +35,7 @@ RULES: dict[str, tuple[str, str]] = {
     "schema.cycle": ("error", "the rig's dependency graph has no cycle"),
     "control.structure": ("error", "every control has an offset parent, a shape child and a display colour"),
     "control.zero": ("error", "every control's own transform is identity at rest"),
-    "control.rotation-order": ("error", "every control with rotation has a typed rotate op (its rotation order)"),
+    "control.rotation-order": ("error", "every control with rotation has one typed rotate op (its rotation order)"),
     "control.unique-look": ("error", "no two controls of different purpose share shape and colour"),
     "control.redundant": ("error", "no two drivers act on one joint at the same stack position"),
     "control.ranges": ("error", "attribute limits: 0..1 for blend weights, -180..180 otherwise"),
@@ -406,7 +406,8 @@ def _evaluator(stage, report):
     try:
         return Evaluator(stage, report.file, check_scales=False)  # reported by _uniform_scale instead
     except UsdrigError as exc:
-        rule = "schema.cycle" if "cycle" in str(exc) else "schema.targets"
+        rule = "schema.cycle" if "cycle" in str(exc) else \
+            "control.rotation-order" if "rotate op" in str(exc) else "schema.targets"  # rotations.rotation_channel
         prim = str(exc).split(": ")[0].split(":")[-1] if ":/" in str(exc) else "/"
         report.add(rule, prim, str(exc))
         return None

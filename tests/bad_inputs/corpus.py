@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from pxr import Gf, Sdf, Usd
+from pxr import Gf, Sdf, Usd, UsdGeom
 
 from usdrig.layerstack import layers_of_build
 
@@ -132,6 +132,28 @@ def _uneven_scale(stage):
 def _negative_scale(stage):
     """The shot mirrors the character through its world control: a uniform negative scale."""
     find(stage, "ctl_world_C").GetAttribute("xformOp:scale").Set(Gf.Vec3f(-1, -1, -1))
+
+
+def _rotate_ops(stage, name: str, ops) -> None:
+    """The shot gives a control these rotate ops (op type, '!invert!'?) in its xformOpOrder,
+    after its translate if it has one."""
+    xformable = UsdGeom.Xformable(find(stage, name))
+    kept = [op for op in xformable.GetOrderedXformOps() if op.GetOpType() == UsdGeom.XformOp.TypeTranslate]
+    added = [xformable.AddXformOp(kind, UsdGeom.XformOp.PrecisionFloat, "", inverse) for kind, inverse in ops]
+    xformable.SetXformOpOrder(kept + added)
+
+
+def _two_rotate_ops(stage):
+    """The shot adds a second rotate op beside the control's own: which one is animated?"""
+    xformable = UsdGeom.Xformable(find(stage, "fk_hand_L"))
+    xformable.SetXformOpOrder(xformable.GetOrderedXformOps() + [xformable.AddRotateXZYOp()])
+
+
+def _driven_key_other_axis(stage):
+    """The shot turns a finger's driven layer into a single-axis rotate about Y, which the
+    curl keys (rotateX) cannot drive."""
+    xformable = UsdGeom.Xformable(find(stage, "fk_index_02_L_driven"))
+    xformable.SetXformOpOrder([xformable.AddRotateYOp(UsdGeom.XformOp.PrecisionFloat, "driven")])
 
 
 def _pose_for_quadruped(folder: Path) -> None:
@@ -377,6 +399,12 @@ CASES: list[Case] = [
     Case("uneven-scale-eval", lambda f: _shot_edit(f, _uneven_scale), lambda f: ["eval", f / "shot.usda"], ("shot.usda", "ctl_world_C", "xformOp:scale", "not uniform")),
     Case("negative-scale-eval", lambda f: _shot_edit(f, _negative_scale), lambda f: ["eval", f / "shot.usda", "--controls"], ("shot.usda", "ctl_world_C", "(-1, -1, -1) is not positive")),
     Case("negative-scale-bake", lambda f: _shot_edit(f, _negative_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "ctl_world_C", "not positive")),
+    Case("two-rotate-ops", lambda f: _shot_edit(f, _two_rotate_ops), lambda f: ["eval", f / "shot.usda"], ("shot.usda", "fk_hand_L", "2 rotate ops", "xformOp:rotateYZX, xformOp:rotateXZY")),
+    Case("inverted-rotate-op", lambda f: _shot_edit(f, lambda s: _rotate_ops(s, "fk_forearm_L", [(UsdGeom.XformOp.TypeRotateZXY, True)])), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "fk_forearm_L", "inverted")),
+    Case("no-rotate-op", lambda f: _shot_edit(f, lambda s: _rotate_ops(s, "ik_hand_L", [])), lambda f: ["eval", f / "shot.usda"], ("shot.usda", "ik_hand_L", "no rotate op")),
+    Case("rotate-op-on-pole", lambda f: _shot_edit(f, lambda s: _rotate_ops(s, "pole_arm_L", [(UsdGeom.XformOp.TypeRotateXYZ, False)])), lambda f: ["eval", f / "shot.usda"], ("shot.usda", "pole_arm_L", "does not rotate")),
+    Case("driven-key-other-axis", lambda f: _shot_edit(f, _driven_key_other_axis), lambda f: ["eval", f / "shot.usda"], ("shot.usda", "index_02_L", "rotateX", "xformOp:rotateY:driven")),
+    Case("match-two-rotate-ops", lambda f: _shot_edit(f, _two_rotate_ops), lambda f: ["match", f / "shot.usda", "--part", "arm_L", "--to", "fk", "-o", f / "o.usda"], ("shot.usda", "fk_hand_L", "2 rotate ops")),
     Case("bake-huge-range", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--end", "1e9"], ("shot.usda", "frames")),
     Case("bake-no-range", lambda f: shot(f, ranged=False), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "no time range")),
     Case("bake-reversed-range", shot, lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda", "--start", "9", "--end", "2"], ("bad time range",)),

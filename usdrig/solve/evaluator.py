@@ -16,8 +16,9 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Sdf, Usd
+from pxr import Sdf, Usd, UsdGeom
 
+from .. import schema
 from ..errors import UsdrigError
 from . import program as P
 from .frame_joints import curve_frames
@@ -105,7 +106,7 @@ class Evaluator:
         self.stage = stage
         self.rig = read(stage, file)
         _announce_compiling()
-        self.values = TrackCache(stage)
+        self.values = TrackCache(stage, structure=("xformOpOrder", schema.CONTROL_CHANNELS))
         self.slots = SlotTable(self.values)
         self._scale_channels: list[tuple[Sdf.Path, Usd.Attribute]] = []
         self._scales_checked = -1 if check_scales else None  # the stage version last checked
@@ -188,7 +189,10 @@ class Evaluator:
             op = self.rig.xforms[target.GetPath()].channel_op(channel[:-1])
             if op is None:
                 raise UsdrigError(f"{self.rig.file}:{dk.GetPath()}: {target.GetPath()} has no {channel[:-1]} op")
-            axis = 0 if op.kind in SINGLE_AXIS else "XYZ".index(channel[-1])
+            axis = _driven_axis(op, channel)
+            if axis is None:
+                raise UsdrigError(f"{self.rig.file}:{dk.GetPath()}: drives {channel}, which the op "
+                                  f"{op.attr.GetName()} of {target.GetPath()} does not have")
             drivers.append(self.slots.attribute(driver, 0.0, 1))
             driven.append(op_slots[id(op)] + axis)
             influences.append(input_slot(self, dk, "influence", 1.0))
@@ -231,6 +235,14 @@ class Evaluator:
             path, message = problems[0]
             raise UsdrigError(f"{self.rig.file}:{path}: {message}")
         self._scales_checked = self.values.version
+
+    def _check_structure(self) -> None:
+        """Refuse to evaluate once a control-rig Xform's xformOpOrder (or a control's
+        channels) changed after loading: the compiled ops would no longer be the prim's."""
+        changed = self.values.restructured
+        if changed is not None and changed.GetPrimPath() in self.rig.xforms:
+            raise UsdrigError(f"{self.rig.file}:{changed.GetPrimPath()}: its {changed.name} changed after the rig "
+                              f"was loaded; load the rig again (a new Evaluator) to evaluate it")
 
     def rest_world(self, path: Sdf.Path) -> np.ndarray:
         """The rest world of a control-rig Xform: channels at identity, constraints off."""
@@ -295,6 +307,7 @@ class Evaluator:
             raise UsdrigError(f"{self.rig.file}: times must be numbers") from None
         if times.ndim != 1 or not np.all(np.isfinite(times)):
             raise UsdrigError(f"{self.rig.file}: times must be a list of finite numbers")
+        self._check_structure()
         self._check_scales()
         if isinstance(controls, bool):
             worlds, _, local, world = self._run(times, keep_controls=controls)
@@ -310,6 +323,19 @@ class Evaluator:
             paths = tuple(paths) if not isinstance(paths, tuple) else paths
             self._kept = (paths, P.ints([self.index[p] for p in paths]), {p: k for k, p in enumerate(paths)})
         return self._kept[1], self._kept[2]
+
+
+def _driven_axis(op, channel: str) -> int | None:
+    """The component of the op's value that a driven key of channel ('rotateX', 'translateZ')
+    adds to: the axis of a three-component op; 0 for a single-axis rotate about that axis;
+    None where the op has no such component (an orient, another axis, an unknown name)."""
+    if channel[-1:] not in ("X", "Y", "Z") or channel[:-1] not in ("rotate", "translate"):
+        return None
+    if op.kind in SINGLE_AXIS:
+        return 0 if SINGLE_AXIS[op.kind] == "XYZ".index(channel[-1]) else None
+    if op.kind == UsdGeom.XformOp.TypeOrient:
+        return None
+    return "XYZ".index(channel[-1])
 
 
 def _constraint_table(constraints, index, rest_world, bind_world) -> P.Constraints:

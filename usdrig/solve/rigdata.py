@@ -132,10 +132,10 @@ def read(stage: Usd.Stage, file: str = "<stage>") -> RigData:
             _check_targets(stage, file, prim)
         if prim.IsA(UsdGeom.Xformable) and not prim.IsA(UsdGeom.Gprim) and not prim.IsA(UsdSkel.Skeleton) \
                 and prim != root and not prim.IsA(UsdSkel.Root):
-            channels = set()
+            channels = None
             if schema.has_api(prim, schema.CONTROL_API):
-                channels = set(prim.GetAttribute(schema.CONTROL_CHANNELS).Get() or [])
-            xforms[prim.GetPath()] = LocalXform.read(prim, channels)
+                channels = [str(c) for c in prim.GetAttribute(schema.CONTROL_CHANNELS).Get() or []]
+            xforms[prim.GetPath()] = LocalXform.read(prim, channels, file)
             parent = prim.GetParent()
             resets = xforms[prim.GetPath()].resets  # '!resetXformStack!': ignores the parents
             xform_parent[prim.GetPath()] = parent.GetPath() if parent.GetPath() in xforms and not resets else None

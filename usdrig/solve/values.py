@@ -64,13 +64,18 @@ class Track:
 class TrackCache:
     """Tracks by attribute path, dropped when USD says the attribute (or its prim) changed."""
 
-    def __init__(self, stage: Usd.Stage):
+    def __init__(self, stage: Usd.Stage, structure: tuple[str, ...] = ()):
+        """structure: property names the evaluator was compiled from (xformOpOrder): a
+        change to one is kept in `restructured` (its first path), not re-read."""
         self.tracks: dict[Sdf.Path, Track] = {}
         self.version = 0
+        self.structure, self.restructured = structure, None
         self._listener = Tf.Notice.Register(Usd.Notice.ObjectsChanged, self._changed, stage)
 
     def _changed(self, notice, stage) -> None:
         for path in list(notice.GetChangedInfoOnlyPaths()) + list(notice.GetResyncedPaths()):
+            if path.IsPropertyPath() and path.name in self.structure and self.restructured is None:
+                self.restructured = path
             if path.IsPropertyPath():
                 self.tracks.pop(path, None)
             else:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 from pxr import Usd, UsdGeom
 
+from ..rotations import ROTATIONS, rotation_channel
 from . import program as P
 
 _T = UsdGeom.XformOp
@@ -40,12 +41,20 @@ class LocalXform:
     resets: bool
 
     @staticmethod
-    def read(prim: Usd.Prim, channels: set[str]) -> LocalXform:
+    def read(prim: Usd.Prim, channels: list[str] | None, file: str) -> LocalXform:
+        """channels: the names a control declares (usdrig:control:channels), None for a
+        prim that is not a control. A control's rotation channel is whichever rotate op it
+        carries (rotation_channel); its other channels go by name; ':driven' ops are the
+        channels of driven-key layers and pivots."""
         xformable = UsdGeom.Xformable(prim)
+        rotation = rotation_channel(prim, channels, file) if channels is not None else None
         ops = []
         for op in xformable.GetOrderedXformOps():
             name = op.GetName()
-            is_channel = name in channels or name.endswith(":driven")
+            if op.GetOpType() in ROTATIONS and channels is not None:
+                is_channel = rotation is not None and name == rotation.GetName() and not op.IsInverseOp()
+            else:
+                is_channel = name.endswith(":driven") or (channels is not None and name in channels)
             ops.append(Op(op.GetOpType(), op.GetAttr(), op.IsInverseOp(), is_channel))
         return LocalXform(prim.GetPath(), ops, xformable.GetResetXformStack())
 
@@ -56,6 +65,6 @@ class LocalXform:
                 continue
             if kind_prefix == "translate" and op.kind == _T.TypeTranslate:
                 return op
-            if kind_prefix == "rotate" and (op.kind in THREE_AXIS or op.kind in SINGLE_AXIS):
+            if kind_prefix == "rotate" and op.kind in ROTATIONS:
                 return op
         return None
