@@ -343,3 +343,29 @@ def test_match_writes_through_the_shots_rotate_ops(default_rigs, tmp_path, cli):
     forearm = next(p for p in back.Traverse() if p.GetName() == "fk_forearm_L")
     assert Gf.Vec3f(forearm.GetAttribute("xformOp:rotateXZY").Get(1)) != Gf.Vec3f(0, 0, 0)
     assert np.abs(Evaluator(back).evaluate([1.0]).world[0, :, 3, :3] - before).max() < 1e-5
+
+
+def test_a_pose_in_another_rotation_order_applies(default_rigs, tmp_path, cli):
+    """A pose that stores a shoulder rotation in an order the rig no longer uses (a pose
+    saved before the shoulder's order became XYZ) applies through the control's own op."""
+    rig = default_rigs["biped"] / "rig.usda"
+    value = (30.0, -20.0, 60.0)
+    source = _shot_with_ops(tmp_path / "a.usda", rig, {}, {}, 1.0)
+    stage = Usd.Stage.Open(str(source))
+    shoulder = next(p for p in stage.Traverse() if p.GetName() == "fk_upperarm_L")
+    shoulder.GetAttribute("xformOp:rotateXYZ").Set(Gf.Vec3f(*value), 1.0)
+    stage.GetRootLayer().Save()
+    run_ok(cli, "pose", "save", source, "--time", "1", "-o", tmp_path / "p.usda")
+    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "p.usda"))
+    spec = layer.GetPrimAtPath(shoulder.GetPath())
+    old = Sdf.AttributeSpec(spec, "xformOp:rotateYZX", Sdf.ValueTypeNames.Float3)
+    old.default = Gf.Vec3f(*convert_rotation("xformOp:rotateXYZ", value, "xformOp:rotateYZX"))
+    spec.RemoveProperty(spec.properties["xformOp:rotateXYZ"])
+    layer.Save()
+    target = _shot_with_ops(tmp_path / "b.usda", rig, {}, {}, 1.0)
+    result = run_ok(cli, "pose", "apply", tmp_path / "p.usda", "--to", target, "--time", "1", "-o",
+                    tmp_path / "o.usda")
+    assert "fk_upperarm_L" not in result.err  # not reported missing
+    a = Evaluator(Usd.Stage.Open(str(source))).evaluate([1.0]).world[0]
+    b = Evaluator(Usd.Stage.Open(str(tmp_path / "o.usda"))).evaluate([1.0]).world[0]
+    assert np.abs(a - b).max() < 1e-6
