@@ -304,7 +304,7 @@ def test_pose_save_and_apply_follow_the_shots_rotate_ops(default_rigs, tmp_path,
                             values, 1.0)
     target = _shot_with_ops(tmp_path / "b.usda", rig, {"fk_upperarm_L": "RotateYXZ", "fk_forearm_L": "RotateZYX"},
                             {}, 1.0)
-    run_ok(cli, "pose", "save", source, "--time", "1", "-o", tmp_path / "p.usda")
+    run_ok(cli, "pose", "save", source, "--time", "1", "-o", tmp_path / "p.usda", "--only-changed")
     from usdrig.pose import read
 
     saved = {(v.control, v.attr) for v in read(tmp_path / "p.usda").values}
