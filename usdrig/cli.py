@@ -344,6 +344,40 @@ def bind(rig, mesh, out, max_influences, method, quiet):
          f"{result.seconds:.2f} s)")
 
 
+@command("export",
+         arg("character", type=Path, nargs="?", help="The bound character (usdrig bind's output)."),
+         arg("--anim", type=Path, action="append", metavar="FILE",
+             help="A baked shot (usdrig bake's output), one clip; repeat for more."),
+         _output("The .glb (or .gltf, its .bin beside it) to write.", required=False),
+         arg("--naming", metavar="PROFILE", help="Engine joint names: unreal, unity or mixamo."),
+         arg("--merge-twist", action="store_true", help="Fold twist joints' weights into their parents; drop them."),
+         arg("--root-motion", action="store_true", help="Add a root joint carrying the hips' ground-plane motion."),
+         arg("--no-scale", nargs="?", const="refuse", metavar="refuse|strip",
+             help="No scale channels: refuse a scaled joint (the default) or strip scales, keeping positions."),
+         arg("--max-influences", type=int, default=4, metavar="N", help="Influences per vertex: 4, or 8 (JOINTS_1)."),
+         arg("--check", type=Path, metavar="FILE", help="Run the Khronos glTF Validator on FILE and print its "
+             "summary instead (exit 1 on errors)."))
+def export_command(character, anim, out, naming, merge_twist, root_motion, no_scale, max_influences, check):
+    """Write a glTF for game engines (deform skeleton, skins, baked shots), or --check one."""
+    if check is not None:
+        if character is not None or out is not None or anim:
+            raise UsdrigError("--check FILE takes no character, --anim or -o")
+        from .export.validator import check as run_check
+
+        report = run_check(check)
+        for line in report.lines():
+            echo(line)
+        return 1 if report.counts["error"] else 0
+    if character is None or out is None:
+        raise UsdrigError("give the character and -o OUTPUT (or --check FILE)")
+    from .export import export
+
+    result = export(character, out, anim or [], naming, merge_twist, root_motion, no_scale, max_influences)
+    clips = "".join(f", {name} ({frames} frames)" for name, frames in result.clips)
+    echo(f"wrote {', '.join(str(f) for f in result.files)} ({result.joints} joints, {result.meshes} mesh(es) of "
+         f"{result.vertices} vertices{clips}; {result.size} bytes)")
+
+
 @command("schema-path")
 def schema_path():
     """Print the schema plugin folder (for PXR_PLUGINPATH_NAME in DCCs)."""

@@ -65,7 +65,8 @@ def export(character: str | os.PathLike, out: str | os.PathLike, anims=(), namin
         doc.meshes.append(_mesh(read_mesh(query, skeleton, file), skeleton, h, c, max_influences, file))
     clips = _clips(anims, skeleton)
     for clip in clips:
-        trs = _shaped(J.transforms(h, skeleton, clip.poses, c, s), h, clip.frames, no_scale, clip.file)
+        trs = _shaped(J.transforms(h, skeleton, clip.poses, c, s), h, clip.frames, no_scale,
+                     f"{clip.file}:{clip.prim}")
         doc.clips.append(gltf.ClipOut(clip.name, clip.seconds, trs.translation, J.continuous(trs.rotation),
                                       None if no_scale else trs.scale))
     document = gltf.build(doc)

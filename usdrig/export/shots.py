@@ -38,6 +38,7 @@ class Poses:
 class Clip:
     name: str
     file: str
+    prim: str  # the SkelAnimation
     frames: np.ndarray  # (T,) time codes
     seconds: np.ndarray  # (T,) from 0
     poses: Poses
@@ -117,4 +118,4 @@ def read_clip(path: str | Path, skeleton: Skeleton) -> Clip:
         poses.placement[:] = [UsdGeom.XformCache(t).GetLocalToWorldTransform(skel) for t in times]
     else:  # an animation alone (bake --no-sublayer): the character's placement
         poses.placement[:] = skeleton.placement
-    return Clip(clip_name(path), file, frames, (frames - frames[0]) / tcps, poses, stage)
+    return Clip(clip_name(path), file, str(prim.GetPath()), frames, (frames - frames[0]) / tcps, poses, stage)
