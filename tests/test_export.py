@@ -10,6 +10,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -489,3 +490,17 @@ def test_check_needs_a_file_and_no_character(built, cli, tmp_path):
     result = cli("export", built["fox"] / "character.usda", "--check", built["fox"] / "character.glb")
     assert result.code == 2 and "takes no character" in result.err
     assert "give the character and -o" in cli("export", built["fox"] / "character.usda").err
+
+
+def test_export_loads_neither_the_evaluator_nor_the_binder(built, tmp_path):
+    """A pipeline step: export reads USD and writes glTF; numba, scipy and trimesh stay unloaded."""
+    folder = built["fox"]
+    code = ("import json, sys\nfrom usdrig.cli import main\nmain(sys.argv[1:])\n"
+            "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    run = subprocess.run([sys.executable, "-c", code, "export", str(folder / "character.usda"), "--anim",
+                          str(folder / "shot.anim.usda"), "-o", str(tmp_path / "f.glb")], capture_output=True,
+                         text=True, env=env)
+    assert run.returncode == 0, run.stderr
+    modules = set(json.loads(run.stdout.strip().splitlines()[-1]))
+    assert "pygltflib" in modules and not modules & {"numba", "scipy", "trimesh", "matplotlib", "llvmlite"}

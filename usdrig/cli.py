@@ -374,8 +374,9 @@ def export_command(character, anim, out, naming, merge_twist, root_motion, no_sc
 
     result = export(character, out, anim or [], naming, merge_twist, root_motion, no_scale, max_influences)
     clips = "".join(f", {name} ({frames} frames)" for name, frames in result.clips)
-    echo(f"wrote {', '.join(str(f) for f in result.files)} ({result.joints} joints, {result.meshes} mesh(es) of "
-         f"{result.vertices} vertices{clips}; {result.size} bytes)")
+    meshes = f"{result.meshes} mesh{'' if result.meshes == 1 else 'es'}"
+    echo(f"wrote {', '.join(str(f) for f in result.files)} ({result.joints} joints, {meshes} of {result.vertices} "
+         f"vertices{clips}; {result.size} bytes)")
 
 
 @command("schema-path")

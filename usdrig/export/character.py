@@ -17,7 +17,6 @@ from pxr import Sdf, Usd, UsdGeom, UsdSkel
 from ..bind.mesh import fan_triangles, mesh_arrays
 from ..errors import UsdrigError
 from ..skeleton import DEFORM_ATTR
-from ..solve.rigdata import find_skeleton
 
 TWIST_TYPE = "UsdrigTwistDistribution"
 TWIST_JOINTS = "usdrig:joints"
@@ -49,8 +48,18 @@ class Mesh:
     faces: np.ndarray  # (c,) the face of every corner
 
 
+def _find(stage: Usd.Stage, file: str) -> UsdSkel.Skeleton:
+    """The character's Skeleton: the first under the default prim (else anywhere). Not the
+    evaluator's lookup: importing usdrig.solve loads numba, which export never needs."""
+    top = stage.GetDefaultPrim() or stage.GetPseudoRoot()
+    found = next((p for p in Usd.PrimRange(top) if p.IsA(UsdSkel.Skeleton)), None)
+    if found is None:
+        raise UsdrigError(f"{file}: no UsdSkel Skeleton found")
+    return UsdSkel.Skeleton(found)
+
+
 def read_skeleton(stage: Usd.Stage, file: str) -> Skeleton:
-    skel = find_skeleton(stage, file)
+    skel = _find(stage, file)
     where = f"{file}:{skel.GetPath()}"
     query = UsdSkel.Cache().GetSkelQuery(skel)
     if not query:

@@ -17,7 +17,6 @@ from ..errors import UsdrigError
 PROFILES = ("unreal", "unity", "mixamo")
 SIDE_WORDS = {"unreal": {"L": "l", "R": "r"}, "unity": {"L": "Left", "R": "Right"},
               "mixamo": {"L": "Left", "R": "Right"}}
-PREFIX = {"unreal": "", "unity": "", "mixamo": "mixamorig:"}
 
 
 def _fingers() -> dict[str, tuple]:
@@ -28,37 +27,37 @@ def _fingers() -> dict[str, tuple]:
         if finger != "thumb":
             out[f"{finger}_meta"] = (f"{finger}_metacarpal_{{s}}", None, None)
         for k, unity_part in ((1, "Proximal"), (2, "Intermediate"), (3, "Distal")):
-            out[f"{finger}_0{k}"] = (f"{finger}_0{k}_{{s}}", f"{{s}}{unity}{unity_part}", f"{{s}}Hand{mixamo}{k}")
+            out[f"{finger}_0{k}"] = (f"{finger}_0{k}_{{s}}", f"{{s}}{unity}{unity_part}", f"mixamorig:{{s}}Hand{mixamo}{k}")
     return out
 
 
 # role: (unreal, unity, mixamo)
 BIPED: dict[str, tuple] = {
     "root": ("root", None, None),
-    "hips": ("pelvis", "Hips", "Hips"),
-    "spine_01": ("spine_01", "Spine", "Spine"),
-    "spine_02": ("spine_02", "Chest", "Spine1"),
+    "hips": ("pelvis", "Hips", "mixamorig:Hips"),
+    "spine_01": ("spine_01", "Spine", "mixamorig:Spine"),
+    "spine_02": ("spine_02", "Chest", "mixamorig:Spine1"),
     "spine_03": ("spine_03", None, None),
-    "chest": ("spine_04", "UpperChest", "Spine2"),
-    "neck_01": ("neck_01", "Neck", "Neck"),
+    "chest": ("spine_04", "UpperChest", "mixamorig:Spine2"),
+    "neck_01": ("neck_01", "Neck", "mixamorig:Neck"),
     "neck_02": ("neck_02", None, None),
-    "head": ("head", "Head", "Head"),
+    "head": ("head", "Head", "mixamorig:Head"),
     "jaw": ("jaw", "Jaw", None),
-    "clavicle": ("clavicle_{s}", "{s}Shoulder", "{s}Shoulder"),
-    "upperarm": ("upperarm_{s}", "{s}UpperArm", "{s}Arm"),
+    "clavicle": ("clavicle_{s}", "{s}Shoulder", "mixamorig:{s}Shoulder"),
+    "upperarm": ("upperarm_{s}", "{s}UpperArm", "mixamorig:{s}Arm"),
     "upperarm_twist_01": ("upperarm_twist_01_{s}", None, None),
     "upperarm_twist_02": ("upperarm_twist_02_{s}", None, None),
-    "forearm": ("lowerarm_{s}", "{s}LowerArm", "{s}ForeArm"),
+    "forearm": ("lowerarm_{s}", "{s}LowerArm", "mixamorig:{s}ForeArm"),
     "forearm_twist_01": ("lowerarm_twist_01_{s}", None, None),
     "forearm_twist_02": ("lowerarm_twist_02_{s}", None, None),
-    "hand": ("hand_{s}", "{s}Hand", "{s}Hand"),
+    "hand": ("hand_{s}", "{s}Hand", "mixamorig:{s}Hand"),
     **_fingers(),
-    "thigh": ("thigh_{s}", "{s}UpperLeg", "{s}UpLeg"),
+    "thigh": ("thigh_{s}", "{s}UpperLeg", "mixamorig:{s}UpLeg"),
     "thigh_twist_01": ("thigh_twist_01_{s}", None, None),
     "thigh_twist_02": ("thigh_twist_02_{s}", None, None),
-    "knee": ("calf_{s}", "{s}LowerLeg", "{s}Leg"),
-    "ankle": ("foot_{s}", "{s}Foot", "{s}Foot"),
-    "ball": ("ball_{s}", "{s}Toes", "{s}ToeBase"),
+    "knee": ("calf_{s}", "{s}LowerLeg", "mixamorig:{s}Leg"),
+    "ankle": ("foot_{s}", "{s}Foot", "mixamorig:{s}Foot"),
+    "ball": ("ball_{s}", "{s}Toes", "mixamorig:{s}ToeBase"),
 }
 
 QUADRUPED: dict[str, tuple] = {
@@ -93,7 +92,7 @@ def engine_name(name: str, table: dict[str, tuple], profile: str) -> str:
     pattern = entry[PROFILES.index(profile)] if entry else None
     if pattern is None or (side == "C") == ("{s}" in pattern):
         return name
-    return PREFIX[profile] + pattern.replace("{s}", SIDE_WORDS[profile].get(side, ""))
+    return pattern.replace("{s}", SIDE_WORDS[profile].get(side, ""))
 
 
 def rename(names: list[str], template: str | None, profile: str, where: str) -> list[str]:
