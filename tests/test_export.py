@@ -472,16 +472,28 @@ def test_face_varying_uvs_split_vertices_at_seams(built, tmp_path):
     (["-o", "{tmp}/x.glb", "--naming", "godot"], "--naming must be one of unreal, unity, mixamo"),
     (["-o", "{tmp}/x.glb", "--no-scale", "squash"], "--no-scale must be refuse or strip"),
     (["-o", "{tmp}/x.glb", "--anim", "{folder}/character.usda"], "no SkelAnimation bound"),
+    (["-o", "{tmp}/x.glb", "--anim", "{folder}/shot.usda"], "bake the shot with usdrig bake"),
+    (["-o", "{tmp}/x.glb", "--anim", "{fox}/shot.anim.usda"], "a shot of another character"),
+    (["-o", "{tmp}/x.glb", "--anim", "{folder}/none.anim.usda"], "file not found"),
+    (["-o", "{tmp}/x.glb", "--anim", "{folder}/w.template.usda"], "no SkelAnimation"),
     (["-o", "{tmp}/x.glb", "--anim", "{folder}/shot.anim.usda", "--anim", "{folder}/shot.anim.usda"],
      "clip name 'shot' is taken"),
     (["-o", "{folder}/shot.anim.usda"], "must be a .glb or .gltf"),
 ])
-def test_bad_input_is_one_line_and_writes_nothing(built, tmp_path, cli, args, message):
+def test_bad_input_is_one_line_and_writes_nothing(built, tmp_path, capfd, args, message):
+    """One line on the terminal (USD's own C++ diagnostics included: capfd), exit 2, no file."""
+    from usdrig.cli import main
+
     folder = built["cesiumman"]
     before = sorted(folder.iterdir())
-    result = cli("export", folder / "character.usda", *[a.format(tmp=tmp_path, folder=folder) for a in args])
-    assert result.code == 2, result.err
-    assert len(result.err.strip().splitlines()) == 1 and message in result.err, result.err
+    capfd.readouterr()
+    argv = ["export", folder / "character.usda", *[a.format(tmp=tmp_path, folder=folder, fox=built["fox"])
+                                                    for a in args]]
+    with pytest.raises(SystemExit) as exc:
+        main([str(a) for a in argv])
+    err = capfd.readouterr().err
+    assert exc.value.code == 2, err
+    assert len(err.strip().splitlines()) == 1 and message in err and err.startswith("usdrig: error: "), err
     assert list(tmp_path.iterdir()) == [] and sorted(folder.iterdir()) == before
 
 

@@ -63,7 +63,7 @@ def export(character: str | os.PathLike, out: str | os.PathLike, anims=(), namin
                                   np.linalg.inv(J.bind_world(skeleton, n.joint, c, s)) for n in h.nodes]))
     for query in skinning_queries(stage, skeleton):
         doc.meshes.append(_mesh(read_mesh(query, skeleton, file), skeleton, h, c, max_influences, file))
-    clips = _clips(anims, skeleton)
+    clips = _clips(anims, skeleton, [n.joint for n in h.nodes if n.joint is not None])
     for clip in clips:
         trs = _shaped(J.transforms(h, skeleton, clip.poses, c, s), h, clip.frames, no_scale,
                      f"{clip.file}:{clip.prim}")
@@ -104,10 +104,10 @@ def _shaped(trs: J.TRS, h: J.Hierarchy, frames, no_scale: str | None, where: str
     return trs
 
 
-def _clips(anims, skeleton: Skeleton) -> list[Clip]:
+def _clips(anims, skeleton: Skeleton, exported: list[int]) -> list[Clip]:
     clips, names = [], {}
     for path in anims:
-        clip = read_clip(path, skeleton)
+        clip = read_clip(path, skeleton, exported)
         if clip.name in names:
             raise UsdrigError(f"{path}: its clip name '{clip.name}' is taken by {names[clip.name]} (rename one file)")
         names[clip.name] = path

@@ -77,7 +77,9 @@ def _animation(stage: Usd.Stage, skeleton: Skeleton, file: str) -> Usd.Prim:
     return found[0]
 
 
-def read_clip(path: str | Path, skeleton: Skeleton) -> Clip:
+def read_clip(path: str | Path, skeleton: Skeleton, exported: list[int]) -> Clip:
+    """The shot's clip; every exported joint (skeleton indices) must be animated in it (a
+    baked shot animates them all: one that does not is a shot of another character)."""
     path = Path(path)
     file = str(path)
     stage = open_stage(path)
@@ -85,8 +87,11 @@ def read_clip(path: str | Path, skeleton: Skeleton) -> Clip:
     query = UsdSkel.Cache().GetAnimQuery(prim)
     order = [str(t) for t in query.GetJointOrder()]
     where = f"{file}:{prim.GetPath()}"
-    if not set(order) & set(skeleton.tokens):
-        raise UsdrigError(f"{where}: none of the animation's joints is in the character's skeleton")
+    missing = [skeleton.names[j] for j in exported if skeleton.tokens[j] not in set(order)]
+    if missing:
+        raise UsdrigError(f"{where}: the animation has no joint {missing[0]}" +
+                          (f" (nor {len(missing) - 1} more)" if len(missing) > 1 else "") +
+                          " of the character's skeleton (a shot of another character?)")
     frames = np.array(query.GetJointTransformTimeSamples(), float)
     if len(frames) == 0:  # unanimated: one pose at the default time
         frames = np.array([0.0])
