@@ -30,3 +30,15 @@ def key_rotations(stage, times, value) -> int:
                 keyed += 1
     return keyed
 
+
+
+def new_shot(path: Path, over: str, start: float, end: float):
+    """An empty shot layer over `over` (a relative asset path) with its frame range; returns
+    its stage, to key and save."""
+    from pxr import Sdf, Usd
+
+    shot = Sdf.Layer.CreateNew(str(path))
+    shot.subLayerPaths.append(over)
+    shot.startTimeCode, shot.endTimeCode = start, end
+    shot.Save()
+    return Usd.Stage.Open(str(path))

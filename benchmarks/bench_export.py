@@ -26,8 +26,7 @@ TARGET = 1.0  # seconds beyond reading the stages
 def character(folder: Path) -> tuple[Path, Path]:
     """CesiumMan fitted, built, bound; a 48-frame shot keyed at random (seed 1), baked."""
     import usdrig  # noqa: F401
-    from _biped import key_rotations
-    from pxr import Sdf, Usd
+    from _biped import key_rotations, new_shot
     from usdrig.bake import bake
     from usdrig.bind import bind
     from usdrig.build import build
@@ -37,11 +36,7 @@ def character(folder: Path) -> tuple[Path, Path]:
     set_positions(folder / "w.usda", read_positions(FITS / "cesiumman.json"))
     build(folder / "w.usda", folder / "rig.usda")
     bind(folder / "rig.usda", DATA / "cesiumman_body.usda", folder / "character.usda")
-    shot = Sdf.Layer.CreateNew(str(folder / "shot.usda"))
-    shot.subLayerPaths.append("./character.usda")
-    shot.startTimeCode, shot.endTimeCode = 1, 48
-    shot.Save()
-    stage = Usd.Stage.Open(str(folder / "shot.usda"))
+    stage = new_shot(folder / "shot.usda", "./character.usda", 1, 48)
     rng = np.random.default_rng(1)
     key_rotations(stage, (1, 12, 24, 36, 48), lambda t: rng.uniform(-25, 25, 3))
     stage.GetRootLayer().Save()

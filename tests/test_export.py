@@ -415,6 +415,40 @@ def test_eight_influences_go_in_a_second_set(tmp_path, checked):
     assert np.abs(-np.sort(-four, axis=1) - top / top.sum(axis=1, keepdims=True)).max() < 1e-6
 
 
+def test_non_deforming_joints_between_fold_into_their_children(built, tmp_path, checked):
+    """spine_02 marked non-deforming (and the root joint, as always): spine_03 hangs from spine_01
+    with spine_02's transform folded into its local, every joint's world as before, and
+    spine_02's weight on spine_01."""
+    folder = built["cesiumman"]
+    layer = Sdf.Layer.CreateNew(str(tmp_path / "folded.usda"))
+    layer.subLayerPaths.append(str(folder / "character.usda"))
+    layer.Save()
+    stage = Usd.Stage.Open(str(tmp_path / "folded.usda"))
+    skel = next(p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
+    names = [str(t).rsplit("/", 1)[-1] for t in UsdSkel.Skeleton(skel).GetJointsAttr().Get()]
+    deform = list(skel.GetAttribute("usdrig:deform").Get())
+    deform[names.index("spine_02_C")] = False
+    skel.GetAttribute("usdrig:deform").Set(deform)
+    stage.GetRootLayer().Save()
+    out = tmp_path / "folded.glb"
+    export(tmp_path / "folded.usda", out, [folder / "shot.anim.usda"])
+    folded, plain = Gltf(out), Gltf(folder / "character.glb")
+    assert "spine_02_C" not in folded.names and len(folded.names) == len(plain.names) - 1
+    spine_03 = folded.joints[folded.names.index("spine_03_C")]
+    assert folded.doc.nodes[folded.parent[spine_03]].name == "spine_01_C"
+    keep = [plain.names.index(n) for n in folded.names]
+    for key in (0, 23, 47):
+        assert np.abs(folded.worlds("shot", key) - plain.worlds("shot", key)[keep]).max() < 1e-5
+    weights = folded.attribute(0, "WEIGHTS_0").astype(float)
+    assert np.abs(weights.sum(axis=1) - 1).max() < 1e-6
+    def on(gltf, joint):
+        k = gltf.names.index(joint)
+        return (gltf.attribute(0, "WEIGHTS_0") * (gltf.attribute(0, "JOINTS_0") == k)).sum(axis=1)
+
+    assert np.abs(on(folded, "spine_01_C") - on(plain, "spine_01_C") - on(plain, "spine_02_C")).max() < 1e-6
+    assert checked(out)[1]["error"] == 0
+
+
 # ----------------------------------------------------------------------------- conventions and attributes
 
 

@@ -33,6 +33,7 @@ class Skeleton:
     rest: np.ndarray  # (n, 4, 4) rest locals
     bind: np.ndarray  # (n, 4, 4) bind transforms, skeleton space
     placement: np.ndarray  # (4, 4) the Skeleton prim's local-to-world at the default time
+    topology: UsdSkel.Topology
 
 
 @dataclass
@@ -84,7 +85,7 @@ def read_skeleton(stage: Usd.Stage, file: str) -> Skeleton:
     else:  # not a usdrig skeleton: every joint deforms
         deform = np.ones(len(tokens), bool)
     return Skeleton(skel.GetPrim(), tokens, [t.rsplit("/", 1)[-1] for t in tokens], parents, deform,
-                    _twist_joints(stage, tokens), rest, bind, placement)
+                    _twist_joints(stage, tokens), rest, bind, placement, topology)
 
 
 def _twist_joints(stage: Usd.Stage, tokens: list[str]) -> np.ndarray:

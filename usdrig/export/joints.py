@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Gf
+from pxr import Gf, UsdSkel, Vt
 
 from ..errors import UsdrigError
 from .character import Skeleton
@@ -95,13 +95,10 @@ def conversion(up_axis: str, meters_per_unit: float) -> tuple[np.ndarray, float]
     return c, float(meters_per_unit)
 
 
-def _chain_world(poses: Poses, skeleton: Skeleton, joint: int) -> np.ndarray:
-    """(T, 4, 4) a joint's world in the stage: its locals up the skeleton, then the placement."""
-    world, j = poses.local[:, joint], skeleton.parents[joint]
-    while j >= 0:
-        world = world @ poses.local[:, j]
-        j = skeleton.parents[j]
-    return world @ poses.placement
+def _skeleton_space(poses: Poses, skeleton: Skeleton) -> np.ndarray:
+    """(T, n, 4, 4) every joint in skeleton space (UsdSkel.ConcatJointTransforms)."""
+    return np.array([np.array(UsdSkel.ConcatJointTransforms(skeleton.topology, Vt.Matrix4dArray.FromNumpy(local)),
+                              float) for local in poses.local]).reshape(poses.local.shape)
 
 
 def bind_world(skeleton: Skeleton, joint: int, c: np.ndarray, s: float) -> np.ndarray:
@@ -130,32 +127,27 @@ def transforms(h: Hierarchy, skeleton: Skeleton, poses: Poses, c: np.ndarray, s:
     out = TRS(np.zeros((frames, count, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (frames, count, 1)),
               np.ones((frames, count, 3)))
     unit = _unit(s)
+    skel = _skeleton_space(poses, skeleton)
     for k, node in enumerate(h.nodes):
         if node.joint is None:
             continue
         if k == h.top:
-            world = unit @ _chain_world(poses, skeleton, node.joint) @ c
+            world = unit @ skel[:, node.joint] @ poses.placement @ c
             if h.motion_root:
                 ground = world[:, 3, :3] - bind_world(skeleton, node.joint, c, s)[3, :3]
                 ground[:, 1] = 0.0
                 out.translation[:, 0] = ground
                 world = world.copy()
                 world[:, 3, :3] -= ground
-            out.translation[:, k], out.rotation[:, k], out.scale[:, k] = _split(world)
+            out.translation[:, k], out.rotation[:, k], out.scale[:, k] = _decompose(world)
         elif not node.fold:  # the USD local itself: its exact components
             out.translation[:, k] = poses.translations[:, node.joint] * s
             out.rotation[:, k] = poses.rotations[:, node.joint]
             out.scale[:, k] = poses.scales[:, node.joint]
-        else:
-            local = poses.local[:, node.joint]
-            for j in node.fold:
-                local = local @ poses.local[:, j]
-            out.translation[:, k], out.rotation[:, k], out.scale[:, k] = _split(unit @ local @ np.linalg.inv(unit))
+        else:  # the joints between it and its parent folded in
+            local = skel[:, node.joint] @ np.linalg.inv(skel[:, h.nodes[node.parent].joint])
+            out.translation[:, k], out.rotation[:, k], out.scale[:, k] = _decompose(unit @ local @ np.linalg.inv(unit))
     return out
-
-
-def _split(matrices: np.ndarray):
-    return _decompose(matrices.reshape(-1, 4, 4))
 
 
 def check_scales(trs: TRS, h: Hierarchy, frames: np.ndarray, where: str) -> None:
