@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -455,3 +456,138 @@ def test_isolation_group_that_fails_is_checked_part_by_part(rig_folder, monkeypa
     report = validate(rig_folder / "rig.usda", ["rig.isolation"])
     assert [(f.prim, f.message) for f in report.findings] == [
         ("/Biped/Rig/arm_L", "without arm_L: [schema.targets] injected: needs arm_L")]
+
+
+# --------------------------------------------------------------------------- behaviour rules
+
+def edit_mirror_key(stage):
+    """The right foot's roll keyed unlike the left's away from rest (rest still the bind pose)."""
+    prim(stage, "dk_foot_roll_ball_R").GetAttribute("usdrig:drivenValues").Set(Vt.FloatArray([0, 0, 20, 0, 0]))
+
+
+def edit_mirror_offset(stage):
+    """A right FK offset turned about its bone: still on its joint, no longer the left's mirror image."""
+    op = UsdGeom.Xformable(prim(stage, "fk_forearm_R_offset")).GetOrderedXformOps()[0]
+    op.Set(Gf.Matrix4d().SetRotate(Gf.Rotation(Gf.Vec3d(0, 1, 0), 10)) * op.Get())
+
+
+def edit_wrong_driver(stage):
+    """The elbow driven by the hand's control, whole transform: the elbow leaves the upper arm."""
+    driver = prim(stage, "drive_forearm_L")
+    driver.GetAttribute("usdrig:channels").Set("transform")
+    driver.GetRelationship("usdrig:control").SetTargets([prim(stage, "fk_hand_L").GetPath()])
+
+
+def edit_twist_fraction(stage):
+    prim(stage, "twist_forearm_L").GetAttribute("usdrig:fractions").Set(Vt.FloatArray([1 / 3, 1.5]))
+
+
+def edit_twist_flipped(stage):
+    """Source and reference swapped: the twist joints turn against the hand."""
+    twist = prim(stage, "twist_forearm_R")
+    source, reference = (twist.GetAttribute(n).Get() for n in ("usdrig:source", "usdrig:reference"))
+    twist.GetAttribute("usdrig:source").Set(reference)
+    twist.GetAttribute("usdrig:reference").Set(source)
+
+
+def edit_off_joint(stage):
+    """An FK control's offset moved 3 cm off its joint (FK drivers keep the offset: rest still fine)."""
+    op = UsdGeom.Xformable(prim(stage, "fk_forearm_L_offset")).GetOrderedXformOps()[0]
+    m = op.Get()
+    m.SetTranslateOnly(m.ExtractTranslation() + Gf.Vec3d(0, 0, 0.03))
+    op.Set(m)
+
+
+def edit_goal_on_pole(stage):
+    """The arm's IK goal pointed at its pole: the hand follows the pole, away from the IK hand."""
+    prim(stage, "ik_arm_L").GetRelationship("usdrig:goal").SetTargets([prim(stage, "pole_arm_L").GetPath()])
+
+
+def edit_late_driver(stage):
+    """The upper arm re-driven by its FK control after the IK (stack position 300): the IK hand
+    is no longer reached, though the goal is in reach."""
+    source = prim(stage, "drive_upperarm_L")
+    late = stage.DefinePrim(source.GetPath().GetParentPath().AppendChild("drive_upperarm_L_late"), "UsdrigFkDriver")
+    for name in ("usdrig:joint", "usdrig:channels", "usdrig:space", "usdrig:influence"):
+        late.CreateAttribute(name, source.GetAttribute(name).GetTypeName()).Set(source.GetAttribute(name).Get())
+    late.CreateAttribute("usdrig:order", Sdf.ValueTypeNames.Int).Set(300)
+    for name in ("usdrig:control", "usdrig:controlSpace", "usdrig:skeleton"):
+        late.CreateRelationship(name).SetTargets(source.GetRelationship(name).GetTargets())
+
+
+def edit_shear(stage):
+    """A non-uniform scale op on the body's space: what hangs from it shears as it turns."""
+    space = UsdGeom.Xformable(prim(stage, "spine_space_C"))
+    space.AddScaleOp(opSuffix="squash").Set(Gf.Vec3f(1.0, 1.3, 1.0))
+
+
+BEHAVIOUR_CASES = {  # case: (rule, edit, words the finding names: part, control, joint)
+    "mirror_key": ("behaviour.mirror", edit_mirror_key, ("part leg_L", "ik_foot_L", "thigh_R")),
+    "mirror_offset": ("behaviour.mirror", edit_mirror_offset, ("part arm_L", "fk_forearm_L", "forearm_L")),
+    "wrong_driver": ("behaviour.lengths", edit_wrong_driver, ("part arm_L", "fk_hand_L", "forearm_L")),
+    "twist_fraction": ("behaviour.twist", edit_twist_fraction, ("part arm_L", "fk_hand_L", "forearm_twist_02_L")),
+    "twist_flipped": ("behaviour.twist", edit_twist_flipped, ("part arm_R", "forearm_twist_01_R")),
+    "off_joint": ("behaviour.on-joint", edit_off_joint, ("part arm_L", "fk_forearm_L", "forearm_L")),
+    "goal_on_pole": ("behaviour.on-joint", edit_goal_on_pole, ("part arm_L", "pole_arm_L", "hand_L")),
+    "late_driver": ("behaviour.reach", edit_late_driver, ("part arm_L", "ik_hand_L", "hand_L")),
+    "shear": ("behaviour.shear", edit_shear, ("part spine_C", "ctl_hips_C")),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BEHAVIOUR_CASES))
+def test_behaviour_rules_flag_seeded_defects(rig_folder, case, cli):
+    """Each defect shows only when the rig moves (the structural rules pass it, or catch
+    only a side effect): the behaviour rule flags it, naming the part, the control and the
+    joint, with a figure."""
+    rule, edit, words = BEHAVIOUR_CASES[case]
+    path = broken(rig_folder, f"behaviour_{case}", edit)
+    report = validate(path)
+    found = [f for f in report.findings if f.rule == rule]
+    assert found and {f.severity for f in found} == {"error"}, [(f.rule, f.message) for f in report.findings][:5]
+    assert any(all(w in f.message for w in words) and re.search(r"\d\.\d", f.message)
+               for f in found), [f.message for f in found]
+    result = cli("validate", path, "--rules", rule)
+    assert result.code == 1 and rule in result.out
+
+
+def test_behaviour_findings_are_the_same_every_run(rig_folder):
+    path = broken(rig_folder, "behaviour_twice", lambda stage: (edit_mirror_key(stage), edit_twist_fraction(stage)))
+    first, second = validate(path).as_dict(), validate(path).as_dict()
+    assert first == second and {f["rule"] for f in first["findings"]} >= {"behaviour.mirror", "behaviour.twist"}
+
+
+def test_behaviour_poses_leave_the_stage_as_they_found_it(rig_folder):
+    """The seeded poses live on the session layer only while they are solved, and one
+    evaluator call solves them all."""
+    from usdrig import behaviour, schema
+    from usdrig.solve import Evaluator
+    from usdrig.validate import Report
+
+    stage = Usd.Stage.Open(str(rig_folder / "rig.usda"))
+    session = stage.GetSessionLayer()
+    session.pseudoRoot.customData = {"probe": 1}
+    before = session.ExportToString()
+    evaluator = Evaluator(stage)
+    calls = []
+    solve = evaluator.evaluate
+    evaluator.evaluate = lambda times, **kw: calls.append(len(times)) or solve(times, **kw)
+    controls = [p for p in stage.Traverse() if schema.has_api(p, schema.CONTROL_API)]
+    batch = behaviour.poses(stage, evaluator, controls, Report("rig.usda", set(RULES)))
+    assert session.ExportToString() == before and len(calls) == 1 and calls[0] == len(batch.times) > 40
+    assert all(not a.GetTimeSamples() for c in controls for a in c.GetAttributes())
+    assert np.isfinite(batch.world).all() and len(batch.sweeps) == 6  # the biped's twist distributions
+
+
+FITS = Path(__file__).parent / "fits"
+
+
+@pytest.mark.parametrize("fit, init", [("cesiumman", ["--biped", "--height", "1.507"]),
+                                       ("fox", ["--quadruped", "--meters-per-unit", "0.01", "--height", "0.6"])])
+def test_fitted_rigs_pass_every_rule(tmp_path, cli, fit, init):
+    """Rigs fitted to real characters (tests/fits) behave too: 0 findings, behaviour included."""
+    widgets = tmp_path / "w.usda"
+    for args in (["init", *init, "-o", widgets], ["widgets", "set", widgets, "--from-json", FITS / f"{fit}.json"],
+                 ["build", widgets, "-o", tmp_path / "rig.usda"]):
+        assert cli(*args).code == 0
+    result = cli("validate", tmp_path / "rig.usda", "--format", "json", "--strict")
+    assert result.code == 0 and json.loads(result.out)["findings"] == [], result.out[:2000]

@@ -14,7 +14,7 @@ from functools import lru_cache
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, UsdValidation
 
-from . import layerstack, schema
+from . import behaviour, layerstack, schema
 from .downstream import JOINT_ATTRS, ReadGraph, disjoint_groups, joints_in, part_of
 from .errors import UsdrigError
 from .layers import open_stage
@@ -45,6 +45,7 @@ RULES: dict[str, tuple[str, str]] = {
     "rig.rest": ("error", "the rest pose evaluates to the bind pose"),
     "rig.isolation": ("error", "each body part deactivated alone still evaluates and validates"),
     "rig.layers": ("error", "every sublayer a build wrote carries the build hash of the layer naming it"),
+    **behaviour.RULES,
 }
 
 
@@ -104,6 +105,15 @@ def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
     _uniform_scale(evaluator, report)
     _positive(stage, evaluator, report)
     _mirror(controls, evaluator, report)
+    who = behaviour.Who(stage, evaluator.rig)
+    behaviour.on_joint(stage, evaluator, who, report)
+    poses = behaviour.poses(stage, evaluator, controls, report)  # seeded random poses, one batch
+    behaviour.finite(poses, who, report)
+    behaviour.shear(poses, who, report)
+    behaviour.lengths(poses, who, report)
+    behaviour.mirror(poses, who, report)
+    behaviour.reach(poses, who, report)
+    behaviour.twist(poses, who, report)
     _release(evaluator)
     if isolation and "rig.isolation" in report.rules:
         _isolation(stage, skel, evaluator.rig, rest_world, usd_errors, report)

@@ -299,10 +299,11 @@ class Evaluator:
         raise UsdrigError(f"{self.rig.file}:{self.rig.skeleton.GetPath()}: joint {joint} is not finite "
                           f"(or beyond float range) at time {time:g}")
 
-    def evaluate(self, times, controls: bool | Sequence[Sdf.Path] = True) -> Evaluation:
+    def evaluate(self, times, controls: bool | Sequence[Sdf.Path] = True, finite: bool = True) -> Evaluation:
         """Joints and, unless controls=False, every control-rig Xform's world at times, or
         only those of the Xform paths given. A batch that only needs the joints (baking), or
-        some controls, skips storing the other worlds."""
+        some controls, skips storing the other worlds. A frame whose joints are not finite
+        is an error naming its cause, unless finite=False (validate reports such frames)."""
         try:
             times = np.array(np.atleast_1d(times), dtype=float)  # a writable copy: one compiled type
         except (TypeError, ValueError):
@@ -312,10 +313,10 @@ class Evaluator:
         self._check_structure()
         self._check_scales()
         if isinstance(controls, bool):
-            worlds, _, local, world = self._run(times, keep_controls=controls)
+            worlds, _, local, world = self._run(times, keep_controls=controls, finite=finite)
             return Evaluation(times, local, world, ControlWorlds(worlds, self.index) if controls else None)
         rows, index = self._kept_rows(controls)
-        _, worlds, local, world = self._run(times, keep_controls=False, kept=rows)
+        _, worlds, local, world = self._run(times, keep_controls=False, finite=finite, kept=rows)
         return Evaluation(times, local, world, ControlWorlds(worlds, index))
 
     def _kept_rows(self, paths: Sequence[Sdf.Path]) -> tuple[np.ndarray, dict[Sdf.Path, int]]:
