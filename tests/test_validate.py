@@ -591,3 +591,26 @@ def test_fitted_rigs_pass_every_rule(tmp_path, cli, fit, init):
         assert cli(*args).code == 0
     result = cli("validate", tmp_path / "rig.usda", "--format", "json", "--strict")
     assert result.code == 0 and json.loads(result.out)["findings"] == [], result.out[:2000]
+
+
+def test_twist_rule_tells_a_flip_from_a_wrap():
+    """A twist joint whose measure wraps at a half turn (fraction 1, the hand twisted past
+    180) is continuous; one that jumps (the old forearm flip: 120 degrees at once) is not."""
+    from types import SimpleNamespace
+
+    from usdrig.behaviour import _twist_problems, _unwrapped
+    from usdrig.seeded_poses import TWIST_ANGLES
+
+    sweep = SimpleNamespace(angles=TWIST_ANGLES, joints=[1])
+    who = SimpleNamespace(names=["hand", "twist_02"])
+    middle = int(np.argmin(np.abs(TWIST_ANGLES)))
+
+    def problems(joint):
+        wrapped = (np.stack([TWIST_ANGLES, joint], axis=1) + 180.0) % 360.0 - 180.0  # as measured
+        return _twist_problems(sweep, _unwrapped(wrapped, middle), who)
+
+    assert problems(TWIST_ANGLES * 2 / 3) == [] and problems(TWIST_ANGLES * 0.999) == []
+    flip = TWIST_ANGLES * 2 / 3 - np.where(TWIST_ANGLES > 100, 120.0, 0.0)
+    assert re.match(r"twist_02 jumps by 11\d degrees between twists of 98.3 and 103", problems(flip)[0])
+    assert "1.5 of the twist" in problems(TWIST_ANGLES * 1.5)[0]
+    assert "-0.5 of the twist" in problems(-TWIST_ANGLES * 0.5)[0]

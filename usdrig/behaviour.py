@@ -356,58 +356,72 @@ def reach(batch: Batch | None, who: Who, report) -> None:
 def twist(batch: Batch | None, who: Who, report) -> None:
     if batch is None or "behaviour.twist" not in report.rules:
         return
-    rig = batch.rig
+    rounds: dict[tuple, list] = {}
     for sweep in batch.sweeps:
-        world = batch.world[sweep.frames]
-        measured = _unwrapped(_twist_angles(world, rig.bind_world, [sweep.axis] + sweep.joints, sweep.upper),
-                              int(np.argmin(np.abs(sweep.angles))))
-        driver, joints = measured[:, 0], measured[:, 1:]
-        step = np.abs(np.diff(sweep.angles)).max()
-        jumps = np.abs(np.diff(joints, axis=0))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            share = joints / driver[:, None]
-        judged = np.abs(driver) > 10.0
-        problems = []
-        for k, j in enumerate(sweep.joints):
-            jump = int(np.argmax(jumps[:, k]))
-            if jumps[jump, k] > 2.0 * step + TWIST_SLACK:
-                problems.append(f"{who.names[j]} jumps by {jumps[jump, k]:.3g} degrees between twists of "
-                                f"{sweep.angles[jump]:.3g} and {sweep.angles[jump + 1]:.3g}")
-                continue
-            over = judged & ((joints[:, k] * np.sign(driver) < -TWIST_SLACK)
-                             | (np.abs(joints[:, k]) > np.abs(driver) + TWIST_SLACK))
-            if over.any():
-                f = int(np.flatnonzero(over)[np.argmax(np.abs(share[over, k] - 0.5))])
-                problems.append(f"{who.names[j]} turns by {joints[f, k]:.3g} degrees ({share[f, k]:.3g} of the "
-                                f"twist) at a twist of {driver[f]:.3g}")
-        if problems:
-            report.add("behaviour.twist", sweep.op.GetPath(),
-                       f"{sweep.op.GetName()} (part {who.part_name(sweep.axis)}, control {sweep.control.GetName()} "
-                       f"swept -179..179 about {who.names[sweep.axis]}'s +Y): " + "; ".join(problems))
+        rounds.setdefault((sweep.frames.start, sweep.frames.stop), []).append(sweep)
+    for sweeps in rounds.values():  # the sweeps of a round share frames: one measure for them all
+        joints = [j for s in sweeps for j in [s.axis] + s.joints]
+        uppers = [s.upper for s in sweeps for _ in [s.axis] + s.joints]
+        angles = sweeps[0].angles
+        measured = _unwrapped(_twist_angles(batch.world[sweeps[0].frames], batch.rig.bind_world, joints, uppers),
+                              int(np.argmin(np.abs(angles))))
+        first = 0
+        for sweep in sweeps:
+            columns = measured[:, first:first + 1 + len(sweep.joints)]
+            first += 1 + len(sweep.joints)
+            problems = _twist_problems(sweep, columns, who)
+            if problems:
+                report.add("behaviour.twist", sweep.op.GetPath(),
+                           f"{sweep.op.GetName()} (part {who.part_name(sweep.axis)}, control "
+                           f"{sweep.control.GetName()} swept -179..179 about {who.names[sweep.axis]}'s +Y): "
+                           + "; ".join(problems))
 
 
-def _twist_angles(world, bind, joints, upper) -> np.ndarray:
+def _twist_problems(sweep, measured: np.ndarray, who: Who) -> list[str]:
+    """What is wrong with one sweep's twist joints: a jump between two steps, or a turn
+    outside none..all of the axis joint's twist (a fraction above 1, or the wrong way)."""
+    driver, joints = measured[:, 0], measured[:, 1:]
+    step = np.abs(np.diff(sweep.angles)).max()
+    jumps = np.abs(np.diff(joints, axis=0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share = joints / driver[:, None]
+    judged = np.abs(driver) > 10.0
+    problems = []
+    for k, j in enumerate(sweep.joints):
+        jump = int(np.argmax(jumps[:, k]))
+        if jumps[jump, k] > 2.0 * step + TWIST_SLACK:
+            problems.append(f"{who.names[j]} jumps by {jumps[jump, k]:.3g} degrees between twists of "
+                            f"{sweep.angles[jump]:.3g} and {sweep.angles[jump + 1]:.3g}")
+            continue
+        over = judged & ((joints[:, k] * np.sign(driver) < -TWIST_SLACK)
+                         | (np.abs(joints[:, k]) > np.abs(driver) + TWIST_SLACK))
+        if over.any():
+            f = int(np.flatnonzero(over)[np.argmax(np.abs(share[over, k] - 0.5))])
+            problems.append(f"{who.names[j]} turns by {joints[f, k]:.3g} degrees ({share[f, k]:.3g} of the "
+                            f"twist) at a twist of {driver[f]:.3g}")
+    return problems
+
+
+def _twist_angles(world, bind, joints, uppers) -> np.ndarray:
     """(T, len(joints)) degrees: each joint's turn about its own +Y since rest, measured
-    against the upper joint (the swing-twist decomposition of that relative motion)."""
+    against its upper joint (the swing-twist decomposition of that relative motion)."""
     def rotation(m):
         a = m[..., :3, :3]
         return a / np.linalg.norm(a, axis=-1, keepdims=True)
-    up, up0 = rotation(world[:, upper]), rotation(bind[upper])
-    out = np.empty((len(world), len(joints)))
-    for k, j in enumerate(joints):
-        rel = rotation(world[:, j]) @ np.swapaxes(up, -1, -2)  # row vectors: joint relative to upper
-        rel0 = rotation(bind[j]) @ up0.T
-        motion = rel @ rel0.T  # in the joint's own rest frame: motion * rel0 = rel
-        out[:, k] = _twist_about_y(motion)
-    return out
+    rel = rotation(world[:, joints]) @ np.swapaxes(rotation(world[:, uppers]), -1, -2)  # row vectors
+    rel0 = rotation(bind[joints]) @ np.swapaxes(rotation(bind[uppers]), -1, -2)
+    return _twist_about_y(rel @ np.swapaxes(rel0, -1, -2))  # the motion in the joint's own rest frame
 
 
 def _twist_about_y(r: np.ndarray) -> np.ndarray:
-    """Degrees of the twist about +Y of row-vector rotations (T, 3, 3): 2 atan2(q_y, q_w)."""
+    """Degrees of the twist about +Y of row-vector rotations (..., 3, 3): 2 atan2(q_y, q_w),
+    with |q_w|, |q_y| from the diagonal and the sign of q_w q_y from the off-diagonal (no
+    division: exact at a half turn too)."""
     m = np.swapaxes(r, -1, -2)  # column-vector form
-    w = np.sqrt(np.maximum(0.0, 1.0 + m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2])) / 2.0
-    y4 = m[:, 0, 2] - m[:, 2, 0]  # 4 w q_y
-    return np.degrees(2.0 * np.arctan2(y4, 4.0 * w * w))
+    d0, d1, d2 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    w = np.sqrt(np.maximum(0.0, 1.0 + d0 + d1 + d2))
+    y = np.sqrt(np.maximum(0.0, 1.0 - d0 + d1 - d2)) * np.where(m[..., 0, 2] - m[..., 2, 0] < 0.0, -1.0, 1.0)
+    return np.degrees(2.0 * np.arctan2(y, w))
 
 
 def _unwrapped(degrees: np.ndarray, middle: int) -> np.ndarray:

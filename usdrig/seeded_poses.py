@@ -2,19 +2,20 @@
 
 The behaviour rules (behaviour.py) ask what a rig does when animated, not how it is built,
 so they need many poses. Building an evaluator per pose, or evaluating pose by pose, would
-cost the whole rig each time; instead every pose is keyed at its own time on the session
-layer (the strongest layer, so a shot's own animation of those channels does not show) and
-the evaluator, which batches frames, solves them all in one call. Every other animated
-input (an operator attribute, an offset a shot animates) is held at its time-0 value, and
-the session layer is restored afterwards.
+cost the whole rig each time; instead every pose is keyed at its own time in one anonymous
+layer that the session layer sublayers while the poses are solved (the strongest place, so
+a shot's own animation of those channels does not show; the session layer's own content is
+never touched), and the evaluator, which batches frames, solves them all in one call.
+Every other animated input (an operator attribute, an offset a shot animates) is held at
+its time-0 value.
 
 Poses come in kinds (KINDS, cycling over POSES frames): 'ik' and 'fk' put every IK/FK and
 spline switch fully one way and give mirror partners equal values (centre controls
 mirror-symmetric values), 'blend' mixes the switches, and those three keep every input
-that may change a bone's length (stretch, lock, FK length, spring: RIGID_INPUTS) at 0;
-'free' draws everything. After them come the twist sweeps: for each twist distribution,
-the FK control of its axis joint turned about that joint's own +Y from -179 to 179
-degrees (TWIST_ANGLES), the rest of the rig at rest in FK.
+that may change a bone's length or an IK goal (stretch, lock, FK length, spring:
+RIGID_INPUTS) at 0; 'free' draws everything. After them come the twist sweeps: for each
+twist distribution, the FK control of its axis joint turned about that joint's own +Y from
+-179 to 179 degrees (TWIST_ANGLES), the rest of the rig at rest in FK.
 
 The values come from numpy's generator seeded with SEED and drawn in stage order, so the
 same rig gives the same poses (and validate the same findings) on every run.
@@ -44,7 +45,6 @@ AMPLITUDE = {"ik": 0.3}  # IK poses stay nearer rest, so that many goals are in 
 SOFTNESS_RANGE = (0.0, 20.0)  # % of the reach (the schema's 0..100, the useful end)
 RIGID_INPUTS = ("stretch", "lock", "length", "spring")  # operator inputs that change lengths or goals
 SWITCH_TYPES = ("UsdrigTwoBoneIk", "UsdrigSplineIk", "UsdrigFkDriver")  # their influence is an IK/FK switch
-_FLIP_X = np.diag([-1.0, 1.0, 1.0])
 
 
 @dataclass
@@ -134,16 +134,14 @@ def solve(stage: Usd.Stage, evaluator, controls: list[Usd.Prim], xforms: list[Sd
     values = {path: _extend(v, count) for path, v in values.items()}
     _sweep_values(stage, evaluator, posable, sweeps, values, POSES)
     times = np.arange(1, count + 1, dtype=float)
+    layer = _poses_layer(evaluator, posable, values, times)
     session = stage.GetSessionLayer()
-    saved = Sdf.Layer.CreateAnonymous()
-    saved.TransferContent(session)
+    session.subLayerPaths.insert(0, layer.identifier)
     try:
-        _author(stage, evaluator, posable, values, times)
         paths = tuple(p for p in xforms if p in evaluator.index)
         solved = evaluator.evaluate(times, controls=paths, finite=False)
     finally:
-        with Sdf.ChangeBlock():
-            session.TransferContent(saved)
+        del session.subLayerPaths[list(session.subLayerPaths).index(layer.identifier)]
     return Batch(rig, times, kinds, solved.world, dict(solved.controls), {p: evaluator.rest_world(p) for p in paths},
                  values, sweeps, height, stage)
 
@@ -422,49 +420,51 @@ def _twist_axis(evaluator, control: Usd.Prim, ch: Channel, joint: int) -> np.nda
 
 # --------------------------------------------------------------------------- authoring
 
-def _author(stage, evaluator, controls, values, times) -> None:
-    """Key every channel on the session layer (a sample at both ends of each run of equal
-    values, so linear interpolation holds it in between) and hold every other animated
-    input the evaluator reads at its time-0 value."""
-    session = stage.GetSessionLayer()
+def _poses_layer(evaluator, controls: list[Control], values, times: np.ndarray) -> Sdf.Layer:
+    """An anonymous layer keying every channel (a sample at both ends of each run of equal
+    values, so linear interpolation holds it in between) and holding every other animated
+    input the evaluator reads at its time-0 value. It is written as text and parsed once:
+    thousands of samples cost one parse, not one Sdf call each (the 1,000-joint rig has
+    about 90,000)."""
+    tree: dict = {}
+    for control in controls:
+        node = tree
+        for name in control.prim.GetPath().pathString.strip("/").split("/"):
+            node = node.setdefault(name, {})
+        node[None] = [f"{ch.attr.GetTypeName()} {ch.attr.GetName()}.timeSamples = "
+                      f"{{{_samples(ch, values[ch.attr.GetPath()], times)}}}" for ch in control.channels]
+    layer = Sdf.Layer.CreateAnonymous("usdrig_seeded_poses.usda")
+    layer.ImportFromString("#usda 1.0\n" + "".join(_overs(name, node) for name, node in tree.items() if name))
     posed = set(values)
-    held = [(attr, attr.Get(0.0)) for attr, _, _ in evaluator.slots.entries
-            if attr is not None and attr.GetPath() not in posed and attr.ValueMightBeTimeVarying()]
-    with Sdf.ChangeBlock():
-        for control in controls:
-            spec = Sdf.CreatePrimInLayer(session, control.prim.GetPath())
-            for ch in control.channels:
-                name = ch.attr.GetName()
-                attr_spec = spec.attributes.get(name) or Sdf.AttributeSpec(spec, name, ch.attr.GetTypeName())
-                _key(session, attr_spec.path, ch, values[ch.attr.GetPath()], times)
-        for attr, value in held:
-            if value is None:
-                continue
-            spec = Sdf.CreatePrimInLayer(session, attr.GetPrim().GetPath())
+    for attr, _, _ in evaluator.slots.entries:
+        if attr is None or attr.GetPath() in posed or not attr.ValueMightBeTimeVarying():
+            continue
+        value = attr.Get(0.0)
+        if value is not None:
+            spec = Sdf.CreatePrimInLayer(layer, attr.GetPrim().GetPath())
             attr_spec = spec.attributes.get(attr.GetName()) or Sdf.AttributeSpec(spec, attr.GetName(),
                                                                                  attr.GetTypeName())
             attr_spec.default = value
+    return layer
 
 
-def _key(layer, path, ch: Channel, values: np.ndarray, times: np.ndarray) -> None:
+def _overs(name: str, node: dict) -> str:
+    inner = "".join(line + "\n" for line in node.get(None, []))
+    inner += "".join(_overs(child, sub) for child, sub in node.items() if child is not None)
+    return f'over "{name}"\n{{\n{inner}}}\n'
+
+
+def _samples(ch: Channel, values: np.ndarray, times: np.ndarray) -> str:
     change = np.any(values[1:] != values[:-1], axis=1)
     keep = np.zeros(len(values), bool)
     keep[0] = keep[-1] = True
     keep[1:] |= change
     keep[:-1] |= change
-    python = ch.attr.GetTypeName().type.pythonClass
-    for t, v in zip(times[keep], values[keep]):
-        layer.SetTimeSample(path, float(t), _typed(python, ch, v))
-
-
-def _typed(python, ch: Channel, v: np.ndarray):
+    rows = values[keep]
+    if ch.kind == "rotate" and ch.size == 4:  # x, y, z, w -> USD's (w, x, y, z)
+        rows = rows[:, [3, 0, 1, 2]]
     if ch.size == 1:
-        return float(v[0])
-    if ch.kind == "rotate" and ch.size == 4:  # x, y, z, w
-        return python(float(v[3]), float(v[0]), float(v[1]), float(v[2]))
-    return python(*map(float, v))
-
-
-def mirror_matrix() -> np.ndarray:
-    """M = diag(-1, 1, 1): the reflection across the character's YZ plane."""
-    return _FLIP_X.copy()
+        text = [repr(v[0]) for v in rows.tolist()]
+    else:
+        text = ["(" + ", ".join(map(repr, v)) + ")" for v in rows.tolist()]
+    return ", ".join(f"{t!r}: {v}" for t, v in zip(times[keep].tolist(), text))
