@@ -11,6 +11,9 @@ validate/build stays about the same from size to size (building is linear in the
 size); between the two largest rigs it also prints the growth exponent
 log(t2/t1)/log(n2/n1), near 1 for linear, 2 for quadratic. Targets: the ratio grows at
 most x1.5 from ~330 to ~1,000 joints, and a 1,000-joint rig validates under 15 s (issue 18).
+It also times validate without the behaviour rules (usdrig/behaviour.py) in the same run,
+so the difference is what they cost: well under a second on the biped, growing linearly
+(issue 13).
 """
 from __future__ import annotations
 
@@ -40,8 +43,11 @@ def main() -> None:
     parser.add_argument("--pairs", default="0,15,57", help="extra arm pairs of each rig, comma separated")
     args = parser.parse_args()
     import usdrig  # noqa: F401  (registers the schema first)
+    from usdrig.behaviour import RULES as BEHAVIOUR
     from usdrig.build import build
-    from usdrig.validate import validate
+    from usdrig.validate import RULES, validate
+
+    structural = [rule for rule in RULES if rule not in BEHAVIOUR]
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -64,16 +70,23 @@ def main() -> None:
             if report.counts()["error"]:
                 raise SystemExit(f"{rig}: validate found errors: {report.findings[:3]}")
             took = statistics.median(times)
+            without = []
+            for _ in range(args.runs):
+                start = time.perf_counter()
+                validate(rig, structural)
+                without.append(time.perf_counter() - start)
+            behaviour = took - statistics.median(without)
             rows.append((joints, built, took))
             print(f"{joints:5d} joints  build (baseline) {built:6.2f} s  validate {took:6.2f} s  "
-                  f"= {took / built:5.1f} x build  {took / joints * 1e3:6.2f} ms/joint", flush=True)
+                  f"= {took / built:5.1f} x build  {took / joints * 1e3:6.2f} ms/joint  "
+                  f"(behaviour rules {behaviour:5.2f} s, {behaviour / joints * 1e3:5.2f} ms/joint)", flush=True)
     if len(rows) >= 2:
         (n1, b1, t1), (n2, b2, t2) = rows[-2], rows[-1]
         print(f"{n1} -> {n2} joints (x{n2 / n1:.2f}): validate x{t2 / t1:.2f} (exponent "
               f"{math.log(t2 / t1) / math.log(n2 / n1):.2f}), build x{b2 / b1:.2f}; validate/build ratio "
               f"x{(t2 / b2) / (t1 / b1):.2f}")
     print("target: the validate/build ratio grows at most x1.5 from ~330 to ~1,000 joints (linear: x1, "
-          "quadratic: x3); a 1,000-joint rig under 15 s")
+          "quadratic: x3); a 1,000-joint rig under 15 s; the behaviour rules well under 1 s on the biped")
 
 
 if __name__ == "__main__":
