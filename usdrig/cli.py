@@ -273,6 +273,28 @@ def match(shot, part, to, time, out):
     echo(f"wrote {out}")
 
 
+@command("switch",
+         arg("shot", type=Path, help="A shot (or rig)."),
+         arg("--control", required=True, help="The control holding the attribute, e.g. ctl_head_C."),
+         arg("--attr", required=True, help="A space or follow attribute, e.g. followNeck."),
+         arg("--to", type=float, required=True, metavar="VALUE", help="The new value (0..1)."),
+         arg("--time", type=float, help="Switch at this time (the frame before keeps the old values)."),
+         arg("--frames", metavar="S:E", help="Switch at every frame from S to E."),
+         arg("--keys", action="store_true", help="Switch at every key of the attribute and of the controls it moves."),
+         _output("The switched shot to write."))
+def switch(shot, control, attr, to, time, frames, keys, out):
+    """Set a space or follow attribute and re-key the controls it moves, so no joint pops."""
+    from .rekey import parse_frames
+    from .switch import switch as run_switch
+
+    if time is None and frames is None and not keys:
+        raise UsdrigError("give --time T, --frames S:E or --keys")
+    result = run_switch(shot, control, attr, to, out, time, parse_frames(frames) if frames else None, keys)
+    worst = max(r for _, r in result.residuals)
+    echo(f"wrote {out} ({', '.join(result.controls)} re-keyed at {len(result.residuals)} time(s); "
+         f"joints within {worst:.1e} m)")
+
+
 @command("validate",
          arg("file", type=Path, nargs="?", help="A rig (or shot) to check."),
          arg("--format", default="text", help="text or json."),

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Sdf, Vt
+from pxr import Gf, Sdf, Vt
 
 from . import controls, naming, schema, specs
 from .controls import ControlSpec
@@ -243,6 +243,24 @@ class PartContext:
                         "parent" if control_space is not None else "world", uniform=True)
         if control_space is not None:
             specs.relationship(op, "usdrig:controlSpace", [control_space])
+
+    def fk_length(self, role: str, length_attr: Sdf.Path, volume_attr: Sdf.Path | None) -> None:
+        """Give the FK driver of role a length channel (FK stretch): the attribute stretches
+        the bone to its child joint, whose translation carries the length."""
+        op = self.builder.ops_layer.GetPrimAtPath(self.operators_group.AppendChild(f"drive_{self.joint(role).name}"))
+        specs.attribute(op, "usdrig:lengthJoint", Sdf.ValueTypeNames.Token, self.child_of(role).token, uniform=True)
+        self._float_input(op, "length", length_attr)
+        self._float_input(op, "volume", volume_attr, 1.0)
+
+    def offset_driven_translate(self, control: Sdf.Path) -> Sdf.Path:
+        """A driven translate on a control's offset, before its rest placement (so in its
+        parent's frame): where driven keys move the control along with a stretched bone.
+        Returns the offset's path."""
+        offset = self.builder.controls_layer.GetPrimAtPath(control.GetParentPath())
+        name = specs.add_op(offset, "translate", Gf.Vec3d(0, 0, 0), "driven")
+        order = specs.property_of(offset, "xformOpOrder")
+        order.default = Vt.TokenArray([name] + [op for op in order.default if op != name])
+        return offset.path
 
     def _float_input(self, op: Sdf.PrimSpec, name: str, attr: Sdf.Path | None, default: float = 0.0) -> None:
         specs.attribute(op, f"usdrig:{name}", Sdf.ValueTypeNames.Float, float(default))

@@ -28,6 +28,25 @@ def fk_chain(ctx, roles_and_sizes, parent):
     return out
 
 
+def fk_stretch(ctx, roles, volume) -> None:
+    """FK stretch: a `length` attribute (% of the rest length added: 0 rest, 100 twice as
+    long) on the FK controls of the two bones the IK stretches, so FK matches a stretched
+    or locked IK limb. The length rides on the child joint's translation and the girth
+    follows the limb's volume, as in IK; a driven key slides the next FK control along the
+    bone so it stays on its joint."""
+    for role, child in zip(roles[:2], roles[1:3]):
+        control = ctx.find(ctx.name(f"fk_{role}"))
+        length = ctx.attr(control, "length", 0.0)
+        ctx.fk_length(role, length, volume)
+        child_control = ctx.find(ctx.name(f"fk_{child}"))
+        along = (ctx.rest_of(child_control) @ np.linalg.inv(ctx.rest_of(control)))[3, :3]  # in this control's frame
+        offset = ctx.offset_driven_translate(child_control)
+        for axis, value in zip("XYZ", along):
+            if abs(value) > 1e-9 * ctx.scale:
+                ctx.driven_key(f"length_{role}_{axis.lower()}", length, offset, f"translate{axis}",
+                               [(0.0, 0.0), (100.0, float(value))])
+
+
 def pole_position(ctx, root: str, mid: str, end: str) -> np.ndarray:
     """In the limb plane, out from the mid joint by the upper segment's length."""
     a, m, e = (ctx.position(r) for r in (root, mid, end))
@@ -104,6 +123,7 @@ def two_bone(ctx, roles, goal, pole_name: str, pole_size: float, ik_space, switc
                        ik_space)
     ikfk, stretch, lock, softness, volume = switches
     ctx.two_bone_ik(roles, goal, pole, ikfk, stretch, lock, softness_attr=softness, volume_attr=volume)
+    fk_stretch(ctx, roles, volume)
     if ball_role is not None:
         ctx.fk(ball_role, ball_goal, order=IK_ORDER, influence_attr=ikfk, name=f"drive_ik_{ctx.joint(ball_role).name}")
     return pole

@@ -112,6 +112,7 @@ class Evaluator:
         self._kept: tuple | None = None  # _kept_rows' last answer
         constraints = {path: Constraint(self, prim, path) for path, prim in self.rig.constraints.items()}
         operators = [op for op in (JOINT_OPERATORS[d.type_name](self, d) for d in self.rig.operators) if op.active]
+        self.length_joints = [op.length_joint for op in operators if getattr(op, "length_joint", -1) >= 0]
         operators, phases = self._schedule(constraints, operators)
         self.index = {path: i for i, path in enumerate(self.rig.xform_order)}
         xforms, op_slots = self._xforms(phases, len(operators))
@@ -362,7 +363,9 @@ def _operator_tables(operators, index):
 
     fk = columns(P.FK)
     fk_table = P.FkDrivers(P.ints(fk("joint")), P.ints(fk("control")), P.ints(fk("space")), P.bools(fk("rotate_only")),
-                           P.bools(fk("parent_space")), P.floats(fk("offset"), (4, 4)), P.floats(fk("after"), (4, 4)))
+                           P.bools(fk("parent_space")), P.floats(fk("offset"), (4, 4)), P.floats(fk("after"), (4, 4)),
+                           P.ints(fk("length_joint")), P.ints(fk("length")), P.ints(fk("volume")),
+                           P.ints(fk("carrier")), P.floats(fk("carrier_scale")), P.floats(fk("parent_scale")))
     ik = columns(P.TWO_BONE_IK)
     ik_table = P.TwoBoneIks(
         P.ints(ik("joints"), 3), P.ints(ik("goal")), P.ints(ik("pole")), P.ints(ik("lock_target")),

@@ -141,6 +141,39 @@ def fk_driver(fk, i, controls, pose, influence, scratch):
 
 
 @kernel
+def fk_length(fk, i, v, pose, influence):
+    """UsdrigFkDriver's length channel (FK stretch): the bone from the joint to its length
+    joint takes k = 1 + length / 100 times its rest length (times the influence's share,
+    k >= 0.01) on the length joint's translation; the joint carries its girth as a
+    uniform scale relative to the girth its parent passes down, on the half-float grid,
+    and the length joint gets back the character's scale, as the two-bone IK does."""
+    jt, local, world, valid, stack = pose
+    j, k = fk.joint[i], fk.length_joint[i]
+    ratio = max(1.0 + influence * v[fk.length[i]] / 100.0, 0.01)
+    p, c = jt.parent[j], fk.carrier[i]
+    inherited = 1.0  # the girth the joint's parent carries, over the character's scale
+    if p >= 0 and p != c:
+        cs = 1.0
+        if c >= 0:
+            world_of(jt, local, world, valid, stack, c)
+            cs = scale_of(world[c]) / fk.carrier_scale[i]
+        world_of(jt, local, world, valid, stack, p)
+        inherited = scale_of(world[p]) / (cs * fk.parent_scale[i])
+    if ratio == 1.0 and inherited == 1.0:
+        return  # the rest length under an unstretched parent: nothing to change
+    g = to_half(girth(ratio, clip(v[fk.volume[i]], 0.0, 1.0)) / inherited)
+    held = inherited * g  # the joint's girth
+    m = local[j]
+    s = g * scale_of(jt.rest_local[j]) / scale_of(m)
+    set_rows(m, scale3(row3(m, 0), s), scale3(row3(m, 1), s), scale3(row3(m, 2), s), 1.0, translation(m))
+    m = local[k]
+    s = to_half(1.0 / held) * scale_of(jt.rest_local[k]) / scale_of(m)
+    set_rows(m, scale3(row3(m, 0), s), scale3(row3(m, 1), s), scale3(row3(m, 2), s), 1.0,
+             scale3(translation(jt.rest_local[k]), ratio / held))
+    changed(jt, valid, j)
+
+
+@kernel
 def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     """UsdrigTwoBoneIk: law of cosines in the plane of root, goal and pole."""
     jt, local, world, valid, stack = pose

@@ -119,6 +119,16 @@ class FkDriver(JointOperator):
         space = self.prim.GetAttribute("usdrig:space")
         self.parent_space = bool(space) and str(space.Get() or "world") == "parent"
         self.control_space = self.optional_xform("usdrig:controlSpace") if self.parent_space else None
+        token = self.prim.GetAttribute("usdrig:lengthJoint")
+        token = str(token.Get() or "") if token else ""
+        self.length_joint = ev.rig.joint_index(token, self.prim) if token else -1
+        if self.length_joint >= 0:
+            if ev.rig.parents[self.length_joint] != self.joints[0]:
+                raise UsdrigError(f"{ev.rig.file}:{self.prim.GetPath()}: usdrig:lengthJoint {token} is not a child "
+                                  f"of the driven joint")
+            self.length = input_slot(ev, self.prim, "length")
+            self.volume = input_slot(ev, self.prim, "volume", 1.0)
+            self.writes = self.touches = [self.joints[0], self.length_joint]
 
     @property
     def reads(self) -> list:
@@ -137,7 +147,23 @@ class FkDriver(JointOperator):
             after = space_rest @ np.linalg.inv(parent_rest)
         space = index[self.control_space] if self.control_space is not None else -1
         return dict(joint=j, control=index[self.control], space=space, rotate_only=self.rotate_only,
-                    parent_space=self.parent_space, offset=offset, after=after)
+                    parent_space=self.parent_space, offset=offset, after=after, **self._length_row())
+
+    def _length_row(self) -> dict:
+        """The length channel's fields: the character's scale is carried by the nearest
+        ancestor whose own bone has no length channel (a limb's: the joint it hangs from)."""
+        if self.length_joint < 0:
+            return dict(length_joint=-1, length=-1, volume=-1, carrier=-1, carrier_scale=1.0, parent_scale=1.0)
+        ev, j = self.ev, self.joints[0]
+        bind, parents = ev.rig.bind_world, ev.rig.parents
+        stretchy = {int(parents[t]) for t in ev.length_joints}
+        carrier = int(parents[j])
+        while carrier >= 0 and carrier in stretchy:
+            carrier = int(parents[carrier])
+        parent = int(parents[j])
+        return dict(length_joint=self.length_joint, length=self.length, volume=self.volume, carrier=carrier,
+                    carrier_scale=float(np.linalg.norm(bind[carrier, 0, :3])) if carrier >= 0 else 1.0,
+                    parent_scale=float(np.linalg.norm(bind[parent, 0, :3])) if parent >= 0 else 1.0)
 
 
 class TwoBoneIk(JointOperator):

@@ -96,6 +96,15 @@ class FkDrivers(NamedTuple):
     parent_space: np.ndarray  # bool
     offset: np.ndarray  # (n, 4, 4) bind world times inverse control rest world
     after: np.ndarray  # (n, 4, 4) control-space rest times inverse parent-joint bind
+    # the length channel (FK stretch): the child joint whose translation carries the bone's
+    # length (-1: none), the length and volume slots, the joint whose world scale is the
+    # character's (-1: none) and its bind scale, and the bind scale of the joint's parent
+    length_joint: np.ndarray
+    length: np.ndarray
+    volume: np.ndarray
+    carrier: np.ndarray
+    carrier_scale: np.ndarray
+    parent_scale: np.ndarray
 
 
 class TwoBoneIks(NamedTuple):

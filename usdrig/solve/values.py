@@ -122,6 +122,10 @@ class SlotTable:
             self._quaternions.add(first)
         return first
 
+    def slot_of(self, attr: Usd.Attribute) -> tuple[int, int] | None:
+        """(first slot, size) of an attribute registered here; None for one the rig never reads."""
+        return self._first.get(attr.GetPath())
+
     def constant(self, value: float) -> int:
         return self._add(None, float(value), 1)
 

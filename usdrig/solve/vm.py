@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 from .frame_controls import apply_driven_keys, constant_slots, control_worlds, sample_slots
-from .frame_joints import fk_driver, spline_ik, twist_distribution, two_bone_ik, world_of
+from .frame_joints import fk_driver, fk_length, spline_ik, twist_distribution, two_bone_ik, world_of
 from .jit import kernel
 from .linalg import clip, copy4, quat_from_rows, scale_of
 from .program import FK, SPLINE_IK, TWO_BONE_IK
@@ -58,6 +58,8 @@ def run(p, times, work, controls_out, kept, kept_out, local_out, world_out, rest
             kind, i = st.kind[o], st.index[o]
             if kind == FK:
                 fk_driver(p.fk, i, controls, pose, influence, scratch)
+                if p.fk.length_joint[i] >= 0:
+                    fk_length(p.fk, i, v, pose, influence)
             elif kind == TWO_BONE_IK:
                 two_bone_ik(p.ik, i, v, controls, pose, influence, scratch, work.chain)
             elif kind == SPLINE_IK:

@@ -1,0 +1,375 @@
+"""Control values that keep joints where they were, keyed into a copy of a shot: what
+`usdrig switch` and `usdrig match` share.
+
+Both commands change something that moves joints (a space weight, a limb's ikFk) and must
+find new values for some control channels so that the joints keep their world pose at
+each time asked for. The evaluator is the ground truth: a Probe (solve/probe.py) evaluates
+trial values of those channels at one time in one compiled pass. A closed form gives the
+first answer (the control's local transform from the world it should have); a damped
+Gauss-Newton refinement (Levenberg-Marquardt) over the same channels, its Jacobian by
+finite differences taken in one batch, corrects what a closed form cannot know (soft IK,
+spline curves, float-rounded rotations). The answers are keyed into a copy of the shot's
+root layer (shot.ShotCopy), and what is left over is measured on the written values.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from pxr import Usd, UsdGeom
+
+from .errors import UsdrigError
+from .shot import ShotCopy, rotate_op, typed_value
+from .solve import mathx
+from .solve.probe import Probe
+
+TOLERANCE = 1e-4  # metres: what is left above this is reported, never left silently
+ORDERS = {"XYZ": (0, 1, 2), "XZY": (0, 2, 1), "YXZ": (1, 0, 2), "YZX": (1, 2, 0), "ZXY": (2, 0, 1), "ZYX": (2, 1, 0)}
+SINGLE_AXES = {"X": 0, "Y": 1, "Z": 2}
+ROTATE_STEP = 1e-4  # degrees: finite-difference steps of the solver's channels
+ATTRIBUTE_STEP = 1e-4  # % or degrees (a length, a toe lift)
+TRANSLATE_STEP = 1e-6  # times the character's size
+
+
+def euler(rot: np.ndarray, order: str) -> np.ndarray:
+    """Euler angles (degrees, indexed x, y, z) of a row-vector rotation for a USD rotate order."""
+    i, j, k = ORDERS[order]
+    # rot = R_i(ai) R_j(aj) R_k(ak): in column form rot^T = R_k^T R_j^T R_i^T, a standard
+    # decomposition of the column matrix M = rot^T = Rk(ak) Rj(aj) Ri(ai) in extrinsic order i, j, k.
+    m = rot.T
+    parity = 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
+    sj = -parity * m[k, i]
+    aj = np.arcsin(np.clip(sj, -1.0, 1.0))
+    if abs(sj) < 1.0 - 1e-12:
+        ai = np.arctan2(parity * m[k, j], m[k, k])
+        ak = np.arctan2(parity * m[j, i], m[i, i])
+    else:  # gimbal: put everything in the first angle
+        ai = np.arctan2(-parity * m[j, k], m[j, j])
+        ak = 0.0
+    out = np.zeros(3)
+    out[i], out[j], out[k] = np.degrees(ai), np.degrees(aj), np.degrees(ak)
+    return out
+
+
+def euler_near(rot: np.ndarray, order: str, reference) -> np.ndarray:
+    """The Euler angles of rot nearest to `reference` (degrees): of the two solutions of a
+    three-axis order, each angle wrapped by whole turns toward the reference, the closer
+    one, so keys over a range stay continuous instead of jumping by 360 or flipping."""
+    i, j, k = ORDERS[order]
+    ref = np.asarray(reference, float)
+    first = euler(rot, order)
+    second = first.copy()
+    second[i], second[j], second[k] = first[i] + 180.0, 180.0 - first[j], first[k] + 180.0
+    best = None
+    for angles in (first, second):
+        wrapped = angles + 360.0 * np.round((ref - angles) / 360.0)
+        if best is None or np.abs(wrapped - ref).sum() < np.abs(best - ref).sum() - 1e-9:
+            best = wrapped
+    return best
+
+
+def _order(op: UsdGeom.XformOp) -> str:
+    return op.GetOpType().name.replace("TypeRotate", "")
+
+
+def translate_op(prim: Usd.Prim) -> UsdGeom.XformOp | None:
+    """The control's translate channel: its first translate op, not a pivot."""
+    for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
+        if op.GetOpType() == UsdGeom.XformOp.TypeTranslate and not op.IsInverseOp() and "pivot" not in op.GetName():
+            return op
+    return None
+
+
+def _op_matrix(op: UsdGeom.XformOp, value) -> np.ndarray:
+    """The row-vector matrix of an op with a value (pxr's Python API gives only the
+    authored value's): translate, scale, rotate (one or three axes), transform."""
+    kind = op.GetOpType().name.replace("Type", "")
+    out = np.eye(4)
+    if kind == "Transform":
+        out = np.array(value, float)
+    elif kind == "Translate":
+        out[3, :3] = value
+    elif kind == "Scale":
+        out[:3, :3] = np.diag(np.array(value, float))
+    elif kind.startswith("Rotate"):
+        axes = kind[len("Rotate"):]
+        angles = [float(value)] if len(axes) == 1 else [float(value["XYZ".index(a)]) for a in axes]
+        rot = np.eye(3)
+        for a, angle in zip(axes, angles):  # the first axis applies first (row vectors)
+            rot = rot @ mathx.axis_rotation("XYZ".index(a), angle)
+        out[:3, :3] = rot
+    else:
+        raise UsdrigError(f"{op.GetAttr().GetPath()}: cannot solve for a {kind} op")
+    return np.linalg.inv(out) if op.IsInverseOp() else out
+
+
+def _local(prim: Usd.Prim, time: float, values: dict) -> np.ndarray:
+    """The prim's local transform from its ops, with some op attributes' values replaced."""
+    local = np.eye(4)
+    for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
+        value = values.get(op.GetName())
+        value = op.Get(time) if value is None else typed_value(op.GetAttr(), value)
+        local = _op_matrix(op, value) @ local  # op[0] is outermost: local = op[n-1] ... op[0]
+    return local
+
+
+def channels_for_local(prim: Usd.Prim, local: np.ndarray, time: float, reference: dict) -> dict[str, tuple]:
+    """Values of the control's rotate and translate channels that give it `local` (its
+    transform in its parent): the rotation from the rotate op (nearest the reference
+    angles), the translation from the translate op (the outermost op, so added last);
+    a control without one of them keeps what it has."""
+    out: dict[str, tuple] = {}
+    rot = rotate_op(prim)
+    rows = local[:3, :3] / np.linalg.norm(local[0, :3])
+    if rot is not None:
+        order = _order(rot)
+        if order in ORDERS:
+            out[rot.GetName()] = tuple(euler_near(rows, order, reference[rot.GetName()]))
+        elif order in SINGLE_AXES:  # one axis: its share of the rotation (the solver refines)
+            axis = SINGLE_AXES[order]
+            angles = euler_near(rows, "XYZ" if axis == 0 else "YXZ" if axis == 1 else "ZXY",
+                                np.zeros(3) + reference[rot.GetName()][0])
+            out[rot.GetName()] = (float(angles[axis]),)
+    move = translate_op(prim)
+    ops = UsdGeom.Xformable(prim).GetOrderedXformOps()
+    if move is not None and ops and ops[0].GetName() == move.GetName():
+        inner = _local(prim, time, {**out, move.GetName(): (0.0, 0.0, 0.0)})
+        out[move.GetName()] = tuple(local[3, :3] - inner[3, :3])
+    return out
+
+
+# --------------------------------------------------------------------------- the solver's channels
+
+@dataclass(frozen=True)
+class Channel:
+    """One channel the solver sets: a control's op or attribute, and its slots in the rig."""
+
+    prim: Usd.Prim
+    attr: Usd.Attribute
+    slot: int  # first slot
+    size: int
+    step: float  # finite-difference step of each component
+
+    @property
+    def name(self) -> str:
+        return self.attr.GetName()
+
+
+def channel(probe: Probe, prim: Usd.Prim, name: str, size_scale: float) -> Channel | None:
+    """The channel `name` of a control, or None where the rig never reads it."""
+    attr = prim.GetAttribute(name)
+    found = probe.slots_of(attr) if attr else None
+    if found is None:
+        return None
+    if name.startswith("xformOp:translate"):
+        step = TRANSLATE_STEP * size_scale
+    else:
+        step = ROTATE_STEP if name.startswith("xformOp:rotate") else ATTRIBUTE_STEP
+    return Channel(prim, attr, found[0], found[1], step)
+
+
+def transform_channels(probe: Probe, prim: Usd.Prim, size_scale: float) -> list[Channel]:
+    """A control's translate and rotate channels that the rig reads."""
+    names = [op.GetName() for op in (translate_op(prim), rotate_op(prim)) if op is not None]
+    listed = set(str(c) for c in prim.GetAttribute("usdrig:control:channels").Get() or [])
+    return [c for n in names if n in listed and (c := channel(probe, prim, n, size_scale)) is not None]
+
+
+class Variables:
+    """The channels one solve sets, flattened into one vector x (and their slots)."""
+
+    def __init__(self, channels: Sequence[Channel]):
+        self.channels = list(channels)
+        self.slots = [c.slot + k for c in self.channels for k in range(c.size)]
+        self.steps = np.array([c.step for c in self.channels for _ in range(c.size)])
+
+    def values(self, probe: Probe) -> np.ndarray:
+        return np.array([probe.value(s) for s in self.slots])
+
+    def of(self, channel: Channel, x: np.ndarray) -> tuple:
+        at = sum(c.size for c in self.channels[:self.channels.index(channel)])
+        return tuple(float(v) for v in x[at:at + channel.size])
+
+    def vector(self, values: dict[str, tuple], x: np.ndarray) -> np.ndarray:
+        """x with the channels named in `values` (by attribute path string) replaced."""
+        x = x.copy()
+        at = 0
+        for c in self.channels:
+            new = values.get(str(c.attr.GetPath()))
+            if new is not None:
+                x[at:at + c.size] = new[:c.size]
+            at += c.size
+        return x
+
+
+# --------------------------------------------------------------------------- pose errors
+
+@dataclass
+class PoseError:
+    """How far joints are from a target pose: per joint, the position difference and the
+    rotation difference (the rows of the unit rotations) times a length, so a turned joint
+    weighs like the distance its bone's end moves."""
+
+    joints: np.ndarray  # joint indices
+    target: np.ndarray  # (joints of the skeleton, 4, 4) target worlds
+    length: float
+
+    def __call__(self, world: np.ndarray, _controls=None) -> np.ndarray:
+        """(K, residuals) for K evaluated poses (K, joints, 4, 4)."""
+        w, t = world[:, self.joints], self.target[self.joints]
+        pos = w[:, :, 3, :3] - t[None, :, 3, :3]
+        rot = _rows(w) - _rows(t)[None]
+        return np.concatenate([pos.reshape(len(w), -1), self.length * rot.reshape(len(w), -1)], axis=1)
+
+    def distances(self, world: np.ndarray) -> np.ndarray:
+        """(joints,) how far each joint is from its target (one pose)."""
+        return np.linalg.norm(world[self.joints, 3, :3] - self.target[self.joints, 3, :3], axis=-1)
+
+    def angles(self, world: np.ndarray) -> np.ndarray:
+        """(joints,) the angle (degrees) between each joint's rotation and its target's."""
+        # |R - T| = 2 sqrt(2) sin(angle / 2) (Frobenius): well conditioned at small angles
+        diff = np.linalg.norm(_rows(world[self.joints]) - _rows(self.target[self.joints]), axis=(-2, -1))
+        return np.degrees(2.0 * np.arcsin(np.clip(diff / math.sqrt(8.0), 0.0, 1.0)))
+
+
+def _rows(m: np.ndarray) -> np.ndarray:
+    rows = m[..., :3, :3]
+    return rows / np.linalg.norm(rows[..., 0:1, :], axis=-1, keepdims=True)
+
+
+def refine(probe: Probe, variables: Variables, x0: np.ndarray, error, fixed: dict[int, float] | None = None,
+           tolerance: float = 0.0, iterations: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """Levenberg-Marquardt over the variables from x0 until the largest residual is below
+    `tolerance` or no step helps; `fixed` slots keep the values given. Returns (x, the
+    residuals there). Each iteration evaluates x and one variant per variable in one pass."""
+    fixed = fixed or {}
+    slots = variables.slots + list(fixed)
+    held = np.array(list(fixed.values()), float)
+    m = len(variables.slots)
+
+    def around(x):
+        trial = np.tile(x, (m + 1, 1))
+        trial[np.arange(1, m + 1), np.arange(m)] += variables.steps
+        world, controls = probe.evaluate(slots, np.hstack([trial, np.tile(held, (m + 1, 1))]))
+        r = error(world, controls)
+        return r[0], ((r[1:] - r[0]) / variables.steps[:, None]).T
+
+    x = np.asarray(x0, float)
+    world, controls = probe.evaluate(slots, np.append(x, held)[None])
+    r = error(world, controls)[0]
+    if m == 0 or np.abs(r).max() <= tolerance:
+        return x, r
+    r, jac = around(x)
+    damping = 1e-6
+    for _ in range(iterations):
+        if np.abs(r).max() <= tolerance:
+            break
+        normal = jac.T @ jac
+        scale = np.diag(normal).copy()
+        scale[scale <= 0.0] = max(scale.max(), 1.0) * 1e-12
+        try:
+            step = np.linalg.solve(normal + damping * np.diag(scale), -jac.T @ r)
+        except np.linalg.LinAlgError:
+            damping *= 10.0
+            continue
+        r_new, jac_new = around(x + step)
+        if r_new @ r_new < r @ r:
+            x, r, jac = x + step, r_new, jac_new
+            damping = max(damping * 0.1, 1e-12)
+        else:
+            damping *= 10.0
+            if damping > 1e6:
+                break
+    return x, r
+
+
+# --------------------------------------------------------------------------- times and keys
+
+def times_to_key(time: float | None, frames: tuple[float, float] | None, keys: bool,
+                 keyed: Sequence[Usd.Attribute], where: str) -> tuple[list[float], float | None]:
+    """(the times to solve at, the time before them to hold the old values at, or None):
+    one time, every frame of S:E, or every time any of the `keyed` attributes has a key."""
+    chosen = sum(x is not None and x is not False for x in (time, frames, keys or None))
+    if chosen > 1:
+        raise UsdrigError("give one of --time, --frames and --keys")
+    if keys:
+        found = sorted({float(t) for attr in keyed for t in attr.GetTimeSamples()})
+        if not found:
+            raise UsdrigError(f"{where}: no keys to work at (none of its controls is keyed); give --time or --frames")
+        return found, None
+    if frames is not None:
+        start, end = frames
+        if not (math.isfinite(start) and math.isfinite(end)) or end < start:
+            raise UsdrigError(f"--frames {start:g}:{end:g}: the end comes before the start")
+        count = int(math.floor(end - start + 1e-9)) + 1
+        if count > 100000:
+            raise UsdrigError(f"--frames {start:g}:{end:g}: more than 100000 frames")
+        return [start + k for k in range(count)], start - 1.0
+    time = 0.0 if time is None else float(time)
+    if not math.isfinite(time):
+        raise UsdrigError(f"--time {time}: not a finite number")
+    return [time], time - 1.0
+
+
+def parse_frames(text: str) -> tuple[float, float]:
+    """'S:E' -> (S, E)."""
+    try:
+        start, end = (float(v) for v in str(text).split(":"))
+    except ValueError:
+        raise UsdrigError(f"--frames '{text}': expected START:END, e.g. 1:24") from None
+    return start, end
+
+
+@dataclass
+class Keys:
+    """New values for control channels at times, keyed into a shot copy."""
+
+    copy: ShotCopy
+    values: dict[str, tuple[Usd.Attribute, dict[float, tuple]]] = field(default_factory=dict)
+
+    def add(self, attr: Usd.Attribute, time: float, value) -> None:
+        self.values.setdefault(str(attr.GetPath()), (attr, {}))[1][float(time)] = tuple(np.atleast_1d(value))
+
+    def write(self, hold: float | None) -> None:
+        """Key every value; at `hold` (the time before the first), the value each channel had
+        there, so the shot up to it stays as it was. A channel keyed only in a weaker layer
+        gets those keys copied into the root layer first: the root's own samples would
+        otherwise hide them all."""
+        layer = self.copy.layer
+        plans = []
+        for attr, samples in self.values.values():
+            own = layer.GetAttributeAtPath(attr.GetPath())
+            inherited = [] if own is not None and layer.GetNumTimeSamplesForPath(attr.GetPath()) else \
+                [(t, attr.Get(t)) for t in attr.GetTimeSamples()]
+            held = attr.Get(hold) if hold is not None and hold not in samples else None
+            plans.append((attr, samples, inherited, held))
+        for attr, samples, inherited, held in plans:
+            for t, v in inherited:
+                attr.Set(v, Usd.TimeCode(t))
+            if held is not None:
+                attr.Set(held, Usd.TimeCode(hold))
+            for t, v in sorted(samples.items()):
+                attr.Set(typed_value(attr, v), Usd.TimeCode(t))
+
+
+def meters_per_unit(stage: Usd.Stage) -> float:
+    return float(UsdGeom.GetStageMetersPerUnit(stage))
+
+
+def size_of(bind_world: np.ndarray) -> float:
+    """A character's size in stage units: the diagonal of its bind joints' box."""
+    points = bind_world[:, 3, :3]
+    return float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))) or 1.0
+
+
+def residual_warning(where: str, what: str, residuals: Sequence[tuple[float, float]]) -> str | None:
+    """One warning line for the (time, metres) residuals above TOLERANCE, or None."""
+    above = [(t, r) for t, r in residuals if r > TOLERANCE]
+    if not above:
+        return None
+    worst = max(above, key=lambda tr: tr[1])
+    return (f"{where}: {what} leaves joints up to {worst[1]:.3g} m from their pose (above {TOLERANCE:g} m) at "
+            f"{len(above)} of {len(residuals)} time(s), worst at time {worst[0]:g}")
+
