@@ -261,15 +261,21 @@ def pose_mirror(pose_file, out, flip):
 
 @command("match",
          arg("shot", type=Path, help="A shot (or rig)."),
-         arg("--part", required=True, help="Body part instance, e.g. arm_L, leg_R, hind_leg_L."),
+         arg("--part", required=True, help="Body part instance, e.g. arm_L, leg_R, hind_leg_L, spine_C, tail_C."),
          arg("--to", required=True, help="fk or ik."),
-         arg("--time", type=float, default=0.0, help="Time to match at."),
+         arg("--time", type=float, help="Time to match at (default 0; the frame before keeps the old values)."),
+         arg("--frames", metavar="S:E", help="Match at every frame from S to E."),
+         arg("--keys", action="store_true", help="Match at every key of the part's controls and switch."),
          _output("The matched shot to write."))
-def match(shot, part, to, time, out):
-    """Match FK to IK (or IK to FK) so the limb does not move when the switch flips."""
+def match(shot, part, to, time, frames, keys, out):
+    """Match FK to IK (or IK to FK) so the part does not move when its switch flips."""
     from .match import match as run_match
+    from .rekey import parse_frames, residual_warning
 
-    run_match(shot, part, to, time, out)
+    result = run_match(shot, part, to, out, time, parse_frames(frames) if frames else None, keys)
+    warning = residual_warning(f"{shot}:{part}", f"match to {to}", result.residuals)
+    if warning:
+        echo(f"usdrig: warning: {warning}", err=True)
     echo(f"wrote {out}")
 
 
@@ -284,12 +290,15 @@ def match(shot, part, to, time, out):
          _output("The switched shot to write."))
 def switch(shot, control, attr, to, time, frames, keys, out):
     """Set a space or follow attribute and re-key the controls it moves, so no joint pops."""
-    from .rekey import parse_frames
+    from .rekey import parse_frames, residual_warning
     from .switch import switch as run_switch
 
     if time is None and frames is None and not keys:
         raise UsdrigError("give --time T, --frames S:E or --keys")
     result = run_switch(shot, control, attr, to, out, time, parse_frames(frames) if frames else None, keys)
+    warning = residual_warning(f"{shot}:{control}", f"switching {attr}", result.residuals)
+    if warning:
+        echo(f"usdrig: warning: {warning}", err=True)
     worst = max(r for _, r in result.residuals)
     echo(f"wrote {out} ({', '.join(result.controls)} re-keyed at {len(result.residuals)} time(s); "
          f"joints within {worst:.1e} m)")

@@ -208,19 +208,25 @@ class Variables:
 
 @dataclass
 class PoseError:
-    """How far joints are from a target pose: per joint, the position difference and the
-    rotation difference (the rows of the unit rotations) times a length, so a turned joint
-    weighs like the distance its bone's end moves."""
+    """How far joints are from a target pose: each joint's position difference, and for the
+    joints in `rotated` the rotation difference (the rows of the unit rotations) times a
+    length, so a turned joint weighs like the distance its bone's end moves. Positions of
+    the joints below a joint already say how it turned (but for a turn about a bone with
+    nothing off its axis, or a joint with nothing below), so rotations count only for the
+    joints the solved side drives: a joint it cannot turn (a spline's end joint in FK)
+    does not pull the others off their places."""
 
     joints: np.ndarray  # joint indices
     target: np.ndarray  # (joints of the skeleton, 4, 4) target worlds
     length: float
+    rotated: np.ndarray | None = None  # the joints whose rotation counts; None: all of `joints`
 
     def __call__(self, world: np.ndarray, _controls=None) -> np.ndarray:
         """(K, residuals) for K evaluated poses (K, joints, 4, 4)."""
+        turned = self.joints if self.rotated is None else self.rotated
         w, t = world[:, self.joints], self.target[self.joints]
         pos = w[:, :, 3, :3] - t[None, :, 3, :3]
-        rot = _rows(w) - _rows(t)[None]
+        rot = _rows(world[:, turned]) - _rows(self.target[turned])[None]
         return np.concatenate([pos.reshape(len(w), -1), self.length * rot.reshape(len(w), -1)], axis=1)
 
     def distances(self, world: np.ndarray) -> np.ndarray:
@@ -240,49 +246,56 @@ def _rows(m: np.ndarray) -> np.ndarray:
 
 
 def refine(probe: Probe, variables: Variables, x0: np.ndarray, error, fixed: dict[int, float] | None = None,
-           tolerance: float = 0.0, iterations: int = 40) -> tuple[np.ndarray, np.ndarray]:
-    """Levenberg-Marquardt over the variables from x0 until the largest residual is below
-    `tolerance` or no step helps; `fixed` slots keep the values given. Returns (x, the
-    residuals there). Each iteration evaluates x and one variant per variable in one pass."""
+           tolerance: float = 0.0, evaluations: int = 100) -> tuple[np.ndarray, np.ndarray]:
+    """x from x0 refined by least squares (scipy's trust-region reflective method) until
+    the largest residual is below `tolerance` or no step helps; `fixed` slots keep the
+    values given. Returns (x, the residuals there). The Jacobian is taken by forward
+    differences, every variable's in one pass; channels that move nothing here (a rooted
+    spline's start translation) are left out."""
     fixed = fixed or {}
     slots = variables.slots + list(fixed)
     held = np.array(list(fixed.values()), float)
     m = len(variables.slots)
 
-    def around(x):
-        trial = np.tile(x, (m + 1, 1))
-        trial[np.arange(1, m + 1), np.arange(m)] += variables.steps
-        world, controls = probe.evaluate(slots, np.hstack([trial, np.tile(held, (m + 1, 1))]))
-        r = error(world, controls)
-        return r[0], ((r[1:] - r[0]) / variables.steps[:, None]).T
+    def residuals(rows: np.ndarray) -> np.ndarray:
+        world, controls = probe.evaluate(slots, np.hstack([rows, np.tile(held, (len(rows), 1))]))
+        return error(world, controls)
+
+    def jacobian(x: np.ndarray, r: np.ndarray, columns: np.ndarray) -> np.ndarray:
+        trial = np.tile(x, (len(columns), 1))
+        trial[np.arange(len(columns)), columns] += variables.steps[columns]
+        return ((residuals(trial) - r) / variables.steps[columns, None]).T
 
     x = np.asarray(x0, float)
-    world, controls = probe.evaluate(slots, np.append(x, held)[None])
-    r = error(world, controls)[0]
+    r = residuals(x[None])[0]
     if m == 0 or np.abs(r).max() <= tolerance:
         return x, r
-    r, jac = around(x)
-    damping = 1e-6
-    for _ in range(iterations):
-        if np.abs(r).max() <= tolerance:
-            break
-        normal = jac.T @ jac
-        scale = np.diag(normal).copy()
-        scale[scale <= 0.0] = max(scale.max(), 1.0) * 1e-12
-        try:
-            step = np.linalg.solve(normal + damping * np.diag(scale), -jac.T @ r)
-        except np.linalg.LinAlgError:
-            damping *= 10.0
-            continue
-        r_new, jac_new = around(x + step)
-        if r_new @ r_new < r @ r:
-            x, r, jac = x + step, r_new, jac_new
-            damping = max(damping * 0.1, 1e-12)
-        else:
-            damping *= 10.0
-            if damping > 1e6:
-                break
-    return x, r
+    jac = jacobian(x, r, np.arange(m))
+    reach = np.linalg.norm(jac, axis=0)
+    active = np.flatnonzero(reach > 1e-9 * reach.max()) if reach.max() > 0.0 else np.zeros(0, np.int64)
+    if len(active) == 0:
+        return x, r
+    seen: dict[bytes, np.ndarray] = {x[active].tobytes(): r}
+
+    def full(sub: np.ndarray) -> np.ndarray:
+        out = x.copy()
+        out[active] = sub
+        return out
+
+    def fun(sub: np.ndarray) -> np.ndarray:
+        key = sub.tobytes()
+        if key not in seen:
+            seen.clear()
+            seen[key] = residuals(full(sub)[None])[0]
+        return seen[key]
+
+    from scipy.optimize import least_squares  # loaded only by the commands that solve
+
+    found = least_squares(fun, x[active], jac=lambda sub: jacobian(full(sub), fun(sub), active), method="trf",
+                          x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=evaluations)
+    best = full(found.x)
+    r_best = residuals(best[None])[0]
+    return (best, r_best) if r_best @ r_best <= r @ r else (x, r)
 
 
 # --------------------------------------------------------------------------- times and keys

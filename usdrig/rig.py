@@ -253,13 +253,11 @@ class PartContext:
         self._float_input(op, "volume", volume_attr, 1.0)
 
     def offset_driven_translate(self, control: Sdf.Path) -> Sdf.Path:
-        """A driven translate on a control's offset, before its rest placement (so in its
-        parent's frame): where driven keys move the control along with a stretched bone.
-        Returns the offset's path."""
+        """A driven translate on a control's offset, after its rest placement (so in the
+        offset's own frame): where driven keys move the control along with a stretched
+        bone. Returns the offset's path."""
         offset = self.builder.controls_layer.GetPrimAtPath(control.GetParentPath())
-        name = specs.add_op(offset, "translate", Gf.Vec3d(0, 0, 0), "driven")
-        order = specs.property_of(offset, "xformOpOrder")
-        order.default = Vt.TokenArray([name] + [op for op in order.default if op != name])
+        specs.add_op(offset, "translate", Gf.Vec3d(0, 0, 0), "driven")
         return offset.path
 
     def _float_input(self, op: Sdf.PrimSpec, name: str, attr: Sdf.Path | None, default: float = 0.0) -> None:

@@ -39,7 +39,8 @@ def fk_stretch(ctx, roles, volume) -> None:
         length = ctx.attr(control, "length", 0.0)
         ctx.fk_length(role, length, volume)
         child_control = ctx.find(ctx.name(f"fk_{child}"))
-        along = (ctx.rest_of(child_control) @ np.linalg.inv(ctx.rest_of(control)))[3, :3]  # in this control's frame
+        offset = ctx.rest_of(child_control) @ np.linalg.inv(ctx.rest_of(control))  # in this control's frame
+        along = offset[3, :3] @ np.linalg.inv(offset[:3, :3])  # the bone, in the offset's own frame
         offset = ctx.offset_driven_translate(child_control)
         for axis, value in zip("XYZ", along):
             if abs(value) > 1e-9 * ctx.scale:
