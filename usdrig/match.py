@@ -34,7 +34,6 @@ from .rekey import (
     Variables,
     channel,
     channels_for_local,
-    euler_near,
     meters_per_unit,
     refine,
     size_of,
@@ -50,6 +49,9 @@ IK_TYPES = ("UsdrigTwoBoneIk", "UsdrigSplineIk")
 # a joint's turn weighs like the distance it moves a point this far (times the character's
 # size): about a bone's length
 ROTATION_WEIGHT = 0.05
+# solved this close (times the character's size), a match is done: the rotations it keys
+# are floats, which round its joints by about 1e-7 of the size anyway
+TOLERANCE = 1e-9
 
 
 @dataclass
@@ -205,9 +207,9 @@ class _Solver:
         starts = [x, variables.values(self.probe)] + ([self.previous] if self.previous is not None
                                                      and len(self.previous) == len(x) else [])
         values = np.array([np.append(start, list(fixed.values())) for start in starts])
-        world, controls = self.probe.evaluate(variables.slots + list(fixed), values)
-        best = int(np.argmin(np.sum(error(world, controls) ** 2, axis=1)))
-        x, _ = refine(self.probe, variables, starts[best], error, fixed, tolerance=1e-12 * self.size)
+        world, _ = self.probe.evaluate(variables.slots + list(fixed), values, controls=False)
+        best = int(np.argmin(np.sum(error(world) ** 2, axis=1)))
+        x, _ = refine(self.probe, variables, starts[best], error, fixed, tolerance=TOLERANCE * self.size)
         self.answer = x
         return x
 
@@ -216,7 +218,8 @@ class _Solver:
         s, stage = self.s, self.s.stage
         channels = []
         for op, control in zip(s.fk, s.fk_controls):
-            channels += [c for c in transform_channels(self.probe, control, self.size) if c.name.startswith("xformOp:rotate")]
+            channels += [c for c in transform_channels(self.probe, control, self.size)
+                         if c.name.startswith("xformOp:rotate")]
             if op.GetAttribute("usdrig:lengthJoint") and op.GetAttribute("usdrig:lengthJoint").Get():
                 length = target_attr(stage, op, "usdrig:lengthAttr")
                 found = channel(self.probe, length.GetPrim(), length.GetName(), self.size) if length else None
@@ -261,7 +264,8 @@ class _Solver:
 
     def _to_spline(self) -> tuple[Variables, np.ndarray]:
         s = self.s
-        variables = Variables([c for control in s.ik_controls for c in transform_channels(self.probe, control, self.size)])
+        variables = Variables([c for control in s.ik_controls
+                               for c in transform_channels(self.probe, control, self.size)])
         x = variables.values(self.probe)
         spline = s.ik_joints
         for control in s.ik_controls:  # parents first: the tail tip and middle hang from its base
@@ -275,7 +279,8 @@ class _Solver:
             # ... turned so the chain's tangent there is the curve's (the FK end joint's own
             # turn is not the spline end control's: a curve's end tangent follows that control)
             motion[:3, :3] = motion[:3, :3] @ _aim(was @ motion[:3, :3] / _scale(motion), now)
-            x = self._set_local(variables, x, control, rest @ motion, controls, self.probe.time)
+            wanted = _scaled(rest @ motion, _scale(self._world(controls, control)))  # its scale, not the girth
+            x = self._set_local(variables, x, control, wanted, controls, self.probe.time)
         return variables, self._refine(variables, x, 1.0)
 
     def _to_two_bone(self) -> tuple[Variables, np.ndarray]:
@@ -301,7 +306,8 @@ class _Solver:
         a, mid, end = (self.target[j, 3, :3] for j in (r, m, e))
         # the goal: where the end joint is (its rotation), farther along the root-end line by
         # what soft IK takes off; through the pivots between the control and the goal
-        goal_target = self.ev.rest_world(goal.GetPath()) @ np.linalg.inv(self.bind[e]) @ self.target[e]
+        goal_target = _scaled(self.ev.rest_world(goal.GetPath()) @ np.linalg.inv(self.bind[e]) @ self.target[e],
+                              _scale(self._world(controls, goal)))  # the goal's scale: the girth is the IK's
         reach = np.linalg.norm(end - a)
         distance = _goal_distance(reach, inputs, _scale(self.target[inputs["carrier"]]) / inputs["carrier_scale"]
                                   if inputs["carrier"] >= 0 else 1.0)
@@ -332,8 +338,9 @@ class _Solver:
         (the one axis the IK foot gives the toe), from the swing-twist of the turn needed."""
         attr, slope, pivot, goal, joint = lift
         _, controls = self._evaluate(variables, x, 1.0)
-        wanted = self.ev.rest_world(goal.GetPath()) @ np.linalg.inv(self.bind[joint]) @ self.target[joint]
         pivot_now, goal_now = self._world(controls, pivot), self._world(controls, goal)
+        wanted = _scaled(self.ev.rest_world(goal.GetPath()) @ np.linalg.inv(self.bind[joint]) @ self.target[joint],
+                         _scale(goal_now))
         pivot_wanted = np.linalg.inv(goal_now @ np.linalg.inv(pivot_now)) @ wanted
         turn = pivot_wanted @ np.linalg.inv(pivot_now)  # about the pivot's own X (row vectors: local first)
         q = mathx.quat_from_rows(mathx.decompose(turn[None])[1])[0]
@@ -364,6 +371,14 @@ def _current(variables: Variables, x: np.ndarray, prim: Usd.Prim, op_or_attr) ->
 
 def _scale(m: np.ndarray) -> float:
     return float(np.linalg.norm(m[0, :3]))
+
+
+def _scaled(m: np.ndarray, scale: float) -> np.ndarray:
+    """m with its (uniform) scale replaced: a control's world placed from a joint's takes the
+    control's own scale, not the joint's girth."""
+    out = m.copy()
+    out[:3, :3] *= scale / _scale(m)
+    return out
 
 
 def _ik_inputs(evaluator: Evaluator, probe: Probe, joints) -> dict:

@@ -221,7 +221,7 @@ class PoseError:
     length: float
     rotated: np.ndarray | None = None  # the joints whose rotation counts; None: all of `joints`
 
-    def __call__(self, world: np.ndarray, _controls=None) -> np.ndarray:
+    def __call__(self, world: np.ndarray) -> np.ndarray:
         """(K, residuals) for K evaluated poses (K, joints, 4, 4)."""
         turned = self.joints if self.rotated is None else self.rotated
         w, t = world[:, self.joints], self.target[self.joints]
@@ -245,7 +245,7 @@ def _rows(m: np.ndarray) -> np.ndarray:
     return rows / np.linalg.norm(rows[..., 0:1, :], axis=-1, keepdims=True)
 
 
-def refine(probe: Probe, variables: Variables, x0: np.ndarray, error, fixed: dict[int, float] | None = None,
+def refine(probe: Probe, variables: Variables, x0: np.ndarray, error: PoseError, fixed: dict[int, float] | None = None,
            tolerance: float = 0.0, evaluations: int = 100) -> tuple[np.ndarray, np.ndarray]:
     """x from x0 refined by least squares (scipy's trust-region reflective method) until
     the largest residual is below `tolerance` or no step helps; `fixed` slots keep the
@@ -258,8 +258,8 @@ def refine(probe: Probe, variables: Variables, x0: np.ndarray, error, fixed: dic
     m = len(variables.slots)
 
     def residuals(rows: np.ndarray) -> np.ndarray:
-        world, controls = probe.evaluate(slots, np.hstack([rows, np.tile(held, (len(rows), 1))]))
-        return error(world, controls)
+        world, _ = probe.evaluate(slots, np.hstack([rows, np.tile(held, (len(rows), 1))]), controls=False)
+        return error(world)
 
     def jacobian(x: np.ndarray, r: np.ndarray, columns: np.ndarray) -> np.ndarray:
         trial = np.tile(x, (len(columns), 1))

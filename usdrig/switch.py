@@ -84,7 +84,8 @@ def _attribute(prim: Usd.Prim, name: str, where: str, value: float) -> Usd.Attri
     limits = attr.GetHardLimits()
     lo, hi = limits.GetMinimum(), limits.GetMaximum()
     if lo is not None and hi is not None and not lo <= value <= hi:
-        raise UsdrigError(f"{where}: --to {value:g} is outside {full[len(schema.ATTR_NAMESPACE):]}'s range {lo:g}..{hi:g}")
+        short = full[len(schema.ATTR_NAMESPACE):]
+        raise UsdrigError(f"{where}: --to {value:g} is outside {short}'s range {lo:g}..{hi:g}")
     return attr
 
 
@@ -125,7 +126,7 @@ def switch(shot_file: str | os.PathLike, control: str, attr: str, value: float, 
             for name, v in channels_for_local(c, local, t, reference).items():
                 solved[str(c.GetAttribute(name).GetPath())] = v
         error = PoseError(every_joint, before.world[k], 0.1 * size)
-        x, _ = refine(probe, variables, variables.vector(solved, x), error, switched, tolerance=1e-12 * size)
+        x, _ = refine(probe, variables, variables.vector(solved, x), error, switched, tolerance=1e-10 * size)
         for ch in variables.channels:
             new.add(ch.attr, t, variables.of(ch, x))
         new.add(attribute, t, value)

@@ -57,10 +57,11 @@ class Probe:
     def value(self, slot: int) -> float:
         return float(self.base[slot])
 
-    def evaluate(self, slots, values) -> tuple[np.ndarray, np.ndarray]:
+    def evaluate(self, slots, values, controls: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """Joint worlds (K, joints, 4, 4) in skeleton space and the worlds of every
-        control-rig Xform (K, Xforms, 4, 4; rows in evaluator.index) with slots[m] set to
-        values[k, m] in variant k; every other slot keeps its value at the probe's time."""
+        control-rig Xform (K, Xforms, 4, 4; rows in evaluator.index; None unless controls)
+        with slots[m] set to values[k, m] in variant k; every other slot keeps its value at
+        the probe's time."""
         slots = np.asarray(slots, np.int64)
         values = np.atleast_2d(np.asarray(values, float))
         count = values.shape[0]
@@ -72,8 +73,8 @@ class Probe:
                          P.floats(values[:, order].T.reshape(-1)), P.ints(np.sort(slots)), _NO_ROWS)
         program = self.program._replace(slots=frozen)
         joints, xforms = len(self.evaluator.rig.tokens), len(self.evaluator.index)
-        controls = np.empty((count, xforms, 4, 4))
+        worlds = np.empty((count if controls else 1, xforms, 4, 4))  # else one scratch for every variant
         local, world = np.empty((count, joints, 4, 4)), np.empty((count, joints, 4, 4))
-        run(program, np.arange(count, dtype=float), P.work_for(program), controls, _NO_ROWS,
+        run(program, np.arange(count, dtype=float), P.work_for(program), worlds, _NO_ROWS,
             np.empty((count, 0, 4, 4)), local, world, False)
-        return world, controls
+        return world, worlds if controls else None
