@@ -51,7 +51,7 @@ IK_TYPES = ("UsdrigTwoBoneIk", "UsdrigSplineIk")
 ROTATION_WEIGHT = 0.05
 # solved this close (times the character's size), a match is done: the rotations it keys
 # are floats, which round its joints by about 1e-7 of the size anyway
-TOLERANCE = 1e-9
+TOLERANCE = 1e-8
 
 
 @dataclass
@@ -111,6 +111,8 @@ class Systems:
                 self.ik_controls.append(control)
         self.ik_controls.sort(key=lambda p: str(p.GetPath()))  # parents before their children
         self.fk_controls = [target_prim(stage, p, "usdrig:control") for p in self.fk]
+        goal = target_prim(stage, ik, "usdrig:goal") if self.two_bone else None
+        self.lift = _toe_lift(stage, self.ball, control_of(goal), self.index) if goal is not None else None
         # the joints both sides turn: their rotations count (the others' follow from the
         # positions below them, or cannot be matched: a spline's end joint in FK)
         self.turned = np.array(sorted({self._joint(op) for op in self.fk} & written), np.int64)
@@ -288,12 +290,11 @@ class _Solver:
         goal = target_prim(stage, ik, "usdrig:goal")
         control = control_of(goal)
         pole = target_prim(stage, ik, "usdrig:pole")
-        inputs = _ik_inputs(self.ev, self.probe, s.ik_joints)
         channels = transform_channels(self.probe, control, self.size)
-        locked = inputs["lock"] > 0.0
+        locked = _lock(self.ev, self.probe, s.ik_joints) > 0.0
         if locked:  # the mid joint goes toward the pole: its position counts
             channels += transform_channels(self.probe, pole, self.size)
-        lift = _toe_lift(stage, s.ball, control, s.index)
+        lift = s.lift
         lift_channel = channel(self.probe, control, lift[0].GetName(), self.size) if lift else None
         if lift_channel is not None:
             channels.append(lift_channel)
@@ -304,17 +305,6 @@ class _Solver:
         _, controls = self._evaluate(everything, x, 1.0)
         r, m, e = s.ik_joints
         a, mid, end = (self.target[j, 3, :3] for j in (r, m, e))
-        # the goal: where the end joint is (its rotation), farther along the root-end line by
-        # what soft IK takes off; through the pivots between the control and the goal
-        goal_target = _scaled(self.ev.rest_world(goal.GetPath()) @ np.linalg.inv(self.bind[e]) @ self.target[e],
-                              _scale(self._world(controls, goal)))  # the goal's scale: the girth is the IK's
-        reach = np.linalg.norm(end - a)
-        distance = _goal_distance(reach, inputs, _scale(self.target[inputs["carrier"]]) / inputs["carrier_scale"]
-                                  if inputs["carrier"] >= 0 else 1.0)
-        if reach > 0.0:
-            goal_target[3, :3] = a + (end - a) * (distance / reach)
-        chain = self._world(controls, goal) @ np.linalg.inv(self._world(controls, control))
-        x = self._set_local(everything, x, control, np.linalg.inv(chain) @ goal_target, controls, t)
         # the pole: on the bend plane, out from the mid joint (on the mid joint when locked)
         line = end - a
         off = (mid - a) - np.dot(mid - a, line) / max(np.dot(line, line), 1e-300) * line
@@ -322,6 +312,24 @@ class _Solver:
         pole_target = self._world(controls, pole).copy()
         pole_target[3, :3] = where
         x = self._set_local(everything, x, pole, pole_target, controls, t)
+        # the goal: the end joint's rotation, on the root-end line where the IK puts the end
+        # joint on the FK one (farther out where soft IK holds the end back), through the
+        # pivots between the control and the goal
+        goal_target = _scaled(self.ev.rest_world(goal.GetPath()) @ np.linalg.inv(self.bind[e]) @ self.target[e],
+                              _scale(self._world(controls, goal)))  # the goal's scale: the girth is the IK's
+        chain = self._world(controls, goal) @ np.linalg.inv(self._world(controls, control))
+
+        def at(distance: float) -> np.ndarray:
+            wanted = goal_target.copy()
+            wanted[3, :3] = a + line * distance
+            return self._set_local(everything, x, control, np.linalg.inv(chain) @ wanted, controls, t)
+
+        on_end, beyond = at(1.0), at(2.0)  # the channels are linear in the goal's distance
+
+        def placed(distance: float) -> np.ndarray:
+            return on_end + (distance - 1.0) * (beyond - on_end)
+
+        x = placed(self._goal_distance(everything, placed, r, e, np.linalg.norm(line)) if np.any(line) else 0.0)
         if lift_channel is not None:
             x = self._lift(everything, x, lift, control)
         # refined: the control (and the toe lift, and a locked pole); an unlocked pole only
@@ -332,6 +340,27 @@ class _Solver:
         sub = self._refine(variables, sub, 1.0, held)
         return everything, everything.vector({str(c.attr.GetPath()): variables.of(c, sub)
                                               for c in variables.channels}, x)
+
+    def _goal_distance(self, variables: Variables, placed, root: int, end: int, reach: float) -> float:
+        """The goal's distance along the root-end line (in units of the FK reach) at which the
+        evaluator puts the end joint at the FK reach: 1 without soft IK, more with it (1 where
+        no distance does: the refinement does what it can). Found on the evaluator (soft IK,
+        stretch and lock as the rig has them): a batch of distances out to nine reaches, then
+        finer ones in the bracket that holds it."""
+        lo, hi = 1.0, 1.0 + 2.0 ** np.arange(-16.0, 4.0)
+        for _ in range(4):
+            candidates = np.concatenate([[lo], hi])
+            trials = np.array([np.append(placed(d), 1.0) for d in candidates])
+            world, _ = self.probe.evaluate(variables.slots + [self.switch_slot], trials, controls=False)
+            ends = np.linalg.norm(world[:, end, 3, :3] - world[:, root, 3, :3], axis=-1) / reach
+            if ends[0] >= 1.0 or ends[-1] < 1.0:
+                return float(lo) if ends[0] >= 1.0 else 1.0  # there already; or out of reach: on the end
+            k = int(np.argmax(ends >= 1.0))
+            lo, top = candidates[k - 1], candidates[k]
+            w = (1.0 - ends[k - 1]) / (ends[k] - ends[k - 1])
+            hi = lo + (top - lo) * np.linspace(0.0, 1.0, 17)[1:]
+            best = lo + w * (top - lo)
+        return float(best)
 
     def _lift(self, variables: Variables, x: np.ndarray, lift, control: Usd.Prim) -> np.ndarray:
         """The toe lift that turns the ball goal to the toe's rotation about the lift pivot's X
@@ -381,50 +410,11 @@ def _scaled(m: np.ndarray, scale: float) -> np.ndarray:
     return out
 
 
-def _ik_inputs(evaluator: Evaluator, probe: Probe, joints) -> dict:
-    """The two-bone IK's inputs at the probe's time, read from its row of the program."""
+def _lock(evaluator: Evaluator, probe: Probe, joints) -> float:
+    """The two-bone IK's lock at the probe's time, from its row of the program."""
     ik = evaluator.program.ik
     row = next(i for i in range(len(ik.goal)) if list(ik.joints[i]) == list(joints))
-    return dict(softness=probe.value(ik.softness[row]), stretch=probe.value(ik.stretch[row]),
-                lock=min(max(probe.value(ik.lock[row]), 0.0), 1.0), lengths=tuple(ik.lengths[row]),
-                rest_reach=float(ik.rest_reach[row]), carrier=int(ik.carrier[row]),
-                carrier_scale=float(ik.carrier_scale[row]))
-
-
-def _goal_distance(reach: float, inputs: dict, cs: float) -> float:
-    """How far from the root the goal must be for the IK to put the end joint `reach` from
-    it, soft IK and stretch included (schema: UsdrigTwoBoneIk); a locked chain's end is on
-    the goal. Out of reach: the goal at the end joint (the refinement does what it can)."""
-    lock = inputs["lock"]
-    l1, l2 = (v * cs for v in inputs["lengths"])
-    full = l1 + l2
-    start = max(full * (1.0 - min(max(inputs["softness"], 0.0), 100.0) / 100.0), inputs["rest_reach"] * cs)
-    soft = full - start
-    stretch = min(max(inputs["stretch"], 0.0), 1.0)
-
-    def placed(d: float) -> float:
-        solved = d
-        if soft > 0.0 and d > start:
-            solved = start + soft * (1.0 - math.exp(-(d - start) / soft))
-        elif soft <= 0.0:
-            solved = min(d, full)
-        f = 1.0 + stretch * (d / solved - 1.0) if solved > 0.0 else 1.0
-        return min(solved * f, full * f)
-
-    if reach <= start or placed(reach) >= reach:
-        distance = reach
-    else:
-        lo, hi = reach, reach + soft
-        while placed(hi) < reach and hi < reach + 1e3 * (soft + full):
-            hi += 2.0 * (hi - lo)
-        if placed(hi) < reach:
-            distance = reach  # beyond what the chain can reach: left to the refinement
-        else:
-            for _ in range(200):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (mid, hi) if placed(mid) < reach else (lo, mid)
-            distance = 0.5 * (lo + hi)
-    return reach + (1.0 - lock) * (distance - reach)
+    return min(max(probe.value(ik.lock[row]), 0.0), 1.0)
 
 
 def _toe_lift(stage: Usd.Stage, ball_op: Usd.Prim | None, control: Usd.Prim, index: dict[str, int]):
