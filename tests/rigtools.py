@@ -59,3 +59,21 @@ def rest_positions(posed: Posed) -> dict[str, np.ndarray]:
     return {n: posed.evaluator.rig.bind_world[i, 3, :3] for i, n in enumerate(posed.names)}
 
 
+
+
+def shot_over_copy(rig_folder, folder, name: str = "shot.usda", start: float = 1, end: float = 24):
+    """A new, empty shot layer in folder over a copy of a built rig's layers (rig*.usda):
+    its path."""
+    import shutil
+    from pathlib import Path
+
+    from pxr import Sdf
+
+    for f in Path(rig_folder).glob("rig*.usda"):
+        if not (Path(folder) / f.name).exists():
+            shutil.copy(f, Path(folder) / f.name)
+    layer = Sdf.Layer.CreateNew(str(Path(folder) / name))
+    layer.subLayerPaths.append("./rig.usda")
+    layer.startTimeCode, layer.endTimeCode = start, end
+    layer.Save()
+    return Path(folder) / name

@@ -2,14 +2,12 @@
 joint's translation, the girth follows the limb's volume, as in IK)."""
 from __future__ import annotations
 
-import shutil
-
 import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdSkel
 
 from conftest import run_ok
-from rigtools import M, Posed
+from rigtools import M, Posed, shot_over_copy
 
 STRETCHY = {"biped": ["fk_upperarm", "fk_forearm", "fk_thigh", "fk_knee"],
             "quadruped": ["fk_upperarm", "fk_forearm", "fk_thigh", "fk_shin"]}
@@ -65,12 +63,7 @@ def test_length_stretches_the_bone_with_its_girth_and_the_next_control_follows(b
 
 
 def test_an_fk_stretched_shot_bakes_to_what_the_evaluator_gives(default_rigs, tmp_path, cli):
-    for f in default_rigs["quadruped"].glob("rig*.usda"):
-        shutil.copy(f, tmp_path / f.name)
-    layer = Sdf.Layer.CreateNew(str(tmp_path / "shot.usda"))
-    layer.subLayerPaths.append("./rig.usda")
-    layer.startTimeCode, layer.endTimeCode = 1, 12
-    layer.Save()
+    layer = Sdf.Layer.FindOrOpen(str(shot_over_copy(default_rigs["quadruped"], tmp_path, end=12)))
     stage = Usd.Stage.Open(layer)
     ctl = {p.GetName(): p for p in stage.Traverse() if "UsdrigControlAPI" in p.GetAppliedSchemas()}
     for side in "LR":

@@ -3,14 +3,14 @@ and a warning with the residual where the other system cannot reach the pose."""
 from __future__ import annotations
 
 import re
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom
+from pxr import Gf, Usd, UsdGeom
 
 from conftest import run_ok
+from rigtools import shot_over_copy
 from usdrig.match import match
 from usdrig.solve import Evaluator
 
@@ -21,15 +21,8 @@ class Shot:
     """A shot over a copy of a default rig, keyed by the test."""
 
     def __init__(self, rig_folder: Path, folder: Path, name: str = "shot.usda"):
-        for f in rig_folder.glob("rig*.usda"):
-            if not (folder / f.name).exists():
-                shutil.copy(f, folder / f.name)
-        self.path = folder / name
-        layer = Sdf.Layer.CreateNew(str(self.path))
-        layer.subLayerPaths.append("./rig.usda")
-        layer.startTimeCode, layer.endTimeCode = 1, 24
-        layer.Save()
-        self.stage = Usd.Stage.Open(layer)
+        self.path = shot_over_copy(rig_folder, folder, name)
+        self.stage = Usd.Stage.Open(str(self.path))
         self.controls = {p.GetName(): p for p in self.stage.Traverse() if "UsdrigControlAPI" in p.GetAppliedSchemas()}
         self.evaluator = Evaluator(self.stage)
         self.tokens = self.evaluator.rig.tokens

@@ -1,7 +1,6 @@
 """`usdrig switch`: space and follow attributes changed without a pop, on both templates."""
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +8,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom
 
 from conftest import run_ok
+from rigtools import shot_over_copy
 from usdrig.rekey import PoseError
 from usdrig.solve import Evaluator
 from usdrig.switch import switch
@@ -20,12 +20,7 @@ def random_shot(rig_folder: Path, folder: Path, seed: int) -> Path:
     """A shot over a copy of the rig: every control keyed at frames 1, 12 and 24 with seeded
     random rotations (+-25 degrees), translations (+-5 cm) and blend attributes (0..1:
     every follow weight and ikFk, so IK and FK both count)."""
-    for f in rig_folder.glob("rig*.usda"):
-        shutil.copy(f, folder / f.name)
-    layer = Sdf.Layer.CreateNew(str(folder / "shot.usda"))
-    layer.subLayerPaths.append("./rig.usda")
-    layer.startTimeCode, layer.endTimeCode = FRAMES
-    layer.Save()
+    layer = Sdf.Layer.FindOrOpen(str(shot_over_copy(rig_folder, folder, start=FRAMES[0], end=FRAMES[1])))
     stage = Usd.Stage.Open(layer)
     rng = np.random.default_rng(seed)
     for prim in stage.Traverse():
