@@ -5,10 +5,12 @@ Both commands change something that moves joints (a space weight, a limb's ikFk)
 find new values for some control channels so that the joints keep their world pose at
 each time asked for. The evaluator is the ground truth: a Probe (solve/probe.py) evaluates
 trial values of those channels at one time in one compiled pass. A closed form gives the
-first answer (the control's local transform from the world it should have); a damped
-Gauss-Newton refinement (Levenberg-Marquardt) over the same channels, its Jacobian by
-finite differences taken in one batch, corrects what a closed form cannot know (soft IK,
-spline curves, float-rounded rotations). The answers are keyed into a copy of the shot's
+first answer (the control's local transform from the world it should have); a least-squares
+refinement over the same channels (scipy's trust-region reflective method, the Jacobian by
+finite differences taken in one batch) corrects what a closed form cannot know (spline
+curves, girth on the half-float grid, what the rig does that the closed form does not
+model). A plain damped Gauss-Newton crawled along the tail's narrow valleys (300
+iterations where the trust region took 40). The answers are keyed into a copy of the shot's
 root layer (shot.ShotCopy), and what is left over is measured on the written values.
 """
 from __future__ import annotations
@@ -212,9 +214,9 @@ class PoseError:
     joints in `rotated` the rotation difference (the rows of the unit rotations) times a
     length, so a turned joint weighs like the distance its bone's end moves. Positions of
     the joints below a joint already say how it turned (but for a turn about a bone with
-    nothing off its axis, or a joint with nothing below), so rotations count only for the
-    joints the solved side drives: a joint it cannot turn (a spline's end joint in FK)
-    does not pull the others off their places."""
+    nothing off its axis, or a joint with nothing below), so a caller names the joints
+    whose rotations count: match, those both systems turn, so a joint one side cannot turn
+    (a spline's end joint in FK) does not pull the others off their places."""
 
     joints: np.ndarray  # joint indices
     target: np.ndarray  # (joints of the skeleton, 4, 4) target worlds
