@@ -39,7 +39,8 @@ def fk_stretch(ctx, roles, volume) -> None:
     bone so it stays on its joint."""
     for role, child in zip(roles[:2], roles[1:3]):
         control = ctx.find(ctx.name(f"fk_{role}"))
-        length = ctx.attr(control, "length", 0.0)
+        length = ctx.attr(control, "length", 0.0, doc="FK stretch: % of the bone's rest length added "
+                          "(0 rest, 100 twice as long); the girth follows the limb's volume.")
         ctx.fk_length(role, length, volume)
         child_control = ctx.find(ctx.name(f"fk_{child}"))
         offset = ctx.rest_of(child_control) @ np.linalg.inv(ctx.rest_of(control))  # in this control's frame
