@@ -11,6 +11,7 @@ from pxr import Gf, Usd, UsdGeom
 
 from conftest import run_ok
 from rigtools import shot_over_copy
+from usdrig.shot import rotate_op
 from usdrig.match import match
 from usdrig.solve import Evaluator
 
@@ -233,7 +234,7 @@ def test_match_at_keys_and_errors(default_rigs, tmp_path, cli):
     assert [t for t, _ in result.residuals] == [4.0, 9.0] and max(r for _, r in result.residuals) < 1e-5
     written = Usd.Stage.Open(str(tmp_path / "fk.usda"))
     thigh = written.GetPrimAtPath(shot.controls["fk_thigh_L"].GetPath())
-    assert thigh.GetAttribute("xformOp:rotateYZX").GetTimeSamples() == [4.0, 9.0]
+    assert rotate_op(thigh).GetAttr().GetTimeSamples() == [4.0, 9.0]
     for args, message in ((("--part", "neck_C", "--to", "fk"), "has no IK/FK switch"),
                           (("--part", "wing_L", "--to", "fk"), "no body part 'wing_L'"),
                           (("--part", "leg_L", "--to", "fk", "--keys", "--time", "3"), "give one of --time"),

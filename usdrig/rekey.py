@@ -23,6 +23,7 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from .errors import UsdrigError
+from .rotations import rotation_kind
 from .shot import ShotCopy, rotate_op, typed_value
 from .solve import mathx
 from .solve.probe import Probe
@@ -127,12 +128,15 @@ def channels_for_local(prim: Usd.Prim, local: np.ndarray, time: float, reference
     rows = local[:3, :3] / np.linalg.norm(local[0, :3])
     if rot is not None:
         order = _order(rot)
+        near = reference.get(rot.GetName())
+        if near is None:  # a channel the solver does not own: nearest what the shot has there
+            near = np.atleast_1d(np.asarray(rot.Get(time) if rot.Get(time) is not None else 0.0, float))
         if order in ORDERS:
-            out[rot.GetName()] = tuple(euler_near(rows, order, reference[rot.GetName()]))
+            out[rot.GetName()] = tuple(euler_near(rows, order, near))
         elif order in SINGLE_AXES:  # one axis: its share of the rotation (the solver refines)
             axis = SINGLE_AXES[order]
             angles = euler_near(rows, "XYZ" if axis == 0 else "YXZ" if axis == 1 else "ZXY",
-                                np.zeros(3) + reference[rot.GetName()][0])
+                                np.zeros(3) + near[0])
             out[rot.GetName()] = (float(angles[axis]),)
     move = translate_op(prim)
     ops = UsdGeom.Xformable(prim).GetOrderedXformOps()
@@ -176,7 +180,9 @@ def transform_channels(probe: Probe, prim: Usd.Prim, size_scale: float) -> list[
     """A control's translate and rotate channels that the rig reads."""
     names = [op.GetName() for op in (translate_op(prim), rotate_op(prim)) if op is not None]
     listed = set(str(c) for c in prim.GetAttribute("usdrig:control:channels").Get() or [])
-    return [c for n in names if n in listed and (c := channel(probe, prim, n, size_scale)) is not None]
+    rotates = any(rotation_kind(c) is not None for c in listed)  # through whichever op the shot uses
+    return [c for n in names if (n in listed or (rotates and rotation_kind(n) is not None))
+            and (c := channel(probe, prim, n, size_scale)) is not None]
 
 
 class Variables:
