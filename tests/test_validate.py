@@ -614,3 +614,89 @@ def test_twist_rule_tells_a_flip_from_a_wrap():
     assert re.match(r"twist_02 jumps by 11\d degrees between twists of 98.3 and 103", problems(flip)[0])
     assert "1.5 of the twist" in problems(TWIST_ANGLES * 1.5)[0]
     assert "-0.5 of the twist" in problems(-TWIST_ANGLES * 0.5)[0]
+
+
+# --------------------------------------------------------------------------- shot.ranges, behaviour.soft-ik
+
+def test_shot_ranges_warn_naming_control_attribute_time_and_value(rig_folder, tmp_path, cli):
+    """A shot's keys beyond an attribute's documented range are warned about (the rig alone
+    gives none), and what the warning says the evaluator does with them is what it does:
+    ikFk 1.3 poses the arm as 1 does, curl 200 is extrapolated past 180."""
+    from rigtools import Posed, shot_over_copy
+
+    shot = shot_over_copy(rig_folder, tmp_path)
+    layer = Sdf.Layer.FindOrOpen(str(shot))
+    layer.defaultPrim = "Biped"
+    layer.pseudoRoot.SetInfo("upAxis", "Y")
+    layer.pseudoRoot.SetInfo("metersPerUnit", 1.0)
+    stage = Usd.Stage.Open(layer)
+    keys = {("settings_arm_L", "ikFk"): {1: 0.0, 5: 1.3, 9: 1.0}, ("settings_arm_L", "softness"): {1: 2.0, 3: 150.0},
+            ("settings_hand_L", "curl"): {1: 0.0, 7: 200.0, 8: 30.0}, ("ik_hand_L", "followChest"): {1: -0.5}}
+    for (control, attr), samples in keys.items():
+        for time, value in samples.items():
+            prim(stage, control).GetAttribute(f"usdrig:attr:{attr}").Set(value, time)
+    prim(stage, "settings_leg_L").GetAttribute("usdrig:attr:volume").Set(1.5)  # a default, no keys
+    layer.Save()
+
+    report = validate(shot)
+    found = {f.message.split(":")[0]: f for f in report.findings}
+    assert all(f.rule == "shot.ranges" and f.severity == "warning" for f in report.findings), report.findings
+    assert set(found) == {"control settings_arm_L (part arm_L), attribute ikFk",
+                          "control settings_arm_L (part arm_L), attribute softness",
+                          "control settings_hand_L (part hand_L), attribute curl",
+                          "control ik_hand_L (part arm_L), attribute followChest",
+                          "control settings_leg_L (part leg_L), attribute volume"}, list(found)
+    says = {key.split("attribute ")[1]: f.message.split(": ", 1)[1] for key, f in found.items()}
+    assert says["ikFk"].startswith("1.3 at time 5 is outside its range 0..1: the evaluator clamps it to 1 (")
+    assert says["ikFk"].endswith("(1 of 3 keys out of range)")
+    assert says["softness"].startswith("150 at time 3 is outside its range 0..100: the evaluator clamps it to 100")
+    assert says["curl"].startswith("200 at time 7 is outside its range -180..180: the evaluator extrapolates")
+    assert says["followChest"].startswith("-0.5 at time 1 is outside its range 0..1: the evaluator clamps it to 0")
+    assert says["volume"].startswith("1.5 at every time (its default) is outside its range 0..1: the evaluator "
+                                     "clamps it to 1")
+    assert found["control settings_hand_L (part hand_L), attribute curl"].prim.endswith("/settings_hand_L")
+    assert cli("validate", shot).code == 0 and cli("validate", shot, "--strict").code == 1
+    assert validate(rig_folder / "rig.usda", ["shot.ranges"]).findings == []
+
+    posed = Posed(shot)
+    over = posed.pos(5)
+    posed.set("settings_arm_L", "ikFk", 1.0, 5)
+    at_one = posed.pos(5)
+    assert max(np.linalg.norm(over[n] - at_one[n]) for n in ("forearm_L", "hand_L")) < 1e-9
+    curl = posed.pos(7)["index_end_L"]
+    posed.set("settings_hand_L", "curl", 180.0, 7)
+    assert np.linalg.norm(curl - posed.pos(7)["index_end_L"]) > 1e-3
+
+
+def _ankle_pulled(rig: Path, softness: float) -> np.ndarray:
+    """The IK ankle with the IK foot pulled 3 cm down, past full extension."""
+    from rigtools import Posed
+
+    posed = Posed(rig)
+    posed.set("settings_leg_L", "ikFk", 1.0)
+    posed.set("settings_leg_L", "softness", softness)
+    posed.translate("ik_foot_L", (0.0, -0.03, 0.0))
+    return posed.pos()["ankle_L"]
+
+
+def test_soft_ik_warns_on_a_nearly_straight_limb(fresh, default_rigs, cli):
+    """A leg whose widgets are in a line but for 1 degree builds and passes every other rule,
+    but its softness has almost no room to act: warned, naming the IK, part, control and the
+    figure. Softness 0 and 50 then pull the ankle to within the room the warning states,
+    while on the default (bent) leg they differ by millimetres."""
+    folder = fresh("biped")
+    for name, xyz in (("knee_L", (0.1, 0.52, -0.006)), ("ankle_L", (0.11, 0.09, -0.02))):
+        assert cli("widgets", "set", folder / "w.usda", name, *map(str, xyz)).code == 0
+    assert cli("build", folder / "w.usda", "-o", folder / "rig.usda").code == 0
+    report = validate(folder / "rig.usda")
+    assert {f.rule for f in report.findings} == {"behaviour.soft-ik"}, report.findings[:3]
+    assert [f.prim.rsplit("/", 1)[-1] for f in report.findings] == ["ik_leg_L", "ik_leg_R"]
+    message = report.findings[0].message
+    assert message.startswith("ik_leg_L (part leg_L, control settings_leg_L, attribute softness): "
+                              "thigh_L-knee_L-ankle_L is nearly straight at rest"), message
+    room_mm = float(re.search(r"\(([\d.e-]+) mm\)", message).group(1))
+    assert 0.0 < room_mm < 0.1 and report.findings[0].severity == "warning"
+    straight = np.linalg.norm(_ankle_pulled(folder / "rig.usda", 0.0) - _ankle_pulled(folder / "rig.usda", 50.0))
+    bent = np.linalg.norm(_ankle_pulled(default_rigs["biped"] / "rig.usda", 0.0)
+                          - _ankle_pulled(default_rigs["biped"] / "rig.usda", 50.0))
+    assert straight <= room_mm * 1e-3 * 1.01 and bent > 1e-3, (straight, bent)

@@ -25,6 +25,9 @@ and check invariants that hold for any correctly built rig:
   within reach and below the soft zone (schema.usda, UsdrigTwoBoneIk: the ease starts at
   max(r (1 - softness/100), the rest extension); inside it the goal is, by design, not
   reached);
+- behaviour.soft-ik (a warning, at rest): a two-bone IK with a softness is bent at rest, its
+  rest extension at most 99.9 % of its reach (its soft zone never starts nearer than the
+  rest extension, so a limb straight at rest leaves its softness nothing to act over);
 - behaviour.twist: as the FK control of a twist distribution's axis joint turns it about
   its own +Y from -179 to 179 degrees, each twist joint turns, measured against the other
   joint of the pair, by between none and all of that twist, continuously (no flip).
@@ -54,12 +57,14 @@ RULES: dict[str, tuple[str, str]] = {
                                  "zone)"),
     "behaviour.twist": ("error", "twist joints take between none and all of a swept twist (-179..179 degrees), "
                                  "continuously"),
+    "behaviour.soft-ik": ("warning", "a two-bone IK with a softness is bent at rest, so the softness can act"),
 }
-POSED = tuple(rule for rule in RULES if rule != "behaviour.on-joint")
+POSED = tuple(rule for rule in RULES if rule not in ("behaviour.on-joint", "behaviour.soft-ik"))
 RELATIVE = 1e-6  # tolerance: lengths relative to the bone, positions to the character's height
 ROTATION = 1e-6  # tolerance on rotation matrix entries (about 6e-5 degrees)
 REACH_MARGIN = 1e-3  # of the reach: goals this close to a bound of the reachable range are not judged
 TWIST_SLACK = 0.5  # degrees: a twist joint's share may exceed 0..1 of the twist by this much
+SOFT_ROOM = 1e-3  # of the reach: a rest extension nearer full extension than this leaves softness no room
 _D = np.diag([-1.0, 1.0, 1.0, 1.0])
 
 
@@ -462,6 +467,47 @@ def on_joint(stage: Usd.Stage, evaluator, who: Who, report) -> None:
             report.add("behaviour.on-joint", control.GetPath() if control is not None else target,
                        f"{what} (part {who.part_name(j)}) is {off * metres:.3g} m off {who.names[j]}, the joint "
                        f"{data.prim.GetName()} drives with it, at rest")
+
+
+def soft_ik(stage: Usd.Stage, evaluator, who: Who, report) -> None:
+    """A two-bone IK's soft zone starts at the farther of (100 - softness) % of the reach
+    and the rest extension (schema: UsdrigTwoBoneIk; docs/rig.md), so that the rest pose
+    stays the bind pose. A limb straight at rest (its widgets in a line) leaves no room:
+    whatever its softness, the limb snaps to full extension. Warned where a softness is
+    animatable (an attribute drives it) or set above 0."""
+    if "behaviour.soft-ik" not in report.rules:
+        return
+    bind = evaluator.rig.bind_world[:, 3, :3]
+    for data in evaluator.rig.operators:
+        if data.type_name != "UsdrigTwoBoneIk" or len(data.joints) != 3:
+            continue
+        prim = data.prim
+        driver = next(iter(_targets(prim, "usdrig:softnessAttr")), None)
+        own = prim.GetAttribute("usdrig:softness")
+        if driver is None and not (own and own.HasValue() and (own.Get(0.0) or 0.0) > 0.0):
+            continue
+        r, m, e = data.joints
+        reach = np.linalg.norm(bind[m] - bind[r]) + np.linalg.norm(bind[e] - bind[m])
+        extension = np.linalg.norm(bind[e] - bind[r]) / reach
+        if 1.0 - extension >= SOFT_ROOM:
+            continue
+        bend = 180.0 - _bend(bind[r], bind[m], bind[e])
+        control = control_of(stage.GetPrimAtPath(driver.GetPrimPath())) if driver is not None else None
+        said = f"control {control.GetName()}, attribute {driver.name.rsplit(':', 1)[-1]}" if control is not None \
+            else "its own softness"
+        room = 1.0 - extension
+        report.add("behaviour.soft-ik", prim.GetPath(),
+                   f"{prim.GetName()} (part {who.part_name(e)}, {said}): {who.names[r]}-{who.names[m]}-"
+                   f"{who.names[e]} is nearly straight at rest ({100 * extension:.6g} % of its reach, bent "
+                   f"{bend:.3g} degrees), so whatever its softness it eases over at most {100 * room:.2g} % of "
+                   f"the reach ({room * reach * _metres(stage) * 1000:.2g} mm): the soft zone starts no nearer "
+                   f"than the rest extension (docs/rig.md); the widgets need a bend at {who.names[m]}")
+
+
+def _bend(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    """Degrees of the angle at b between a and c (180: straight)."""
+    u, v = a - b, c - b
+    return float(np.degrees(np.arccos(np.clip(u @ v / (np.linalg.norm(u) * np.linalg.norm(v)), -1.0, 1.0))))
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:

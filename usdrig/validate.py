@@ -14,7 +14,7 @@ from functools import lru_cache
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, UsdValidation
 
-from . import behaviour, layerstack, schema
+from . import behaviour, layerstack, schema, shot_ranges
 from .downstream import JOINT_ATTRS, ReadGraph, disjoint_groups, joints_in, part_of
 from .errors import UsdrigError
 from .layers import open_stage
@@ -46,6 +46,7 @@ RULES: dict[str, tuple[str, str]] = {
     "rig.isolation": ("error", "each body part deactivated alone still evaluates and validates"),
     "rig.layers": ("error", "every sublayer a build wrote carries the build hash of the layer naming it"),
     **behaviour.RULES,
+    **shot_ranges.RULES,
 }
 
 
@@ -96,6 +97,7 @@ def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
     controls = [p for p in stage.Traverse() if schema.has_api(p, schema.CONTROL_API)]
     _rig_present(stage, skel, controls, report)
     _control_rules(stage, controls, report)
+    shot_ranges.check(controls, [p for p in stage.Traverse() if p.GetTypeName().startswith("Usdrig")], report)
     _redundant(stage, report)
     _targets(stage, skel, report)
     evaluator = _evaluator(stage, report)
@@ -107,6 +109,7 @@ def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
     _mirror(controls, evaluator, report)
     who = behaviour.Who(stage, evaluator.rig)
     behaviour.on_joint(stage, evaluator, who, report)
+    behaviour.soft_ik(stage, evaluator, who, report)
     poses = behaviour.poses(stage, evaluator, controls, report)  # seeded random poses, one batch
     behaviour.finite(poses, who, report)
     behaviour.shear(poses, who, report)
