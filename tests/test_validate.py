@@ -144,11 +144,16 @@ def edit_positive(stage):
     op.Set(turned)
 
 
-def edit_mirror(stage):
-    op = UsdGeom.Xformable(prim(stage, "pole_arm_R_offset")).GetOrderedXformOps()[0]
+def nudge_offset(stage, name, delta):
+    """Move a control's offset Xform (its one transform op) by delta."""
+    op = UsdGeom.Xformable(prim(stage, name)).GetOrderedXformOps()[0]
     m = op.Get()
-    m.SetTranslateOnly(m.ExtractTranslation() + Gf.Vec3d(0.05, 0, 0))
+    m.SetTranslateOnly(m.ExtractTranslation() + Gf.Vec3d(*delta))
     op.Set(m)
+
+
+def edit_mirror(stage):
+    nudge_offset(stage, "pole_arm_R_offset", (0.05, 0, 0))
 
 
 def edit_rest(stage):
@@ -492,10 +497,7 @@ def edit_twist_flipped(stage):
 
 def edit_off_joint(stage):
     """An FK control's offset moved 3 cm off its joint (FK drivers keep the offset: rest still fine)."""
-    op = UsdGeom.Xformable(prim(stage, "fk_forearm_L_offset")).GetOrderedXformOps()[0]
-    m = op.Get()
-    m.SetTranslateOnly(m.ExtractTranslation() + Gf.Vec3d(0, 0, 0.03))
-    op.Set(m)
+    nudge_offset(stage, "fk_forearm_L_offset", (0, 0, 0.03))
 
 
 def edit_goal_on_pole(stage):
