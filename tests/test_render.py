@@ -84,6 +84,13 @@ def test_frames_strip(default_rigs, tmp_path, cli):
     run_ok(cli, "render", tmp_path / "s.usda", "-o", tmp_path / "strip.png", "--frames", "1:25:8", "--size", "1200x400")
     assert Image.open(tmp_path / "strip.png").size == (1200, 400)
     assert picture(tmp_path / "s.usda", frames=(1, 25, 8), size="1200x400").panels.__len__() == 4
+    # the strip is drawn in the view asked for: seen from the side, forward moves across the picture
+    back, ahead = np.array([0.0, 1.0, 0.0]), np.array([0.0, 1.0, 0.3])
+    side = picture(tmp_path / "s.usda", frames=(1, 9, 8), view="side", size="800x400").panels
+    front = picture(tmp_path / "s.usda", frames=(1, 9, 8), size="800x400").panels
+    assert len(side) == 2 and abs(side[1](ahead)[0] - side[1](back)[0]) > 20
+    assert abs(front[1](ahead)[0] - front[1](back)[0]) < 1
+    assert len(picture(tmp_path / "s.usda", frames=(1, 9, 8), view="all", size="800x800").panels) == 8
 
 
 def test_mesh_silhouette(default_rigs, tmp_path):

@@ -3,7 +3,8 @@
 Orthographic views in the character's canonical frame (Z-up stages are turned Y-up first):
 front (from +Z: the character's left on the picture's right), side (from +X, facing left),
 top (from above, front at the bottom), three-quarter (45 degrees round, 20 up); 'all' gives
-a 2x2 contact sheet and frames=(start, end, step) a strip of front views of a shot. Bones
+a 2x2 contact sheet and frames=(start, end, step) a strip of a shot's frames in the chosen
+view ('all': one row per view). Bones
 are coloured by body part, control shapes in their own display colours, widgets by side.
 The same input gives the same pixels (Agg, fixed size, no timestamps).
 """
@@ -248,8 +249,12 @@ def picture(file: str | os.PathLike, view: str = "front", time: float = 0.0, siz
 
     if frames is not None:
         times = frame_times(*frames, MAX_STRIP, "--frames", "--frames step")
-        panels = [(make(float(t)), "front", f"frame {t:g}") for t in times]
-        shape = (1, len(panels))
+        views = VIEWS if view == "all" else (view,)
+        for v in views:
+            view_matrix(v)
+        drawings = [make(float(t)) for t in times]  # one row per view, one column per frame
+        panels = [(d, v, f"{v}, frame {t:g}") for v in views for d, t in zip(drawings, times)]
+        shape = (len(views), len(times))
     elif view == "all":
         drawing = make(time)
         panels = [(drawing, v, v) for v in VIEWS]
