@@ -27,34 +27,35 @@ CLAMPS = {"softness": (0.0, 100.0), "length": (-99.0, math.inf)}  # other inputs
 OPEN = (-math.inf, math.inf, "")
 
 
-def clamps(operators) -> dict[Sdf.Path, tuple[float, float, str]]:
+def clamps(operators) -> tuple[dict[Sdf.Path, tuple[float, float, str]], set[Sdf.Path]]:
     """Attribute path -> (lo, hi, which input) the evaluator clamps it to, from the operator
     inputs it drives (`usdrig:<input>Attr`, a constraint's `usdrig:weightAttrs`): the
-    narrowest of them. A driven key's `usdrig:driver` is extrapolated, not clamped: OPEN."""
-    out: dict[Sdf.Path, tuple[float, float, str]] = {}
+    narrowest of them; and the attributes that drive driven keys (`usdrig:driver`), which
+    are extrapolated, not clamped."""
+    ranges: dict[Sdf.Path, tuple[float, float, str]] = {}
+    drivers: set[Sdf.Path] = set()
     for prim in operators:
         for rel in prim.GetRelationships():
             name = rel.GetName()
             if name == "usdrig:driver":
-                for target in rel.GetForwardedTargets():
-                    out.setdefault(target, OPEN)
+                drivers.update(rel.GetForwardedTargets())
                 continue
             if not name.startswith("usdrig:") or not name.endswith(("Attr", "Attrs")):
                 continue
             key = name[len("usdrig:"):].removesuffix("s").removesuffix("Attr")
             lo, hi = CLAMPS.get(key, UNIT)
             for target in rel.GetForwardedTargets():
-                old = out.get(target, OPEN)
+                old = ranges.get(target, OPEN)
                 if lo > old[0] or hi < old[1]:
-                    out[target] = (max(old[0], lo), min(old[1], hi), f"{prim.GetName()}'s {key}")
-    return out
+                    ranges[target] = (max(old[0], lo), min(old[1], hi), f"{prim.GetName()}'s {key}")
+    return ranges, drivers
 
 
 def check(controls: list[Usd.Prim], operators, report) -> None:
     """One warning per control attribute with a value outside its range, at its worst value."""
     if RULE not in report.rules:
         return
-    clamped = clamps(operators)
+    ranges, drivers = clamps(operators)
     for prim in controls:
         part = prim.GetAttribute(schema.CONTROL_PART).Get()
         for attr in prim.GetAttributes():
@@ -65,10 +66,11 @@ def check(controls: list[Usd.Prim], operators, report) -> None:
             documented = (limits.GetMinimum(), limits.GetMaximum())
             if not all(math.isfinite(v) for v in documented):
                 documented = (-math.inf, math.inf)
-            clamp = clamped.get(attr.GetPath(), OPEN)
+            clamp = ranges.get(attr.GetPath(), OPEN)
             lo, hi = max(documented[0], clamp[0]), min(documented[1], clamp[1])
-            times = attr.GetTimeSamples()
-            values = [(t, attr.Get(t)) for t in times] if times else [(None, attr.Get())]
+            query = Usd.AttributeQuery(attr)  # resolved once, not per key
+            times = query.GetTimeSamples()
+            values = [(t, query.Get(t)) for t in times] if times else [(None, query.Get())]
             out = [(t, float(v)) for t, v in values if v is not None and not lo <= float(v) <= hi]
             if not out:
                 continue
@@ -76,7 +78,7 @@ def check(controls: list[Usd.Prim], operators, report) -> None:
             when = f"at time {t:g}" if t is not None else "at every time (its default)"
             if not clamp[0] <= value <= clamp[1]:
                 effect = f"the evaluator clamps it to {min(max(value, clamp[0]), clamp[1]):g} ({clamp[2]})"
-            elif attr.GetPath() in clamped:
+            elif attr.GetPath() in drivers:
                 effect = "the evaluator extrapolates its driven keys beyond their keys"
             else:
                 effect = "the evaluator passes it on unclamped"
