@@ -219,7 +219,7 @@ def test_unorthodox_biped_with_tail_and_four_arms(fresh, cli):
     rest = rest_positions(posed)
     for side in "LR":
         posed.set(f"arm2_settings_arm_{side}", "ikFk", 1.0)
-        posed.translate(f"arm2_ik_hand_{side}", (0.0, -0.1, 0.0))
+        posed.translate(f"arm2_ik_hand_{side}", (-0.1, 0.05, 0.05))  # world axes, toward the shoulder
         posed.set(f"hand2_settings_hand_{side}", "curl", 100.0)
     posed.set("settings_tail_C", "curl", 100.0)
     p = posed.pos()

@@ -61,7 +61,7 @@ def arm_ik(posed: Posed, side="L", offset=(0.0, 0.0, 0.0), stretch=0.0, lock=0.0
 
 def test_ik_reaches_goal_with_elbow_in_pole_plane(biped):
     rest = rest_positions(biped)
-    arm_ik(biped, offset=(-0.1, -0.05, 0.15))  # control space of the hand
+    arm_ik(biped, offset=(-0.1, -0.05, 0.15))  # world axes (the IK hand is world-aligned)
     p = biped.pos()
     goal = biped.control_world("ik_hand_L")[3, :3]
     pole = biped.control_world("pole_arm_L")[3, :3]
@@ -280,31 +280,57 @@ def angle_between(u, v) -> float:
     return float(np.degrees(np.arccos(np.clip(np.dot(u, v) / np.linalg.norm(u) / np.linalg.norm(v), -1, 1))))
 
 
-def test_ankle_roll_turns_the_whole_foot_about_the_ankle(biped):
+def turned_about_vertical(point, centre, degrees):
+    """point turned about the vertical line through centre (+ turns +Z toward +X)."""
+    rel = np.asarray(point, float) - centre
+    a = np.radians(degrees)
+    return centre + np.array([rel[0] * np.cos(a) + rel[2] * np.sin(a), rel[1], -rel[0] * np.sin(a) + rel[2] * np.cos(a)])
+
+
+def test_turning_the_ik_foot_about_x_turns_the_whole_foot_about_the_ankle(biped):
+    """What ankleRoll did (it was a duplicate of this): the control's own rotation, toes included."""
     rest = rest_positions(biped)
-    biped.set("settings_leg_L", "ikFk", 1.0)
-    biped.set("ik_foot_L", "ankleRoll", 30.0)
+    biped.rotate("ik_foot_L", (30.0, 0.0, 0.0))
     p = biped.pos()
     assert np.allclose(p["ankle_L"], rest["ankle_L"], atol=1e-6)
-    pivot = next(x for x in biped.evaluator.rig.xforms if x.name == "piv_foot_ankle_L")
-    motion = np.linalg.inv(biped.evaluator.rest_world(pivot)) @ biped.control_world("piv_foot_ankle_L")
-    for joint in ("ball_L", "toe_L"):  # the pivot's turn carries the whole foot, toes included
-        assert np.allclose(p[joint], (np.append(rest[joint], 1.0) @ motion)[:3], atol=1e-6), joint
-    assert angle_between(p["toe_L"] - p["ankle_L"], rest["toe_L"] - rest["ankle_L"]) > 25.0
-    biped.set("ik_foot_L", "ankleRoll", 0.0)
+    assert angle_between(p["toe_L"] - p["ankle_L"], rest["toe_L"] - rest["ankle_L"]) == pytest.approx(30.0, abs=0.5)
+    biped.rotate("ik_foot_L", (0.0, 0.0, 0.0))
     biped.set("ik_foot_L", "ballLift", 30.0)  # the heel about the ball, the toes stay
     p = biped.pos()
     assert np.allclose(p["ball_L"], rest["ball_L"], atol=1e-6) and np.allclose(p["toe_L"], rest["toe_L"], atol=1e-6)
     assert p["ankle_L"][1] > rest["ankle_L"][1] + 0.01
 
 
-def test_paw_attributes_are_not_redundant(quadruped):
-    """The hind paw's ankle is its ball: no ankleRoll or ballLift beside hockAngle."""
+@pytest.mark.parametrize("attr, pivot", [("heelSwivel", "piv_foot_heel_L"), ("toeSwivel", "piv_foot_ball_swivel_L")])
+def test_heel_and_toe_swivel_turn_the_foot_about_a_vertical_axis(biped, attr, pivot):
+    """heelSwivel turns the whole foot about the vertical through the heel, toeSwivel about
+    the vertical through the ball; > 0 turns the toes outward, on both sides."""
+    rest = rest_positions(biped)
+    centre = biped.control_world(pivot)[3, :3]
+    for side in "LR":
+        biped.set(f"ik_foot_{side}", attr, 25.0)
+    p = biped.pos()
+    for goal in ("goal_foot_ankle_L", "goal_foot_ball_L"):  # what the leg's IK reaches
+        rest_at = biped.evaluator.rest_world(next(x for x in biped.evaluator.rig.xforms if x.name == goal))[3, :3]
+        assert np.allclose(biped.control_world(goal)[3, :3], turned_about_vertical(rest_at, centre, 25.0),
+                           atol=1e-9), goal
+    assert np.linalg.norm(p["ankle_L"] - biped.control_world("goal_foot_ankle_L")[3, :3]) < 1e-4  # soft IK's ease
+    assert p["toe_L"][0] > rest["toe_L"][0] + 0.01  # outward: +X on the left
+    for joint in ("ankle", "ball", "toe", "knee"):
+        assert np.allclose(p[f"{joint}_R"], M @ p[f"{joint}_L"], atol=1e-6), joint
+
+
+def test_paw_attributes_are_not_redundant(quadruped, biped):
+    """The hind paw's ankle is its ball: no ballLift or toeSwivel beside hockAngle; no foot
+    has ankleRoll (rotating the control about X does that)."""
     hind = {a.GetName() for a in quadruped.control("ik_hind_paw_L").GetAttributes()}
     front = {a.GetName() for a in quadruped.control("ik_front_paw_L").GetAttributes()}
-    assert {"usdrig:attr:hockAngle", "usdrig:attr:roll", "usdrig:attr:toeLift"} <= hind
-    assert not {"usdrig:attr:ankleRoll", "usdrig:attr:ballLift"} & hind
-    assert {"usdrig:attr:ankleRoll", "usdrig:attr:ballLift"} <= front
+    foot = {a.GetName() for a in biped.control("ik_foot_L").GetAttributes()}
+    assert {"usdrig:attr:hockAngle", "usdrig:attr:roll", "usdrig:attr:toeLift", "usdrig:attr:heelSwivel"} <= hind
+    assert not {"usdrig:attr:ankleRoll", "usdrig:attr:ballLift", "usdrig:attr:toeSwivel"} & hind
+    for attrs in (front, foot):
+        assert {"usdrig:attr:ballLift", "usdrig:attr:heelSwivel", "usdrig:attr:toeSwivel"} <= attrs
+        assert "usdrig:attr:ankleRoll" not in attrs
 
 
 def test_bank_tilts_about_outer_then_inner_pivot(biped):
@@ -354,7 +380,7 @@ def test_head_space_switch_world_keeps_orientation(biped):
 
 
 def test_ik_hand_space_follows_chest_when_asked(biped):
-    arm_ik(biped, offset=(0.0, -0.15, 0.0))  # toward the shoulder: well within reach
+    arm_ik(biped, offset=(-0.12, 0.1, 0.0))  # toward the shoulder (world axes): well within reach
     before = biped.pos()["hand_L"].copy()
     biped.rotate("ctl_chest_C", (0, 10, 0))
     assert np.allclose(biped.pos()["hand_L"], before, atol=1e-9)  # world space by default
@@ -414,9 +440,11 @@ def test_controls_zero_at_rest_and_purposes_unique(biped):
         assert np.allclose(np.array(xformable.GetLocalTransformation(0)), np.eye(4), atol=1e-12), name
         pivots = {op.GetName() for op in xformable.GetOrderedXformOps() if op.IsInverseOp()}  # fixed pivots
         for op in xformable.GetOrderedXformOps():
+            if op.GetName() in pivots:  # fixed pivots and rotate axes: pairs that cancel
+                continue
             value = np.array(op.Get(), float)
             expected = 1.0 if op.GetOpType() == UsdGeom.XformOp.TypeScale else 0.0
-            assert op.GetName() in pivots or np.allclose(value, expected), (name, op.GetName())
+            assert np.allclose(value, expected), (name, op.GetName())
         parent = prim.GetParent()
         if parent.GetName() == f"{name}_driven":  # an attribute layer between offset and control
             parent = parent.GetParent()
@@ -437,7 +465,7 @@ def test_no_redundant_drivers_and_attribute_ranges(biped):
             assert key not in slots, key
             slots.add(key)
     assert len(slots) > 20
-    blend = ("ikFk", "stretch", "lock", "follow", "neckStretch", "volume", "neckVolume")
+    from usdrig.validate import BLEND_PREFIXES as blend
     for name, prim in biped.controls.items():
         for attr in prim.GetAttributes():
             if not attr.GetName().startswith("usdrig:attr:"):

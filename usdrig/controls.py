@@ -24,6 +24,7 @@ PURPOSES: dict[str, tuple[str, float]] = {
     "fk": ("circle", 0.0),
     "ik_goal": ("box", 0.0),
     "pole": ("diamond", 0.0),
+    "pole_knee": ("diamond", 0.45),
     "settings": ("cross", 0.5),
     "spline": ("square", 0.0),
     "spline_mid": ("diamond", -0.4),
@@ -33,13 +34,16 @@ PURPOSES: dict[str, tuple[str, float]] = {
     "fk_finger": ("circle", -0.35),
     "fk_tail": ("circle", 0.25),
     "neck": ("square", 0.35),
+    "eye_aim": ("capsule", 0.0),
+    "eye_target": ("eye", 0.0),
 }
 
 # Rotation orders (USD op types) by purpose: the least used axis sits in the middle.
 ROTATION_ORDERS: dict[str, str] = {
     "world": "ZXY", "cog": "ZXY", "ik_goal": "ZXY", "head": "ZXY", "spline": "ZXY",
     "fk": "YZX", "fk_finger": "YZX", "fk_tail": "YZX", "clavicle": "YZX", "jaw": "YZX",
-    "pole": "XYZ", "settings": "XYZ", "spline_mid": "ZXY", "pivot": "XYZ", "neck": "ZXY",
+    "pole": "XYZ", "pole_knee": "XYZ", "settings": "XYZ", "spline_mid": "ZXY", "pivot": "XYZ", "neck": "ZXY",
+    "eye_aim": "XYZ", "eye_target": "XYZ",
 }
 
 
@@ -95,6 +99,14 @@ def shape_curves(shape: str, size: float) -> tuple[list[int], list[tuple], bool]
         pts = [(t, r, 0), (-t, r, 0), (-t, t, 0), (-r, t, 0), (-r, -t, 0), (-t, -t, 0), (-t, -r, 0), (t, -r, 0),
                (t, -t, 0), (r, -t, 0), (r, t, 0), (t, t, 0)]
         return [12], pts, True
+    if shape == "capsule":  # a stadium facing forward (in the XY plane): the look-at control of both eyes
+        arc = [(r * (1.0 + 0.5 * math.sin(math.pi * i / 12)), 0.5 * r * math.cos(math.pi * i / 12), 0.0)
+               for i in range(13)]
+        return [26], arc + [(-x, -y, 0.0) for x, y, _ in arc], True
+    if shape == "eye":  # an almond with its pupil, facing forward: one eye's look-at target
+        upper = [(r * math.cos(math.pi * i / 12), 0.45 * r * math.sin(math.pi * i / 12), 0.0) for i in range(12)]
+        pupil = [(0.3 * r * math.cos(math.pi * i / 6), 0.3 * r * math.sin(math.pi * i / 6), 0.0) for i in range(12)]
+        return [24, 12], upper + [(-x, -y, 0.0) for x, y, _ in upper] + pupil, True
     if shape == "locator":
         return [2, 2, 2], [(-r, 0, 0), (r, 0, 0), (0, -r, 0), (0, r, 0), (0, 0, -r), (0, 0, r)], False
     raise ValueError(f"unknown control shape {shape}")
@@ -132,6 +144,8 @@ class ControlSpec:
     channels: tuple[str, ...] = ("rotate",)
     driven: bool = False  # an attribute layer (driven-key group) between offset and control
     pivot: tuple[float, float, float] | None = None  # a fixed rotate pivot, in the control's rest frame
+    axes: tuple[float, float, float, float] | None = None  # the frame its rotate channel turns in (quaternion
+    # x, y, z, w, relative to its rest frame): translation keeps the rest frame's axes
 
 
 def add_attribute(prim: Sdf.PrimSpec, name: str, default: float, lo: float, hi: float) -> Sdf.AttributeSpec:
@@ -160,8 +174,13 @@ def author_control(layer: Sdf.Layer, parent: Sdf.Path, parent_world: np.ndarray,
         channels.append(specs.add_op(ctrl, "translate", Gf.Vec3d(0, 0, 0), "pivot"))
     elif spec.pivot is not None:  # a fixed one (not a channel): the chest turns about the mid-spine
         specs.add_op(ctrl, "translate", Gf.Vec3d(*(round(float(c), 9) + 0.0 for c in spec.pivot)), "pivot")
+    if spec.axes is not None:  # rotate about the joint's axes, translate along the rest frame's
+        x, y, z, w = spec.axes
+        specs.add_op(ctrl, "orient", Gf.Quatd(w, x, y, z), "axes", value_type=Sdf.ValueTypeNames.Quatd)
     if "rotate" in spec.channels:
         channels.append(specs.add_op(ctrl, f"rotate{ROTATION_ORDERS[spec.purpose]}", Gf.Vec3f(0, 0, 0)))
+    if spec.axes is not None:
+        specs.add_op(ctrl, "orient", suffix="axes", inverse=True)
     if "pivot" in spec.channels or spec.pivot is not None:
         specs.add_op(ctrl, "translate", suffix="pivot", inverse=True)
     if "scale" in spec.channels:

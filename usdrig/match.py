@@ -16,7 +16,7 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from .errors import UsdrigError
-from .shot import ShotCopy, rotate_op
+from .shot import ShotCopy, rotate_axes, rotate_op
 from .solve import Evaluator, mathx
 from .solve.rigdata import target_prim
 
@@ -172,5 +172,6 @@ def _set_transform(copy, evaluation, control, target_world, time, evaluator) -> 
             copy.set(control.GetName(), op.GetName(), tuple(translation[0]), time)
     rot = rotate_op(control)
     if rot is not None:
-        copy.set(control.GetName(), rot.GetName(), euler(rows[0], _rotation_order(rot)), time)
+        axes = rotate_axes(control)
+        copy.set(control.GetName(), rot.GetName(), euler(axes @ rows[0] @ axes.T, _rotation_order(rot)), time)
 

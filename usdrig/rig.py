@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Sdf, Vt
+from pxr import Gf, Sdf, Vt
 
 from . import controls, naming, schema, specs
 from .controls import ControlSpec
@@ -23,6 +23,16 @@ from .stack import FK_ORDER, IK_ORDER, TWIST_ORDER
 
 def _tokens(joints) -> Vt.TokenArray:
     return Vt.TokenArray([j.token for j in joints])
+
+
+def _axes(rest: np.ndarray, axes: np.ndarray) -> tuple[float, float, float, float] | None:
+    """The rotation from a control's rest frame to the frame its rotate channel turns in, as a
+    quaternion (x, y, z, w); None where they agree (to 1e-12)."""
+    relative = axes[:3, :3] @ np.linalg.inv(rest[:3, :3])
+    if np.allclose(relative, np.eye(3), atol=1e-12):
+        return None
+    q = Gf.Matrix3d(*relative.reshape(-1).tolist()).ExtractRotation().GetQuat()
+    return tuple(round(float(c), 15) + 0.0 for c in (*q.GetImaginary(), q.GetReal()))
 
 
 class RigBuilder:
@@ -111,8 +121,10 @@ class PartContext:
         m[3, :3] = j.position
         return m
 
-    def name(self, short: str) -> str:
-        return naming.full_name(short, self.side, naming.prefix_of_instance(self.instance, self.part_type, self.side))
+    def name(self, short: str, side: str | None = None) -> str:
+        """A full name; side: a pair member's own side in a centre part (the eyes)."""
+        return naming.full_name(short, side or self.side,
+                                naming.prefix_of_instance(self.instance, self.part_type, self.side))
 
     def parent_part_name(self, short: str) -> str:
         """The full name a control of the part this part hangs from would have
@@ -137,18 +149,23 @@ class PartContext:
     # ------------------------------------------------------------------ controls
     def control(self, short: str, purpose: str, rest: np.ndarray, size: float,
                 channels=("rotate",), parent: Sdf.Path | None = None, driven: bool = False,
-                pivot: np.ndarray | None = None) -> Sdf.Path:
+                pivot: np.ndarray | None = None, axes: np.ndarray | None = None,
+                side: str | None = None) -> Sdf.Path:
         """A control under an offset; driven=True puts a '<name>_driven' Xform between them
         whose rotate op takes driven keys (an attribute layer under the animator's control);
-        pivot: a world position it rotates about (fixed; default its own origin)."""
+        pivot: a world position it rotates about (fixed; default its own origin); axes: a
+        world frame its rotate channel turns in (a joint's), while it translates along its
+        rest frame's axes (world-aligned goals); side: a pair member's side (the eyes)."""
         parent = parent or self.controls_group
-        rest = mirrored_rest(rest, self.side)
+        side = side or self.side
+        rest = mirrored_rest(rest, side)
         local_pivot = None
         if pivot is not None:  # into the control's rest frame (row vectors)
             local_pivot = tuple((np.append(np.asarray(pivot, float), 1.0) @ np.linalg.inv(rest))[:3])
-        spec = ControlSpec(self.name(short), purpose, rest, size * self.scale, tuple(channels), driven, local_pivot)
+        spec = ControlSpec(self.name(short, side), purpose, rest, size * self.scale, tuple(channels), driven,
+                           local_pivot, _axes(rest, mirrored_rest(axes, side)) if axes is not None else None)
         path = controls.author_control(self.builder.controls_layer, parent, self.builder.rest[parent], spec,
-                                       self.instance, self.side)
+                                       self.instance, side)
         for ancestor in (path.GetParentPath(), path.GetParentPath().GetParentPath()):
             if ancestor != parent:
                 self.builder.rest[ancestor] = rest
@@ -178,34 +195,49 @@ class PartContext:
         self.builder.rest[path] = rest
         return path
 
-    def space(self, short: str, targets: list[str], weights: list[float] | None = None, kind: str = "parent",
-              parent: Sdf.Path | None = None) -> Sdf.Path:
-        """A group whose transform follows targets (by control name) through a constraint."""
-        path = self._space_group(short, parent)
-        found = [(self.find(t), i) for i, t in enumerate(targets) if t is not None and self.find(t) is not None]
-        self._space_targets[path] = [self.find(t) for t in targets]
+    def space(self, short: str, targets: list, weights: list[float] | None = None, kind: str = "parent",
+              parent: Sdf.Path | None = None, rest: np.ndarray | None = None,
+              influence_attr: Sdf.Path | None = None, side: str | None = None) -> Sdf.Path:
+        """A group whose transform follows targets (control names, or paths of this part's
+        Xforms) through a constraint; rest: its rest placement (default its parent's: what
+        an 'aim' turns about); influence_attr: an attribute that fades the constraint; side:
+        as for control()."""
+        path = self._space_group(short, parent, rest, side)
+        paths = [t if isinstance(t, Sdf.Path) else self.find(t) if t is not None else None for t in targets]
+        found = [(t, i) for i, t in enumerate(paths) if t is not None]
+        self._space_targets[path] = paths
         w = weights or [1.0] * len(targets)
-        self._constraint(short, path, kind, [p for p, _ in found], [""] * len(found), [w[i] for _, i in found])
+        self._constraint(self.name(short, side), path, kind, [p for p, _ in found], [""] * len(found),
+                         [w[i] for _, i in found], influence_attr)
         return path
 
-    def joint_space(self, short: str, joint: Joint, kind: str = "parent", parent: Sdf.Path | None = None) -> Sdf.Path:
+    def joint_space(self, short: str, joint: Joint, kind: str = "parent", parent: Sdf.Path | None = None,
+                    side: str | None = None) -> Sdf.Path:
         """A group that rides on a skeleton joint: its posed world as the joint operators leave
         it, so what hangs below follows the blended skeleton (FK, IK or between)."""
-        path = self._space_group(short, parent)
+        path = self._space_group(short, parent, None, side)
         self._space_targets[path] = [skeleton_path(self.builder.character)]
-        self._constraint(short, path, kind, [skeleton_path(self.builder.character)], [joint.token], [1.0])
+        self._constraint(self.name(short, side), path, kind, [skeleton_path(self.builder.character)], [joint.token],
+                         [1.0])
         return path
 
-    def _space_group(self, short: str, parent: Sdf.Path | None) -> Sdf.Path:
+    def _space_group(self, short: str, parent: Sdf.Path | None, rest: np.ndarray | None = None,
+                     side: str | None = None) -> Sdf.Path:
         parent = parent or self.controls_group
-        path = controls.author_group(self.builder.controls_layer, parent.AppendChild(self.name(short)))
-        self.builder.rest[path] = self.builder.rest[parent]
-        self.builder.names[self.name(short)] = path  # other parts may follow a space too
+        name = self.name(short, side)
+        parent_rest = self.builder.rest[parent]
+        local = None
+        if rest is not None:
+            rest = mirrored_rest(rest, side or self.side)
+            local = rest @ np.linalg.inv(parent_rest)
+        path = controls.author_group(self.builder.controls_layer, parent.AppendChild(name), local)
+        self.builder.rest[path] = parent_rest if rest is None else rest
+        self.builder.names[name] = path  # other parts may follow a space too
         return path
 
-    def _constraint(self, short: str, path: Sdf.Path, kind: str, targets: list[Sdf.Path], joints: list[str],
-                    weights: list[float]) -> None:
-        op = self._operator("UsdrigConstraint", f"{self.name(short)}_constraint")
+    def _constraint(self, name: str, path: Sdf.Path, kind: str, targets: list[Sdf.Path], joints: list[str],
+                    weights: list[float], influence_attr: Sdf.Path | None = None) -> None:
+        op = self._operator("UsdrigConstraint", f"{name}_constraint", influence_attr=influence_attr)
         specs.attribute(op, "usdrig:kind", Sdf.ValueTypeNames.Token, kind, uniform=True)
         specs.relationship(op, "usdrig:constrained", [path])
         specs.relationship(op, "usdrig:targets", targets)
@@ -252,7 +284,10 @@ class PartContext:
     def two_bone_ik(self, roles: tuple[str, str, str], goal: Sdf.Path, pole: Sdf.Path,
                     influence_attr: Sdf.Path | None, stretch_attr: Sdf.Path | None = None,
                     lock_attr: Sdf.Path | None = None, lock_target: Sdf.Path | None = None,
-                    softness_attr: Sdf.Path | None = None, volume_attr: Sdf.Path | None = None) -> None:
+                    softness_attr: Sdf.Path | None = None, volume_attr: Sdf.Path | None = None,
+                    spring_end: Sdf.Path | None = None, spring_attr: Sdf.Path | None = None) -> None:
+        """spring_end: the Xform at the far end of a third segment (a hind paw), whose spring
+        input (spring_attr) turns the goal toward the three-bone spring solution."""
         op = self._operator("UsdrigTwoBoneIk", f"ik_{self.instance}", IK_ORDER, influence_attr)
         specs.attribute(op, "usdrig:joints", Sdf.ValueTypeNames.TokenArray, _tokens(self.joint(r) for r in roles),
                         uniform=True)
@@ -264,6 +299,9 @@ class PartContext:
         self._float_input(op, "softness", softness_attr)
         self._float_input(op, "volume", volume_attr, 1.0)
         specs.relationship(op, "usdrig:lockTarget", [lock_target or pole])
+        if spring_end is not None:
+            specs.relationship(op, "usdrig:springEnd", [spring_end])
+            self._float_input(op, "spring", spring_attr)
 
     def spline(self, roles: list[str], start: Sdf.Path, end: Sdf.Path, mid: Sdf.Path | None = None,
                influence_attr: Sdf.Path | None = None, stretch_attr: Sdf.Path | None = None,
@@ -337,17 +375,17 @@ class PartContext:
                 return j
         return None
 
-    def bind_weights(self, space: Sdf.Path, attrs: list[Sdf.Path], invert: list[bool] | None = None) -> None:
+    def bind_weights(self, space: Sdf.Path, attrs: list[Sdf.Path | None], invert: list[bool] | None = None) -> None:
         """Drive a space's constraint weights by control attributes, one per target
-        (inverted ones use 1 - value)."""
+        (inverted ones use 1 - value; None keeps that target's fixed weight)."""
         op = self.builder.ops_layer.GetPrimAtPath(self.operators_group.AppendChild(f"{space.name}_constraint"))
         targets = list(specs.property_of(op, "usdrig:targets").targetPathList.explicitItems)
         wanted = self._space_targets[space]
-        by_target = dict(zip(wanted, attrs))
-        unique = list(dict.fromkeys(by_target[t] for t in targets))  # a relationship holds each once
+        by_target = dict(zip(wanted, attrs))  # None: the target keeps its fixed weight
+        unique = [a for a in dict.fromkeys(by_target[t] for t in targets) if a is not None]  # each once
         specs.relationship(op, "usdrig:weightAttrs", unique)
         specs.attribute(op, "usdrig:weightAttrIndices", Sdf.ValueTypeNames.IntArray,
-                        Vt.IntArray([unique.index(by_target[t]) for t in targets]))
+                        Vt.IntArray([unique.index(by_target[t]) if by_target[t] is not None else -1 for t in targets]))
         if invert is not None:
             flags = dict(zip(wanted, invert))
             specs.attribute(op, "usdrig:invertWeights", Sdf.ValueTypeNames.BoolArray,

@@ -11,6 +11,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdUtils
 
 from . import schema
@@ -128,6 +129,18 @@ def relative_asset(path: str, out: Path) -> str:
     """An asset path to `path` from the folder of the layer `out`: './x.usda', '../a/x.usda'."""
     rel = Path(os.path.relpath(path, out.resolve().parent)).as_posix()
     return rel if rel.startswith("..") else f"./{rel}"
+
+
+def rotate_axes(prim: Usd.Prim) -> np.ndarray:
+    """The rotation (3x3 rows) of the frame a control's rotate channel turns in, relative to
+    its rest frame: its fixed `xformOp:orient:axes` (a world-aligned IK goal turning about
+    its joint's axes), identity without one. Its local rotation is inverse(A) R A, so a
+    wanted local rotation L is keyed as R = A L inverse(A)."""
+    for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
+        if op.GetOpType() == UsdGeom.XformOp.TypeOrient and op.GetName() == "xformOp:orient:axes" \
+                and not op.IsInverseOp():
+            return np.array(op.GetOpTransform(Usd.TimeCode.Default()), float)[:3, :3]
+    return np.eye(3)
 
 
 def rotate_op(prim: Usd.Prim) -> UsdGeom.XformOp | None:

@@ -62,9 +62,9 @@ def author_part_widgets(stage: Usd.Stage, part: PartType, plan: str, side: str, 
     created = []
     for spec in part.layout(plan):
         parent_path = paths[spec.parent] if spec.parent else where.parent_path
-        name = naming.full_name(spec.name, side, prefix)
+        name, widget_side = spec.widget_name(side, prefix), spec.widget_side(side)
         path = parent_path.AppendChild(name)
-        world = where.conv.to_stage(canonical_position(spec.position, side) * where.scale) + where.offset
+        world = where.conv.to_stage(canonical_position(spec.position, widget_side) * where.scale) + where.offset
         parent_world = UsdGeom.Xformable(stage.GetPrimAtPath(parent_path)).ComputeLocalToWorldTransform(
             Usd.TimeCode.Default()) if parent_path != Sdf.Path(WIDGETS_ROOT) else Gf.Matrix4d(1)
         local = parent_world.GetInverse().Transform(Gf.Vec3d(*world))
@@ -75,15 +75,17 @@ def author_part_widgets(stage: Usd.Stage, part: PartType, plan: str, side: str, 
         prim.CreateAttribute(schema.WIDGET_NAME, Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(spec.name)
         prim.CreateAttribute(schema.WIDGET_PART, Sdf.ValueTypeNames.String, variability=Sdf.VariabilityUniform).Set(instance)
         prim.CreateAttribute(schema.WIDGET_PART_TYPE, Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(part.type_name)
-        prim.CreateAttribute(schema.WIDGET_SIDE, Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(side)
+        prim.CreateAttribute(schema.WIDGET_SIDE, Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(
+            widget_side)
         prim.CreateAttribute(schema.WIDGET_KIND, Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).Set(spec.kind)
-        bend = where.conv.direction(canonical_position(spec.bend, side))
+        bend = where.conv.direction(canonical_position(spec.bend, widget_side))
         prim.CreateAttribute(schema.WIDGET_BEND, Sdf.ValueTypeNames.Vector3d, variability=Sdf.VariabilityUniform).Set(
             Gf.Vec3d(*(round(float(v), 9) + 0.0 for v in bend)))
-        if side in ("L", "R"):
+        if widget_side in ("L", "R"):
             prim.CreateRelationship(schema.WIDGET_MIRROR, custom=False).SetTargets([_mirror_path(path)])
         link = None if parent_path == Sdf.Path(WIDGETS_ROOT) else Gf.Vec3d(*(0.0 - round(float(v), 9) for v in local))
-        display.author_display(stage, path, side, spec.kind, part.display_radius * where.scale / where.conv.meters_per_unit, link)
+        display.author_display(stage, path, widget_side, spec.kind,
+                               part.display_radius * where.scale / where.conv.meters_per_unit, link)
         paths[spec.name] = path
         created.append(path)
     return created

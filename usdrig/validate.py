@@ -19,7 +19,8 @@ from .downstream import JOINT_ATTRS, ReadGraph, disjoint_groups, joints_in, part
 from .errors import UsdrigError
 from .layers import open_stage
 
-BLEND_PREFIXES = ("ikFk", "stretch", "lock", "follow", "neckStretch", "volume", "neckVolume")
+BLEND_PREFIXES = ("ikFk", "stretch", "lock", "follow", "neckStretch", "volume", "neckVolume", "autoClavicle",
+                  "poleFollow", "springBlend")
 REST_TOLERANCE = 1e-6
 POSITIVE_FRAMES = 128  # FK controls tested per evaluation batch (bounds the batch's memory)
 
@@ -342,9 +343,11 @@ def _control_rules(stage, controls, report) -> None:
             if op.GetOpType() == UsdGeom.XformOp.TypeTransform:
                 report.add("control.zero", path, f"{op.GetName()}: a control holds no rest matrix (offsets do)")
                 continue
+            if op.GetName() in pivots:  # a fixed pivot or rotate-axes pair cancels
+                continue
             value = np.array(op.Get(Usd.TimeCode.Default()) if op.Get() is not None else 0.0, float)
             expected = 1.0 if op.GetOpType() == UsdGeom.XformOp.TypeScale else 0.0
-            if op.GetName() not in pivots and not np.allclose(value, expected, atol=1e-9):  # a pivot pair cancels
+            if not np.allclose(value, expected, atol=1e-9):
                 report.add("control.zero", path, f"{op.GetName()} is {value.tolist()} at rest")
             if op.GetOpType().name.startswith("TypeRotate"):
                 has_rotation = True

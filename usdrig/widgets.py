@@ -410,7 +410,7 @@ def _free_index(ws: WidgetStage, part: PartType, sides: list[str]) -> int:
     index = 1
     while True:
         prefix = naming.instance_prefix(part.type_name, index)
-        names = {naming.full_name(spec.name, s, prefix) for s in sides for spec in part.layout(ws.plan)}
+        names = {spec.widget_name(s, prefix) for s in sides for spec in part.layout(ws.plan)}
         instances = {naming.part_instance(part.type_name, s, index) for s in sides}
         if not (instances & used) and not (names & set(ws.widgets)):
             return index

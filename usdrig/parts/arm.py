@@ -15,20 +15,30 @@ _BIPED = (
 )
 
 def _rig(ctx) -> None:
-    """Clavicle (orient switch spine/body), FK chain, two-bone IK with pole, IK hand space
-    switch (world/body/chest), one settings control (ikFk, stretch, lock), twist joints."""
+    """IK hand (translates along the world's axes, turns about the hand joint's) with a space
+    switch (world/body/chest), one settings control (ikFk, stretch, lock, autoClavicle),
+    clavicle (orient switch spine/body, then autoClavicle: an aim, faded in by that
+    attribute, at a point a third of the way from the wrist's rest to the IK hand, by ikFk),
+    FK chain, two-bone IK with pole, twist joints."""
     space = ctx.space("arm_space", ["chest_follow_C"])
+    ik_space = ctx.space("arm_ik_space", ["ctl_cog_C", "chest_follow_C"])
+    ik_hand = ctx.control("ik_hand", "ik_goal", ctx.upright(ctx.position("hand")), 0.05, ("translate", "rotate"),
+                          ik_space, axes=ctx.bind("hand"))
+    ctx.bind_weights(ik_space, [ctx.attr(ik_hand, "followBody", 0.0, 0.0, 1.0),
+                                ctx.attr(ik_hand, "followChest", 0.0, 0.0, 1.0)])
+    switches = settings(ctx, "settings_arm", ctx.position("hand") + ctx.up * 0.08 * ctx.scale, space, 0.0)
+    # doc: the clavicle turns toward the IK hand (a third of its reach): it rises with the hand overhead
+    auto = ctx.attr(switches[0].GetPrimPath(), "autoClavicle", 0.0, 0.0, 1.0)
     clav_space = ctx.space("clavicle_space", ["chest_follow_C", "ctl_cog_C"], kind="orient", parent=space)
-    clav = ctx.control("ctl_clavicle", "clavicle", ctx.bind("clavicle"), 0.07, ("rotate",), clav_space)
+    reach = ctx.pivot("clavicle_reach", ctx.bind("hand"), clav_space)  # the wrist's rest, as the clavicle's space moves
+    auto_space = ctx.space("clavicle_auto", [ik_hand, reach], [1.0, 2.0],
+                           kind="aim", parent=clav_space, rest=ctx.bind("clavicle"), influence_attr=auto)
+    ctx.bind_weights(auto_space, [switches[0], None])  # the IK hand counts as far as the arm is in IK
+    clav = ctx.control("ctl_clavicle", "clavicle", ctx.bind("clavicle"), 0.07, ("rotate",), auto_space)
     ctx.bind_weights(clav_space, [ctx.attr(clav, "followSpine", 1.0, 0.0, 1.0),
                                   ctx.attr(clav, "followBody", 0.0, 0.0, 1.0)])
     ctx.fk("clavicle", clav, control_space=space)  # the orient switch counts, the chest is not counted twice
     fk_chain(ctx, (("upperarm", 0.07), ("forearm", 0.06), ("hand", 0.05)), clav)
-    ik_space = ctx.space("arm_ik_space", ["ctl_cog_C", "chest_follow_C"])
-    ik_hand = ctx.control("ik_hand", "ik_goal", ctx.bind("hand"), 0.05, ("translate", "rotate"), ik_space)
-    ctx.bind_weights(ik_space, [ctx.attr(ik_hand, "followBody", 0.0, 0.0, 1.0),
-                                ctx.attr(ik_hand, "followChest", 0.0, 0.0, 1.0)])
-    switches = settings(ctx, "settings_arm", ctx.position("hand") + ctx.up * 0.08 * ctx.scale, space, 0.0)
     two_bone(ctx, ("upperarm", "forearm", "hand"), ik_hand, "pole_arm", 0.03, ik_space, switches)
     ctx.twist("forearm", ctx.joint("hand").token, counter=False)
     ctx.twist("upperarm", ctx.joint("clavicle").token, counter=True)

@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
+from .. import naming
+
 FORWARD = (0.0, 0.0, 1.0)
 BACKWARD = (0.0, 0.0, -1.0)
 UP = (0.0, 1.0, 0.0)
@@ -30,6 +32,9 @@ class WidgetSpec:
     bend: canonical direction a positive bend moves the bone toward (its rest +Z).
     twist: number of twist joints generated along the bone that starts here.
     deform: False for end joints that carry no skin weight (tips, ends).
+    side: for one of a left/right pair inside a centre part (the eyes), its own side, 'L'
+        or 'R'; its role then ends in that side ('eye_L') and is its name, and an 'R'
+        widget's position and bend are written as the left one's (mirrored when authored).
     """
 
     name: str
@@ -39,6 +44,14 @@ class WidgetSpec:
     bend: tuple[float, float, float] = FORWARD
     twist: int = 0
     deform: bool = True
+    side: str | None = None
+
+    def widget_side(self, part_side: str) -> str:
+        return self.side or part_side
+
+    def widget_name(self, part_side: str, prefix: str = "") -> str:
+        """The widget's (and its joint's) name in a part instance of that side and prefix."""
+        return f"{prefix}{self.name}" if self.side else naming.full_name(self.name, part_side, prefix)
 
 
 @dataclass(frozen=True)

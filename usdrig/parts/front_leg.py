@@ -20,11 +20,14 @@ _QUADRUPED = (
 )
 
 def _rig(ctx) -> None:
-    """Scapula control (slides and rotates on the ribcage), FK chain, IK paw with roll
-    pivots, two-bone IK (upper arm, forearm, carpus) with an elbow pole, paw space switch
-    (world/body), one settings control (ikFk, stretch, elbow lock)."""
+    """Scapula control (slides along the world's axes and turns about the scapula joint's,
+    on the ribcage), FK chain, IK paw with roll pivots, two-bone IK (upper arm, forearm,
+    carpus) with an elbow pole behind the elbow (half an upper arm out, so it stays clear
+    of the hind leg's), paw space switch (world/body), one settings control (ikFk,
+    stretch, elbow lock)."""
     space = ctx.space("front_leg_space", ["chest_follow_C"])
-    scapula = ctx.control("ctl_scapula", "clavicle", ctx.bind("scapula"), 0.06, ("translate", "rotate"), space)
+    scapula = ctx.control("ctl_scapula", "clavicle", ctx.upright(ctx.position("scapula")), 0.06,
+                          ("translate", "rotate"), space, axes=ctx.bind("scapula"))
     ctx.fk("scapula", scapula, "transform", control_space=space)  # the chest moves later (spline)
     fk_chain(ctx, (("upperarm", 0.05), ("forearm", 0.045), ("carpus", 0.035), ("metacarpus", 0.03),
                    ("front_toe", 0.025)), scapula)
@@ -35,7 +38,7 @@ def _rig(ctx) -> None:
     ctx.bind_weights(ik_space, [ctx.attr(paw, "followBody", 0.0, 0.0, 1.0)])
     switches = settings(ctx, "settings_front_leg", ctx.position("carpus") + ctx.up * 0.1 * ctx.scale, space, 1.0)
     two_bone(ctx, ("upperarm", "forearm", "carpus"), carpus_goal, "pole_front_leg", 0.025, ik_space, switches,
-             "metacarpus", toe_goal)
+             "metacarpus", toe_goal, pole_distance=0.5)
 
 
 PART = PartType(

@@ -81,7 +81,7 @@ def hand_poses() -> dict[str, list[tuple[str, str, float]]]:
         poses["lean"].append((f"{f}_01", "rotateZ", 20.0))
     poses["thumbCurl"] += [("thumb_02", "rotateX", 50.0), ("thumb_03", "rotateX", 70.0)]
     poses["thumbScrunch"] += [("thumb_02", "rotateX", -25.0), ("thumb_03", "rotateX", 60.0)]
-    poses["thumbSpread"].append(("thumb_01", "rotateZ", -30.0))
+    poses["thumbSpread"].append(("thumb_01", "rotateZ", 30.0))  # away from the index, as spread opens
     poses["cup"].append(("thumb_01", "rotateX", 20.0))
     return poses
 

@@ -20,21 +20,27 @@ _QUADRUPED = (
 def _rig(ctx) -> None:
     """FK chain; a three-segment IK: the paw control carries roll pivots, and a hock pivot at
     the toe swings the hock goal (metatarsus held parallel to the paw, by hockAngle degrees
-    when overridden), then a two-bone IK of thigh and shin reaches the hock; stifle pole,
-    paw space switch, one settings control (ikFk, stretch, stifle lock)."""
+    when overridden), then a two-bone IK of thigh and shin reaches the hock; springBlend
+    turns that goal toward the spring solution (thigh and metatarsus keep their rest angle,
+    so the hock folds as the body lowers); stifle pole in front of the stifle (half a thigh
+    out, clear of the front leg's), paw space switch, one settings control (ikFk, stretch,
+    stifle lock, springBlend)."""
     space = ctx.space("hind_leg_space", ["ctl_hips_C"])
     fk_chain(ctx, (("thigh", 0.06), ("shin", 0.05), ("metatarsus", 0.04), ("hind_toe", 0.03)), space)
     ik_space = ctx.space("hind_leg_ik_space", ["ctl_cog_C"])
     paw, paw_goal, toe_goal, _ = ik_foot(ctx, "ik_hind_paw", "hind_toe", "hind_toe", "hind_toe_end",
                                          "hind_heel", "hind_bank_in", "hind_bank_out", ik_space, 0.05)
     ctx.bind_weights(ik_space, [ctx.attr(paw, "followBody", 0.0, 0.0, 1.0)])
-    hock = ctx.pivot("piv_hind_paw_hock", ctx.bind("hind_toe"), paw_goal.GetParentPath())
+    held = paw_goal.GetParentPath()  # the ball pivot: the paw and its roll, without the hock's swing
+    hock = ctx.pivot("piv_hind_paw_hock", ctx.bind("hind_toe"), held)
     hock_goal = ctx.pivot("goal_hind_paw_hock", ctx.bind("metatarsus"), hock)
     ctx.driven_key("hock_angle", ctx.attr(paw, "hockAngle", 0.0), hock, "rotateX", [(0, 0), (90, 90)])
     switches = settings(ctx, "settings_hind_leg", ctx.position("metatarsus") + ctx.up * 0.1 * ctx.scale,
                         space, 1.0)
+    # doc: the hock follows the three-bone spring solution (0: the metatarsus stays parallel to the paw)
+    spring = ctx.attr(switches[0].GetPrimPath(), "springBlend", 0.0, 0.0, 1.0)
     two_bone(ctx, ("thigh", "shin", "metatarsus"), hock_goal, "pole_hind_leg", 0.025, ik_space, switches,
-             "hind_toe", toe_goal)
+             "hind_toe", toe_goal, pole_purpose="pole_knee", pole_distance=0.5, spring_end=held, spring_attr=spring)
 
 
 PART = PartType(

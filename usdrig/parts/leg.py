@@ -19,9 +19,10 @@ _BIPED = (
 )
 
 def _rig(ctx) -> None:
-    """FK chain, two-bone IK with knee pole, IK foot with foot-roll pivots (roll, ankleRoll,
-    toeLift, ballLift, bank as driven keys), foot space switch (world/body), one settings
-    control (ikFk, stretch, lock) and thigh twist joints."""
+    """FK chain, two-bone IK with a knee pole (which turns with the IK foot by poleFollow),
+    IK foot with foot-roll pivots (roll, toeLift, ballLift, bank, heelSwivel, toeSwivel as
+    driven keys), foot space switch (world/body), one settings control (ikFk, stretch,
+    lock, poleFollow) and thigh twist joints."""
     space = ctx.space("leg_space", ["ctl_hips_C"])
     fk_chain(ctx, (("thigh", 0.09), ("knee", 0.07), ("ankle", 0.06), ("ball", 0.045)), space)
     ik_space = ctx.space("leg_ik_space", ["ctl_cog_C"])
@@ -29,7 +30,12 @@ def _rig(ctx) -> None:
                                              "bank_out", ik_space, 0.08)
     ctx.bind_weights(ik_space, [ctx.attr(foot, "followBody", 0.0, 0.0, 1.0)])
     switches = settings(ctx, "settings_leg", ctx.position("ankle") - ctx.forward * 0.12 * ctx.scale, space, 1.0)
-    two_bone(ctx, ("thigh", "knee", "ankle"), ankle_goal, "pole_leg", 0.04, ik_space, switches, "ball", ball_goal)
+    # doc: the knee pole turns (and moves) with the IK foot; 0 leaves it in the foot's space
+    follow = ctx.attr(switches[0].GetPrimPath(), "poleFollow", 0.0, 0.0, 1.0)
+    pole_space = ctx.space("leg_pole_space", [ctx.name("leg_ik_space"), ctx.name("ik_foot")], parent=ik_space)
+    ctx.bind_weights(pole_space, [follow, follow], invert=[True, False])
+    two_bone(ctx, ("thigh", "knee", "ankle"), ankle_goal, "pole_leg", 0.04, pole_space, switches, "ball", ball_goal,
+             pole_purpose="pole_knee")
     parent_token = ctx.parent_token("thigh")
     if parent_token:
         ctx.twist("thigh", parent_token, counter=True)

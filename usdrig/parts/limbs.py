@@ -28,12 +28,13 @@ def fk_chain(ctx, roles_and_sizes, parent):
     return out
 
 
-def pole_position(ctx, root: str, mid: str, end: str) -> np.ndarray:
-    """In the limb plane, out from the mid joint by the upper segment's length."""
+def pole_position(ctx, root: str, mid: str, end: str, distance: float = 1.0) -> np.ndarray:
+    """In the limb plane, out from the mid joint (the way it bends) by `distance` times the
+    upper segment's length."""
     a, m, e = (ctx.position(r) for r in (root, mid, end))
     along = np.dot(m - a, e - a) / np.dot(e - a, e - a)
     out = m - (a + along * (e - a))
-    return m + out / np.linalg.norm(out) * np.linalg.norm(m - a)
+    return m + out / np.linalg.norm(out) * np.linalg.norm(m - a) * distance
 
 
 def settings(ctx, name: str, at, space, ik_default: float):
@@ -50,13 +51,16 @@ def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, ban
             space, size: float, toe_role: str | None = None):
     """IK foot or paw control with roll pivots and the driven keys of foot roll.
 
-    Pivot chain (outer to inner): heel > toe tip > outer bank > inner bank > ankle, which
-    turns the whole foot about the ankle (ankleRoll), and under it the ball pivot, carrying
-    the ankle goal (roll and ballLift raise the heel about the ball), beside the toe-lift
-    pivot at the ball, carrying the ball joint's IK goal. A paw whose ankle is its ball
-    (the hind paw) has no ankleRoll or ballLift: both would turn the same point about the
-    same axis (the hind leg's hockAngle does that). Returns (control, ankle goal, ball goal,
-    attributes).
+    The control translates along the world's axes and turns in the foot's ground frame (+Y
+    up, +Z toward the toes). Pivot chain (outer to inner): heel (roll back, heelSwivel
+    about the vertical) > toe tip > outer bank > inner bank > ball swivel (toeSwivel: the
+    whole foot about the ball's vertical), and under it the ball pivot, carrying the ankle
+    goal (roll and ballLift raise the heel about the ball), beside the toe-lift pivot at
+    the ball, carrying the ball joint's IK goal. Turning the whole foot about the ankle is
+    the control's own rotation (no ankleRoll). A paw whose ankle is its ball (the hind paw)
+    has no ballLift or toeSwivel either: both would turn the control's own point about its
+    own axes (the hind leg's hockAngle swings the hock instead). Returns (control, ankle
+    goal, ball goal, attributes).
     """
     a_pos, t_pos = ctx.position(ankle), ctx.position(toe)
     ahead = (t_pos - a_pos) - np.dot(t_pos - a_pos, ctx.up) * ctx.up
@@ -64,8 +68,10 @@ def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, ban
     def frame(role):
         return aim_frame(ctx.position(role), ctx.up, ahead)
 
-    control = ctx.control(goal_name, "ik_goal", frame(ankle), size, ("translate", "rotate"), space)
-    names = ("roll", "ankleRoll", "toeLift", "ballLift", "bank") if ankle != ball else ("roll", "toeLift", "bank")
+    control = ctx.control(goal_name, "ik_goal", ctx.upright(a_pos), size, ("translate", "rotate"), space,
+                          axes=frame(ankle))
+    names = ("roll", "toeLift", "ballLift", "bank", "heelSwivel", "toeSwivel") if ankle != ball else \
+        ("roll", "toeLift", "bank", "heelSwivel")
     attrs = {name: ctx.attr(control, name, 0.0) for name in names}
     tag = goal_name.removeprefix("ik_")  # pivot names stay unique per limb: piv_foot_heel_L
 
@@ -76,21 +82,23 @@ def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, ban
     toe_p = pivot("toe", frame(toe), heel_p)
     out_p = pivot("bank_out", frame(bank_out), toe_p)
     in_p = pivot("bank_in", frame(bank_in), out_p)
-    ankle_p = pivot("ankle", frame(ankle), in_p)
-    ball_p = pivot("ball", frame(ball), ankle_p)
+    swivel_p = pivot("ball_swivel", frame(ball), in_p)
+    ball_p = pivot("ball", frame(ball), swivel_p)
     ankle_goal = ctx.pivot(f"goal_{tag}_ankle", ctx.bind(ankle), ball_p)
-    lift_p = pivot("toe_lift", frame(ball), ankle_p)
+    lift_p = pivot("toe_lift", frame(ball), swivel_p)
     ball_goal = ctx.pivot(f"goal_{tag}_ball", ctx.bind(toe_role or ball), lift_p)
-    # Roll: back on the heel below 0, onto the ball up to 30, then onto the toe tip.
+    # Roll: back on the heel below 0, onto the ball up to 30, then onto the toe tip. Swivels
+    # turn about a pivot's +Y, the vertical (applied after its roll: the vertical of the ground).
     for name, attr, target, channel, keys in (
         ("roll_heel", "roll", heel_p, "rotateX", [(-90, -90), (0, 0), (90, 0)]),
         ("roll_ball", "roll", ball_p, "rotateX", [(-90, 0), (0, 0), (30, 30), (60, 0), (90, 0)]),
         ("roll_toe", "roll", toe_p, "rotateX", [(-90, 0), (30, 0), (90, 60)]),
         ("ball_lift", "ballLift", ball_p, "rotateX", [(0, 0), (90, 90)]),
-        ("ankle_roll", "ankleRoll", ankle_p, "rotateX", [(0, 0), (90, 90)]),
         ("toe_lift", "toeLift", lift_p, "rotateX", [(0, 0), (90, -90)]),
         ("bank_out", "bank", out_p, "rotateZ", [(-90, 0), (0, 0), (90, -90)]),
         ("bank_in", "bank", in_p, "rotateZ", [(-90, 90), (0, 0), (90, 0)]),
+        ("heel_swivel", "heelSwivel", heel_p, "rotateY", [(0, 0), (90, 90)]),
+        ("toe_swivel", "toeSwivel", swivel_p, "rotateY", [(0, 0), (90, 90)]),
     ):
         if attr in attrs:
             ctx.driven_key(f"{tag}_{name}", attrs[attr], target, channel, keys)
@@ -98,12 +106,15 @@ def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, ban
 
 
 def two_bone(ctx, roles, goal, pole_name: str, pole_size: float, ik_space, switches, ball_role=None,
-             ball_goal=None):
-    """Pole control, the two-bone IK operator and, for feet, the ball joint's IK orientation."""
-    pole = ctx.control(pole_name, "pole", ctx.upright(pole_position(ctx, *roles)), pole_size, ("translate",),
-                       ik_space)
+             ball_goal=None, pole_purpose: str = "pole", pole_distance: float = 1.0, **ik_options):
+    """Pole control (in ik_space, `pole_distance` upper segments out from the mid joint), the
+    two-bone IK operator (ik_options: its spring inputs) and, for feet, the ball joint's IK
+    orientation."""
+    pole = ctx.control(pole_name, pole_purpose, ctx.upright(pole_position(ctx, *roles, pole_distance)), pole_size,
+                       ("translate",), ik_space)
     ikfk, stretch, lock, softness, volume = switches
-    ctx.two_bone_ik(roles, goal, pole, ikfk, stretch, lock, softness_attr=softness, volume_attr=volume)
+    ctx.two_bone_ik(roles, goal, pole, ikfk, stretch, lock, softness_attr=softness, volume_attr=volume,
+                    **ik_options)
     if ball_role is not None:
         ctx.fk(ball_role, ball_goal, order=IK_ORDER, influence_attr=ikfk, name=f"drive_ik_{ctx.joint(ball_role).name}")
     return pole

@@ -314,7 +314,7 @@ class Evaluator:
 
 def _constraint_table(constraints, index, rest_world, bind_world) -> P.Constraints:
     kinds, rests, counts, targets, inverse_rests, weights, inverted = [], [], [], [], [], [], []
-    joints = []
+    joints, rest_points = [], []
     influences, bases, inverse_base_rests = [], [], []
     for c in constraints:
         kinds.append(c.kind)
@@ -326,11 +326,14 @@ def _constraint_table(constraints, index, rest_world, bind_world) -> P.Constrain
         for path, slot, inv, joint in c.targets:
             targets.append(index[path] if path is not None else -1)
             joints.append(joint)
-            inverse_rests.append(np.linalg.inv(rest_world(path) if path is not None else bind_world[joint]))
+            target_rest = rest_world(path) if path is not None else bind_world[joint]
+            inverse_rests.append(np.linalg.inv(target_rest))
+            rest_points.append(target_rest[3, :3])
             weights.append(slot)
             inverted.append(inv)
     return P.Constraints(P.ints(kinds), P.floats(rests, (4, 4)), P.ranges(counts), P.ints(targets),
-                         P.ints(joints), P.floats(inverse_rests, (4, 4)), P.ints(weights), P.bools(inverted), P.ints(influences),
+                         P.ints(joints), P.floats(inverse_rests, (4, 4)), P.floats(rest_points, (3,)), P.ints(weights),
+                         P.bools(inverted), P.ints(influences),
                          P.ints(bases), P.floats(inverse_base_rests, (4, 4)))
 
 
@@ -371,7 +374,8 @@ def _operator_tables(operators, index):
         P.floats(ik("lengths"), (2,)), P.ints(ik("carrier")), P.floats(ik("carrier_scale")),
         P.floats(ik("rest_dir"), (3,)),
         P.floats(ik("rest_bend"), (3,)),
-        P.floats(ik("signs"), (2,)))
+        P.floats(ik("signs"), (2,)), P.ints(ik("spring")), P.ints(ik("spring_end")), P.floats(ik("spring_v"), (3,)),
+        P.floats(ik("spring_w"), (3,)), P.floats(ik("spring_hold"), (3,)))
     sp = columns(P.SPLINE_IK)
     first, joints = ragged(sp("joints"))
     sp_table = P.SplineIks(

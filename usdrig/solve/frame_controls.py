@@ -8,20 +8,29 @@ import math
 from .frame_joints import world_of
 from .jit import kernel
 from .linalg import (
+    add3,
     affine_inverse,
     axis_rotation,
     blend,
     clip,
     copy4,
+    dot3,
     identity,
     mul,
+    norm3,
     quat_from_rows,
+    row3,
+    scale3,
     scale_of,
     set_quat,
     slerp,
+    smallest_turn,
+    sub3,
     translation,
+    turn_rows,
 )
 from .program import (
+    AIM,
     ORIENT,
     ORIENT_ONLY,
     PARENT,
@@ -220,6 +229,12 @@ def constrain(c, i, v, worlds, out, scratch, weights, pose):
             total += w
             live += 1
             last = k
+    if c.kind[i] == AIM:
+        if live > 0:
+            aim_at(c, i, worlds, out, weights, total, pose)
+        if influence < 1.0:
+            blend(hierarchy, out, influence, out)
+        return
     base = scratch[4]
     if c.base[i] >= 0:  # what the weights' remainder follows: the world control's motion
         mul(c.inverse_base_rest[i], worlds[c.base[i]], base)
@@ -274,3 +289,31 @@ def constrain(c, i, v, worlds, out, scratch, weights, pose):
         out[3, 0], out[3, 1], out[3, 2] = result[3, 0], result[3, 1], result[3, 2]
     if influence < 1.0:
         blend(hierarchy, out, influence, out)
+
+
+@kernel
+def aim_at(c, i, worlds, out, weights, total, pose):
+    """Kind 'aim': turn out (the hierarchy world) by the smallest rotation that takes its rest
+    aim, carried into its frame, onto the weighted mean of the targets' positions."""
+    a = c.first[i]
+    tx = ty = tz = rx = ry = rz = 0.0
+    for k in range(a, c.first[i + 1]):
+        w = weights[k - a] / total
+        if w <= 0.0:
+            continue
+        t = translation(target_world(c, k, worlds, pose))
+        tx, ty, tz = tx + w * t[0], ty + w * t[1], tz + w * t[2]
+        rx, ry, rz = rx + w * c.rest_point[k, 0], ry + w * c.rest_point[k, 1], rz + w * c.rest_point[k, 2]
+    rest = c.rest[i]
+    d0 = sub3((rx, ry, rz), translation(rest))
+    s0 = scale_of(rest)
+    carried = (0.0, 0.0, 0.0)
+    for r in range(3):  # d0's components in the rest frame, on the current frame's axes
+        carried = add3(carried, scale3(row3(out, r), dot3(d0, row3(rest, r)) / (s0 * s0)))
+    d = sub3((tx, ty, tz), translation(out))
+    nd, nc = norm3(d), norm3(carried)
+    if nd <= 1e-12 * nc or nc <= 1e-12 * nd:
+        return
+    axis, angle = smallest_turn(carried, d)
+    if angle != 0.0:
+        turn_rows(out, axis, angle)

@@ -27,9 +27,12 @@ from .linalg import (
     scale_of,
     set_rows,
     similarity_inverse,
+    smallest_turn,
     sub3,
     transform_point,
     translation,
+    turn3,
+    turn_rows,
     unit3,
 )
 from .program import SPLINE_SAMPLES
@@ -148,7 +151,6 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     l1, l2 = ik.lengths[i, 0], ik.lengths[i, 1]
     goal_world = scratch[7]
     mul(ik.goal_offset[i], controls[ik.goal[i]], goal_world)
-    g = translation(goal_world)
     pole = translation(controls[ik.pole[i]])
     lock_pos = translation(controls[ik.lock_target[i]])
     stretch = clip(v[ik.stretch[i]], 0.0, 1.0)
@@ -162,10 +164,15 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
         s = scale_of(world[carrier])
         cs = s / ik.carrier_scale[i]  # a scaled character keeps its proportions
         rest_dir, rest_bend = rotate_row(rest_dir, world[carrier], s), rotate_row(rest_bend, world[carrier], s)
-    d_vec = sub3(g, a)
-    d = norm3(d_vec)
     rest_1, rest_2 = l1 * cs, l2 * cs
     reach = rest_1 + rest_2  # the same sum as L1 + L2 below at f = 1: a straight chain stays straight
+    spring = clip(v[ik.spring[i]], 0.0, 1.0)
+    if ik.spring_end[i] >= 0 and spring > 0.0:
+        spring_goal(ik, i, controls[ik.spring_end[i]], a, pole, rest_bend, twist, cs, rest_2, reach, spring,
+                    goal_world)
+    g = translation(goal_world)
+    d_vec = sub3(g, a)
+    d = norm3(d_vec)
     # soft IK eases into full extension over `soft` of the reach, starting no nearer than the
     # rest extension, so the rest pose stays the bind pose whatever the softness
     start = max(reach * (1.0 - clip(v[ik.softness[i]], 0.0, 100.0) / 100.0), ik.rest_reach[i] * cs)
@@ -214,6 +221,44 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     set_rows(chain[2], scale3(row3(goal_world, 0), 1.0 / s), scale3(row3(goal_world, 1), 1.0 / s),
              scale3(row3(goal_world, 2), 1.0 / s), cs * g2 * to_half(1.0 / g2), end)  # the goal's rotation
     set_chain(pose, ik.joints[i], chain, influence, scratch)
+
+
+@kernel
+def spring_goal(ik, i, spring_end, a, pole, rest_bend, twist, cs, shin, reach, spring, goal_world):
+    """Turn the goal about the spring end toward the three-bone spring solution (schema:
+    UsdrigTwoBoneIk, Spring): the first and third segments keep their rest angle, so the
+    chain root -> (root + V) -> spring end is a virtual two-bone chain."""
+    e = translation(spring_end)
+    to_end = sub3(e, a)
+    dist = norm3(to_end)
+    if dist < 1e-9 * reach:
+        return
+    x = scale3(to_end, 1.0 / dist)
+    y = reject3(sub3(pole, a), x)
+    if norm3(y) < 1e-9 * reach:
+        y = reject3(rest_bend, x)
+    y = unit3(y)
+    if twist != 0.0:
+        ang = math.radians(twist)
+        y = add3(scale3(y, math.cos(ang)), scale3(cross3(x, y), math.sin(ang)))
+    z = cross3(x, y)
+    v0, v1, v2 = ik.spring_v[i, 0], ik.spring_v[i, 1], ik.spring_v[i, 2]
+    across = math.sqrt(v1 * v1 + v2 * v2)
+    big, small = cs * math.sqrt(v0 * v0 + across * across), shin
+    dc = clip(dist, abs(big - small), big + small)
+    alpha = math.acos(clip((big * big + dc * dc - small * small) / (2.0 * big * dc), -1.0, 1.0))
+    q = y if across < 1e-12 * big else unit3(add3(scale3(y, v1), scale3(z, v2)))
+    w = add3(add3(scale3(x, cs * ik.spring_w[i, 0]), scale3(y, cs * ik.spring_w[i, 1])),
+             scale3(z, cs * ik.spring_w[i, 2]))
+    w = turn3(w, unit3(cross3(x, q)), alpha - math.atan2(across, v0))
+    hock = sub3(e, w)
+    held = transform_point(row3(ik.spring_hold, i), spring_end)
+    axis, angle = smallest_turn(sub3(held, e), sub3(hock, e))
+    if angle == 0.0:
+        return
+    g = add3(e, turn3(sub3(translation(goal_world), e), axis, spring * angle))
+    turn_rows(goal_world, axis, spring * angle)
+    goal_world[3, 0], goal_world[3, 1], goal_world[3, 2] = g
 
 
 @kernel

@@ -281,3 +281,40 @@ def blend(current, target, weight, out):
     q = slerp(quat_from_rows(current, s0), quat_from_rows(target, s1), w)
     t0, t1 = translation(current), translation(target)
     set_quat(out, q, s0 + (s1 - s0) * w, add3(t0, scale3(sub3(t1, t0), w)))
+
+
+@kernel
+def turn3(x, axis, angle):
+    """x turned by angle (radians) about a unit axis (Rodrigues)."""
+    c, s = math.cos(angle), math.sin(angle)
+    k, kk = cross3(axis, x), dot3(axis, x)
+    return (x[0] * c + k[0] * s + axis[0] * kk * (1.0 - c), x[1] * c + k[1] * s + axis[1] * kk * (1.0 - c),
+            x[2] * c + k[2] * s + axis[2] * kk * (1.0 - c))
+
+
+@kernel
+def turn_rows(out, axis, angle):
+    """The rotation rows of out turned by angle about a unit axis (its translation stays)."""
+    for r in range(3):
+        x = turn3(row3(out, r), axis, angle)
+        out[r, 0], out[r, 1], out[r, 2] = x
+
+
+@kernel
+def smallest_turn(u, w):
+    """(unit axis, angle in radians) of the smallest rotation taking direction u onto w;
+    opposite directions turn by pi about u crossed with the world axis least aligned with
+    u; a zero vector gives no turn (angle 0)."""
+    uu, ww = unit3(u), unit3(w)
+    axis = cross3(uu, ww)
+    s, c = norm3(axis), dot3(uu, ww)
+    if s > 1e-15:
+        return scale3(axis, 1.0 / s), math.atan2(s, c)
+    if c >= 0.0 or norm3(u) < TINY or norm3(w) < TINY:
+        return (1.0, 0.0, 0.0), 0.0
+    least = (1.0, 0.0, 0.0)
+    if abs(uu[1]) < abs(uu[0]) and abs(uu[1]) <= abs(uu[2]):
+        least = (0.0, 1.0, 0.0)
+    elif abs(uu[2]) < abs(uu[0]) and abs(uu[2]) < abs(uu[1]):
+        least = (0.0, 0.0, 1.0)
+    return unit3(cross3(uu, least)), math.pi

@@ -15,10 +15,10 @@ from pxr import Usd
 from ..errors import UsdrigError
 from . import mathx
 from .frame_joints import curve_frames
-from .program import ORIENT_ONLY, PARENT, POINT, SPLINE_SAMPLES
+from .program import AIM, ORIENT_ONLY, PARENT, POINT, SPLINE_SAMPLES
 from .rigdata import resolve_attr, target_attr, target_prim
 
-CONSTRAINT_KINDS = {"parent": PARENT, "orient": ORIENT_ONLY, "point": POINT}
+CONSTRAINT_KINDS = {"parent": PARENT, "orient": ORIENT_ONLY, "point": POINT, "aim": AIM}
 
 
 def carrier_of(bind: np.ndarray, parents: np.ndarray, joint: int) -> tuple[int, float]:
@@ -153,10 +153,12 @@ class TwoBoneIk(JointOperator):
         self.twist = input_slot(ev, self.prim, "twist")
         self.softness = input_slot(ev, self.prim, "softness")
         self.volume = input_slot(ev, self.prim, "volume", 1.0)
+        self.spring_end = self.optional_xform("usdrig:springEnd")
+        self.spring = input_slot(ev, self.prim, "spring")
 
     @property
     def reads(self) -> list:
-        return [p for p in (self.goal, self.pole, self.lock_target) if p is not None]
+        return [p for p in (self.goal, self.pole, self.lock_target, self.spring_end) if p is not None]
 
     def row(self, index) -> dict:
         """This chain's fields of program.TwoBoneIks."""
@@ -166,6 +168,7 @@ class TwoBoneIk(JointOperator):
         lengths = (np.linalg.norm(m0 - a0), np.linalg.norm(e0 - m0))
         rest_dir = mathx.unit(e0 - a0)
         rest_bend = (m0 - a0) - np.dot(m0 - a0, rest_dir) * rest_dir
+        rest_bend_world = rest_bend
         n0 = mathx.unit(np.cross(mathx.unit(rest_bend), rest_dir))
         signs = (np.sign(np.dot(bind[r, 0, :3], n0)) or 1.0, np.sign(np.dot(bind[m, 0, :3], n0)) or 1.0)
         goal_offset = bind[e] @ np.linalg.inv(self.ev.rest_world(self.goal))
@@ -177,7 +180,28 @@ class TwoBoneIk(JointOperator):
                     lock_target=index[self.lock_target], goal_offset=goal_offset, stretch=self.stretch,
                     lock=self.lock, twist=self.twist, softness=self.softness, volume=self.volume,
                     rest_reach=float(np.linalg.norm(e0 - a0)), lengths=lengths, carrier=carrier,
-                    carrier_scale=carrier_scale, rest_dir=rest_dir, rest_bend=rest_bend, signs=signs)
+                    carrier_scale=carrier_scale, rest_dir=rest_dir, rest_bend=rest_bend, signs=signs,
+                    spring=self.spring, spring_end=index[self.spring_end] if self.spring_end is not None else -1,
+                    **self._spring_rest(a0, m0, e0, rest_bend_world))
+
+    def _spring_rest(self, a0, m0, end0, rest_bend) -> dict:
+        """The spring's rest vectors (schema: UsdrigTwoBoneIk, Spring) in the rest frame of the
+        root, the spring end and the pole, and the end joint's bind position in the spring
+        end's rest frame (zeros without a spring end)."""
+        if self.spring_end is None:
+            return dict(spring_v=np.zeros(3), spring_w=np.zeros(3), spring_hold=np.zeros(3))
+        spring_rest = self.ev.rest_world(self.spring_end)
+        e0 = spring_rest[3, :3]
+        x = mathx.unit(e0 - a0)
+        y = self.ev.rest_world(self.pole)[3, :3] - a0
+        y = y - np.dot(y, x) * x
+        if np.linalg.norm(y) < 1e-9 * np.linalg.norm(e0 - a0):
+            y = rest_bend - np.dot(rest_bend, x) * x
+        y = mathx.unit(y)
+        frame = np.array([x, y, np.cross(x, y)])
+        third = e0 - end0
+        return dict(spring_v=frame @ ((m0 - a0) + third), spring_w=frame @ third,
+                    spring_hold=(np.append(end0, 1.0) @ np.linalg.inv(spring_rest))[:3])
 
 
 class SplineIk(JointOperator):

@@ -22,7 +22,7 @@ OP_SIZE = {TRANSLATE: 3, SCALE: 3, ROTATE_X: 1, ROTATE_Y: 1, ROTATE_Z: 1, ORIENT
 # joint operator kinds, in the constraint stack
 FK, TWO_BONE_IK, SPLINE_IK, TWIST = 0, 1, 2, 3
 # constraint kinds
-PARENT, ORIENT_ONLY, POINT = 0, 1, 2
+PARENT, ORIENT_ONLY, POINT, AIM = 0, 1, 2, 3
 
 SPLINE_SAMPLES = 64
 
@@ -57,6 +57,7 @@ class Constraints(NamedTuple):
     target: np.ndarray  # xform index, -1: a joint
     target_joint: np.ndarray  # joint index, -1: an Xform
     inverse_rest: np.ndarray  # (nt, 4, 4)
+    rest_point: np.ndarray  # (nt, 3) each target's rest world position (what an aim aims at)
     weight: np.ndarray  # slot
     inverted: np.ndarray  # bool: the weight is 1 - value
     influence: np.ndarray  # (nc,) slot: blend of the result over the hierarchy world
@@ -116,6 +117,11 @@ class TwoBoneIks(NamedTuple):
     rest_dir: np.ndarray  # (n, 3) rest root-to-end direction, in the carrier's bind frame
     rest_bend: np.ndarray  # (n, 3) rest bend direction, in the carrier's bind frame
     signs: np.ndarray  # (n, 2) X-axis sign of the root and mid frames
+    spring: np.ndarray  # slot, 0..1: the share of the three-bone spring solution in the goal
+    spring_end: np.ndarray  # the Xform at the far end of a third segment (a paw), -1: no spring
+    spring_v: np.ndarray  # (n, 3) rest root-to-mid plus third segment, in the rest frame of root, end and pole
+    spring_w: np.ndarray  # (n, 3) rest third segment (end joint to spring end), in that frame
+    spring_hold: np.ndarray  # (n, 3) the end joint's bind position in the spring end's rest frame
 
 
 class SplineIks(NamedTuple):
