@@ -129,7 +129,7 @@ def test_generated_twist_joints(default_rigs):
 
 
 def test_joint_counts(default_rigs):
-    for plan, count in (("biped", 90), ("quadruped", 48)):
+    for plan, count in (("biped", 94), ("quadruped", 48)):
         _, skel = skeleton_of(default_rigs[plan] / "rig.usda")
         assert len(skel.GetJointsAttr().Get()) == count
 
@@ -193,7 +193,7 @@ def test_usdc_output(fresh, cli):
     run_ok(cli, "build", folder / "w.usda", "-o", folder / "rig.usdc")
     tokens, world = world_joints(folder / "rig.usdc")
     layers = layers_of_build(folder / "rig.usdc")
-    assert len(tokens) == 90 and sorted(layers) == ["controls", "operators", "skeleton"]
+    assert len(tokens) == 94 and sorted(layers) == ["controls", "operators", "skeleton"]
     build = Sdf.Layer.FindOrOpen(str(folder / "rig.usdc")).customLayerData["usdrig"]["build"]
     for role, path in layers.items():  # binary layers: stamped through the layer, not the text
         assert path.suffix == ".usdc" and Sdf.Layer.FindOrOpen(str(path)).customLayerData["usdrig"]["build"] == build

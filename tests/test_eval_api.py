@@ -342,4 +342,4 @@ def test_readme_python_example_runs(default_rigs, tmp_path, monkeypatch):
     names: dict = {}
     exec(compile(block, "README.md", "exec"), names)  # noqa: S102 (the documentation's own code)
     poses = names["poses"]
-    assert poses.local.shape == (48, 90, 4, 4) and poses.control_worlds().shape == (48, len(poses.controls), 4, 4)
+    assert poses.local.shape == (48, 94, 4, 4) and poses.control_worlds().shape == (48, len(poses.controls), 4, 4)

@@ -172,7 +172,7 @@ def test_add_tail_to_biped_and_second_pair_of_arms(fresh, cli):
     run_ok(cli, "widgets", "set", folder / "w.usda", "arm2_forearm_L", 0.42, 1.15, 0.0)
     run_ok(cli, "build", folder / "w.usda", "-o", folder / "rig.usda")
     joints = joint_positions(folder / "rig.usda")
-    assert len(joints) == 90 + 6 + 2 * 8
+    assert len(joints) == 94 + 6 + 2 * 8
     assert np.allclose(joints["arm2_forearm_R"], [-0.42, 1.15, 0.0], atol=1e-9)
     assert np.allclose(joints["tail_01_C"], positions["tail_01_C"], atol=1e-9)
 

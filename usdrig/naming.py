@@ -30,6 +30,12 @@ def instance_prefix(part_type: str, index: int) -> str:
     return "" if index == 1 else f"{part_type}{index}_"
 
 
+def side_of_instance(instance: str, fallback: str = "C") -> str:
+    """The side a part instance's name ends in ('arm_L' -> 'L', 'eyes_C' -> 'C')."""
+    side = instance.rsplit("_", 1)[-1]
+    return side if side in SIDES else fallback
+
+
 def prefix_of_instance(instance: str, part_type: str, side: str) -> str:
     """The name prefix of a part instance ('' for 'arm_L', 'arm2_' for 'arm2_L')."""
     stem = instance[: -len(f"_{side}")]

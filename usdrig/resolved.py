@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import naming
 from .layers import Conventions
 
 
@@ -69,8 +70,9 @@ class ResolvedWidgets:
         return {w.name: w for w in self.widgets}
 
     def parts(self) -> dict[str, tuple[str, str]]:
-        """{part instance: (part type, side)}, in the order their first widgets appear."""
+        """{part instance: (part type, side)}, in the order their first widgets appear; the
+        side is the instance's (a centre part may hold a left/right pair of widgets)."""
         out: dict[str, tuple[str, str]] = {}
         for w in self.widgets:
-            out.setdefault(w.part, (w.part_type, w.side))
+            out.setdefault(w.part, (w.part_type, naming.side_of_instance(w.part, w.side)))
         return out

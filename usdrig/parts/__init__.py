@@ -3,16 +3,16 @@
 Adding a part type: write one module defining PART (see docs/adding-a-part.md) and add
 it to _MODULES below.
 """
-from . import arm, ear, front_leg, hand, hind_leg, jaw, leg, neck, root, spine, tail
+from . import arm, ear, eyes, front_leg, hand, hind_leg, jaw, leg, neck, root, spine, tail
 from .base import PartType, WidgetSpec
 
-_MODULES = (root, spine, neck, jaw, arm, hand, leg, front_leg, hind_leg, tail, ear)
+_MODULES = (root, spine, neck, jaw, eyes, arm, hand, leg, front_leg, hind_leg, tail, ear)
 
 REGISTRY: dict[str, PartType] = {m.PART.type_name: m.PART for m in _MODULES}
 
 # Each plan lists (part type, side); sided parts get their right-side twin automatically.
 PLANS: dict[str, tuple[tuple[str, str], ...]] = {
-    "biped": (("root", "C"), ("spine", "C"), ("neck", "C"), ("jaw", "C"),
+    "biped": (("root", "C"), ("spine", "C"), ("neck", "C"), ("jaw", "C"), ("eyes", "C"),
               ("arm", "L"), ("hand", "L"), ("leg", "L")),
     "quadruped": (("root", "C"), ("spine", "C"), ("neck", "C"), ("jaw", "C"), ("ear", "L"),
                   ("tail", "C"), ("front_leg", "L"), ("hind_leg", "L")),

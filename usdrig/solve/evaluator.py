@@ -314,7 +314,7 @@ class Evaluator:
 
 def _constraint_table(constraints, index, rest_world, bind_world) -> P.Constraints:
     kinds, rests, counts, targets, inverse_rests, weights, inverted = [], [], [], [], [], [], []
-    joints, rest_points = [], []
+    joints, rest_points, bounded = [], [], []
     influences, bases, inverse_base_rests = [], [], []
     for c in constraints:
         kinds.append(c.kind)
@@ -323,7 +323,8 @@ def _constraint_table(constraints, index, rest_world, bind_world) -> P.Constrain
         inverse_base_rests.append(np.linalg.inv(rest_world(c.base)) if c.base is not None else np.eye(4))
         rests.append(rest_world(c.constrained))
         counts.append(len(c.targets))
-        for path, slot, inv, joint in c.targets:
+        for path, slot, inv, clamped, joint in c.targets:
+            bounded.append(clamped)
             targets.append(index[path] if path is not None else -1)
             joints.append(joint)
             target_rest = rest_world(path) if path is not None else bind_world[joint]
@@ -333,7 +334,7 @@ def _constraint_table(constraints, index, rest_world, bind_world) -> P.Constrain
             inverted.append(inv)
     return P.Constraints(P.ints(kinds), P.floats(rests, (4, 4)), P.ranges(counts), P.ints(targets),
                          P.ints(joints), P.floats(inverse_rests, (4, 4)), P.floats(rest_points, (3,)), P.ints(weights),
-                         P.bools(inverted), P.ints(influences),
+                         P.bools(inverted), P.bools(bounded), P.ints(influences),
                          P.ints(bases), P.floats(inverse_base_rests, (4, 4)))
 
 

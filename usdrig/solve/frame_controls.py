@@ -223,7 +223,7 @@ def constrain(c, i, v, worlds, out, scratch, weights, pose):
     total, live, last = 0.0, 0, -1
     for k in range(a, b):
         w = v[c.weight[k]]
-        w = clip(1.0 - w if c.inverted[k] else w, 0.0, 1.0)
+        w = clip(1.0 - w if c.inverted[k] else w, 0.0, 1.0) if c.bounded[k] else max(w, 0.0)
         weights[k - a] = w
         if w > 0.0:
             total += w

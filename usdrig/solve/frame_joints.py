@@ -177,9 +177,10 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     # rest extension, so the rest pose stays the bind pose whatever the softness
     start = max(reach * (1.0 - clip(v[ik.softness[i]], 0.0, 100.0) / 100.0), ik.rest_reach[i] * cs)
     soft = reach - start
-    solved = d
+    solved, gap = d, -1.0  # gap: reach - solved where the ease gives it without cancellation
     if soft > 0.0 and d > start:
-        solved = start + soft * (1.0 - math.exp(-(d - start) / soft))
+        ease = math.exp(-(d - start) / soft)
+        solved, gap = start + soft * (1.0 - ease), soft * ease
     elif soft <= 0.0:
         solved = min(d, reach)
     f = 1.0 + stretch * (d / solved - 1.0) if solved > 0.0 else 1.0
@@ -187,6 +188,9 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
     at_root = d < 1e-9 * reach
     g_hat = rest_dir if at_root else scale3(d_vec, 1.0 / d)
     dc = clip(solved * f, abs(L1 - L2) + 1e-12 * reach, L1 + L2)
+    # how far the chain is from straight: near full extension L1 + L2 - dc is the difference of
+    # two near-equal numbers, so the soft zone takes it from its ease instead (f times the gap)
+    short = f * gap if gap >= 0.0 and dc == solved * f else L1 + L2 - dc
     b = reject3(sub3(pole, a), g_hat)
     if at_root or norm3(b) < 1e-9 * reach:  # goal at the root, or pole on the root-goal line
         b = reject3(rest_bend, g_hat)
@@ -196,7 +200,7 @@ def two_bone_ik(ik, i, v, controls, pose, influence, scratch, chain):
         b_hat = add3(scale3(b_hat, math.cos(ang)), scale3(cross3(g_hat, b_hat), math.sin(ang)))
     # law of cosines, factored: 1 -+ cos from the triangle's side differences, so a chain at
     # full reach (L1 + L2 - dc = 0) has sin exactly 0 rather than sqrt(rounding) ~ 1e-8
-    one_minus = max((dc + L2 - L1) * (L1 + L2 - dc), 0.0) / (2.0 * L1 * dc)
+    one_minus = max((dc + L2 - L1) * short, 0.0) / (2.0 * L1 * dc)
     one_plus = max((L1 + dc - L2) * (L1 + dc + L2), 0.0) / (2.0 * L1 * dc)
     cos_a = clip(0.5 * (one_plus - one_minus), -1.0, 1.0)
     sin_a = math.sqrt(one_minus * one_plus)

@@ -60,7 +60,7 @@ class Constraint:
         joint_tokens = list(prim.GetAttribute("usdrig:targetJoints").Get() or []) \
             if prim.GetAttribute("usdrig:targetJoints") else []
         skeleton = ev.rig.skeleton.GetPath()
-        self.targets = []  # (Xform path or None, weight slot, inverted, joint index or -1)
+        self.targets = []  # (Xform path or None, weight slot, inverted, clamped to 0..1, joint index or -1)
         for i, target in enumerate(targets):
             token = str(joint_tokens[i]) if i < len(joint_tokens) else ""
             joint = -1
@@ -72,12 +72,14 @@ class Constraint:
             elif target not in ev.rig.xforms:
                 continue  # a deleted or deactivated part: that target is gone
             entry = entry_of[i] if i < len(entry_of) else -1
-            if weight_paths and entry >= 0:
+            driven = bool(weight_paths) and entry >= 0
+            if driven:
                 attr = resolve_attr(ev.stage, weight_paths[entry]) if entry < len(weight_paths) else None
                 slot = ev.slots.attribute(attr, 0.0, 1) if attr is not None else ev.slots.constant(0.0)
             else:
                 slot = ev.slots.constant(float(fixed[i]) if i < len(fixed) else 1.0)
-            self.targets.append((target, slot, bool(invert[i]) if i < len(invert) else False, joint))
+            inverted = bool(invert[i]) if i < len(invert) else False
+            self.targets.append((target, slot, inverted, driven or inverted, joint))
         self.constrained = constrained
         base = target_prim(ev.stage, prim, "usdrig:base")
         self.base = base.GetPath() if base is not None and base.GetPath() in ev.rig.xforms else None

@@ -60,6 +60,7 @@ class Constraints(NamedTuple):
     rest_point: np.ndarray  # (nt, 3) each target's rest world position (what an aim aims at)
     weight: np.ndarray  # slot
     inverted: np.ndarray  # bool: the weight is 1 - value
+    bounded: np.ndarray  # bool: an attribute's weight, clamped to 0..1 (a fixed one only to >= 0)
     influence: np.ndarray  # (nc,) slot: blend of the result over the hierarchy world
     base: np.ndarray  # (nc,) the Xform the weights' remainder follows, -1: the stage's world
     inverse_base_rest: np.ndarray  # (nc, 4, 4)
