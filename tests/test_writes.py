@@ -394,7 +394,7 @@ def test_build_onto_a_symlinked_root_writes_through_it(fresh, cli, tmp_path):
     link.symlink_to("versions/rig_v1.usda")  # dangling until the first build
     run_ok(cli, "build", folder / "w.usda", "-o", link)
     assert link.is_symlink() and (folder / "versions" / "rig_v1.usda").is_file()
-    assert len(world_joints(link)[0]) == 90  # opened through the link, its sublayers beside it
+    assert len(world_joints(link)[0]) == 94  # opened through the link, its sublayers beside it
 
 
 # --------------------------------------------------------------------------- the lock

@@ -14,6 +14,16 @@ from ..stack import IK_ORDER
 
 SOFTNESS = 2.0  # the default soft-IK zone, % of the reach (it starts no nearer than the rest pose)
 
+# The foot and paw attributes (degrees, +-180) and their one-line docs.
+FOOT_ATTRIBUTES = {
+    "roll": "> 0 lifts the heel about the ball up to 30 degrees, then rolls onto the toe tip; < 0 rocks back on the heel",
+    "toeLift": "> 0 lifts the toes about the ball",
+    "ballLift": "lifts the heel about the ball, the toes staying down",
+    "bank": "> 0 rolls onto the outer edge, < 0 onto the inner edge",
+    "heelSwivel": "turns the whole foot about the vertical through the heel (> 0: toes outward)",
+    "toeSwivel": "turns the whole foot about the vertical through the ball (> 0: toes outward)",
+}
+
 
 def fk_chain(ctx, roles_and_sizes, parent):
     """FK controls nested down the chain, each driving its joint in parent space (its motion
@@ -70,9 +80,8 @@ def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, ban
 
     control = ctx.control(goal_name, "ik_goal", ctx.upright(a_pos), size, ("translate", "rotate"), space,
                           axes=frame(ankle))
-    names = ("roll", "toeLift", "ballLift", "bank", "heelSwivel", "toeSwivel") if ankle != ball else \
-        ("roll", "toeLift", "bank", "heelSwivel")
-    attrs = {name: ctx.attr(control, name, 0.0) for name in names}
+    names = [n for n in FOOT_ATTRIBUTES if ankle != ball or n not in ("ballLift", "toeSwivel")]
+    attrs = {name: ctx.attr(control, name, 0.0) for name in names}  # docs: FOOT_ATTRIBUTES
     tag = goal_name.removeprefix("ik_")  # pivot names stay unique per limb: piv_foot_heel_L
 
     def pivot(kind, rest, parent):
