@@ -11,7 +11,8 @@ from rigtools import M, Posed, rest_positions
 from usdrig.match import ORDERS
 from usdrig.solve import mathx
 
-WORLD_ALIGNED = {"biped": ("ik_hand", "ik_foot"), "quadruped": ("ik_front_paw", "ik_hind_paw", "ctl_scapula")}
+WORLD_ALIGNED = {"biped": ("ik_hand", "ik_foot", "ctl_neck"), "quadruped": ("ik_front_paw", "ik_hind_paw", "ctl_scapula",
+                                                                  "ctl_neck")}
 
 
 def angle(u, v) -> float:
@@ -37,7 +38,7 @@ def test_goals_and_scapulae_translate_along_world_axes(default_rigs, plan):
     """+X the character's left (its mirror on the right: outward), +Y up, +Z forward."""
     posed = Posed(default_rigs[plan] / "rig.usda")
     for short in WORLD_ALIGNED[plan]:
-        for side, frame in (("L", np.eye(3)), ("R", M)):
+        for side, frame in (("L", np.eye(3)), ("R", M)) if short != "ctl_neck" else (("C", np.eye(3)),):
             name = f"{short}_{side}"
             rest = posed.control_world(name)
             assert np.allclose(rest[:3, :3], frame, atol=1e-12), name
@@ -283,3 +284,13 @@ def test_eyes_can_be_added_and_removed(tmp_path, cli, default_rigs):
     assert all(np.allclose(a[n], b[n], atol=1e-12) for n in a if "eye" not in n)
     stage = Usd.Stage.Open(str(tmp_path / "rig.usda"))
     assert stage.GetPrimAtPath("/Biped/Rig/eyes_C")
+
+
+def test_an_aim_straight_behind_turns_half_a_circle_about_a_defined_axis(biped):
+    """The aim kind's one singular case: a target exactly opposite the rest aim turns the eye
+    by 180 degrees about d0 crossed with the world axis least aligned with it (here +Y)."""
+    rest = biped.world()
+    biped.translate("aim_eye_L", (0.0, 0.0, -0.7))  # from 0.35 in front of the eye to 0.35 behind it
+    w = biped.world()
+    assert np.allclose(w["eye_L"][:3, :3], rest["eye_L"][:3, :3] @ mathx.axis_rotation(1, 180.0), atol=1e-12)
+    assert np.allclose(gaze(w, "L"), (0.0, 0.0, -1.0), atol=1e-12)

@@ -17,12 +17,14 @@ _QUADRUPED = (
 )
 
 def _rig(ctx) -> None:
-    """Neck control on the chest, its orientation following the chest (followChest; 0 = world),
+    """Neck control on the chest (translating along the world's axes at rest, turning about the
+    neck joint's), its orientation following the chest (followChest; 0 = world),
     head control under it with an orient space switch (followNeck / followBody; both 0 =
     world), a neck spline rooted on the chest joint, and head FK."""
     anchor = ctx.space("neck_anchor", ["chest_follow_C"])  # the neck base stays on the chest
     space = ctx.space("neck_space", ["chest_follow_C"], kind="orient", parent=anchor)
-    neck = ctx.control("ctl_neck", "neck", ctx.bind("neck_01"), 0.1, ("translate", "rotate"), space)
+    neck = ctx.control("ctl_neck", "neck", ctx.upright(ctx.position("neck_01")), 0.1, ("translate", "rotate"), space,
+                       axes=ctx.bind("neck_01"))  # slides along the world's axes, turns about the neck's
     ctx.bind_weights(space, [ctx.attr(neck, "followChest", 1.0, 0.0, 1.0)])
     head_space = ctx.space("head_space", ["ctl_neck_C", "ctl_cog_C"], kind="orient", parent=neck)
     head = ctx.control("ctl_head", "head", ctx.upright(ctx.position("head")), 0.13, ("translate", "rotate"), head_space)
