@@ -8,7 +8,7 @@ from pxr import Usd
 
 from conftest import run_ok
 from rigtools import M, Posed, rest_positions
-from usdrig.match import ORDERS
+from usdrig.rekey import ORDERS
 from usdrig.solve import mathx
 
 WORLD_ALIGNED = {"biped": ("ik_hand", "ik_foot", "ctl_neck"), "quadruped": ("ik_front_paw", "ik_hind_paw", "ctl_scapula",

@@ -22,6 +22,7 @@ PURPOSES: dict[str, tuple[str, float]] = {
     "cog": ("octagon", 0.0),
     "pivot": ("locator", 0.3),
     "fk": ("circle", 0.0),
+    "fk_ball": ("double_circle", 0.0),
     "ik_goal": ("box", 0.0),
     "pole": ("diamond", 0.0),
     "pole_knee": ("diamond", 0.45),
@@ -38,9 +39,13 @@ PURPOSES: dict[str, tuple[str, float]] = {
     "eye_target": ("eye", 0.0),
 }
 
-# Rotation orders (USD op types) by purpose: the least used axis sits in the middle.
+# Rotation orders (USD op types: the first axis is applied first, innermost) by purpose: the
+# least used axis sits in the middle, where 90 degrees locks the other two together. Limb
+# FK controls twist about Y (first), bend sideways about Z and forward about X (last); the
+# ball joint at a limb's root (shoulder, hip) raises through 90 degrees about Z, so its
+# order is XYZ: forward swing first, the raise last, its twist in the middle.
 ROTATION_ORDERS: dict[str, str] = {
-    "world": "ZXY", "cog": "ZXY", "ik_goal": "ZXY", "head": "ZXY", "spline": "ZXY",
+    "world": "ZXY", "cog": "ZXY", "ik_goal": "ZXY", "head": "ZXY", "spline": "ZXY", "fk_ball": "XYZ",
     "fk": "YZX", "fk_finger": "YZX", "fk_tail": "YZX", "clavicle": "YZX", "jaw": "YZX",
     "pole": "XYZ", "pole_knee": "XYZ", "settings": "XYZ", "spline_mid": "ZXY", "pivot": "XYZ", "neck": "ZXY",
     "eye_aim": "XYZ", "eye_target": "XYZ",
@@ -69,6 +74,8 @@ def shape_curves(shape: str, size: float) -> tuple[list[int], list[tuple], bool]
     r = size
     if shape == "circle":
         return [24], _circle(r), True
+    if shape == "double_circle":  # two rings: a ball joint (a limb's root)
+        return [24, 24], _circle(r) + _circle(0.8 * r), True
     if shape == "half_circle":
         pts = [(r * math.cos(math.pi * i / 12), 0.0, r * math.sin(math.pi * i / 12)) for i in range(13)]
         return [13], pts, False
@@ -148,12 +155,26 @@ class ControlSpec:
     # x, y, z, w, relative to its rest frame): translation keeps the rest frame's axes
 
 
-def add_attribute(prim: Sdf.PrimSpec, name: str, default: float, lo: float, hi: float) -> Sdf.AttributeSpec:
-    """A custom animatable float in the usdrig:attr: namespace, with USD limits (hard and soft)."""
+def display_group(name: str, part_type: str) -> str:
+    """The default displayGroup of a custom attribute: the space switches ('follow*') of
+    every part together as 'Space', the rest under their part type ('Arm', 'Hand')."""
+    return "Space" if name.startswith("follow") else part_type.replace("_", " ").title()
+
+
+def add_attribute(prim: Sdf.PrimSpec, name: str, default: float, lo: float, hi: float, doc: str,
+                  group: str) -> Sdf.AttributeSpec:
+    """A custom animatable float in the usdrig:attr: namespace, with USD limits (hard and
+    soft), its one-line `documentation` and its `displayGroup`: metadata every USD
+    application reads, so the attribute explains itself without usdrig."""
+    doc = " ".join(str(doc).split())
+    if not doc:
+        raise ValueError(f"{prim.path}: attribute '{name}' needs a one-line doc")
     attr = specs.attribute(prim, f"{schema.ATTR_NAMESPACE}{name}", Sdf.ValueTypeNames.Float, float(default),
                            custom=True)
     limits = {"minimum": Vt.Float(float(lo)), "maximum": Vt.Float(float(hi))}
     attr.SetInfo("limits", {"hard": dict(limits), "soft": dict(limits)})
+    attr.documentation = doc
+    attr.displayGroup = group
     return attr
 
 

@@ -177,11 +177,17 @@ class PartContext:
         return path
 
     def attr(self, control: Sdf.Path, name: str, default: float, lo: float = -180.0, hi: float = 180.0,
-             mirror_sign: float = 1.0) -> Sdf.Path:
+             mirror_sign: float = 1.0, *, doc: str, group: str | None = None) -> Sdf.Path:
         """A custom attribute; mirror_sign -1 marks centre attributes whose meaning flips
-        in a mirrored pose (a sideways wave)."""
+        in a mirrored pose (a sideways wave).
+
+        `doc` (required, one line) is what the attribute does: it becomes the attribute's
+        `documentation` metadata, which usdview and DCCs show and `usdrig controls` lists,
+        so it lives here, with the part that knows the meaning. `group` is its
+        `displayGroup`: by default 'Space' for the follow* switches, else the part type."""
         prim = self.builder.controls_layer.GetPrimAtPath(control)
-        attr = controls.add_attribute(prim, name, default, lo, hi)
+        attr = controls.add_attribute(prim, name, default, lo, hi, doc,
+                                      group or controls.display_group(name, self.part_type))
         if mirror_sign != 1.0:
             specs.set_custom_data(attr, schema.MIRROR_SIGN, float(mirror_sign))
         channels = specs.property_of(prim, schema.CONTROL_CHANNELS)
@@ -275,6 +281,22 @@ class PartContext:
                         "parent" if control_space is not None else "world", uniform=True)
         if control_space is not None:
             specs.relationship(op, "usdrig:controlSpace", [control_space])
+
+    def fk_length(self, role: str, length_attr: Sdf.Path, volume_attr: Sdf.Path | None) -> None:
+        """Give the FK driver of role a length channel (FK stretch): the attribute stretches
+        the bone to its child joint, whose translation carries the length."""
+        op = self.builder.ops_layer.GetPrimAtPath(self.operators_group.AppendChild(f"drive_{self.joint(role).name}"))
+        specs.attribute(op, "usdrig:lengthJoint", Sdf.ValueTypeNames.Token, self.child_of(role).token, uniform=True)
+        self._float_input(op, "length", length_attr)
+        self._float_input(op, "volume", volume_attr, 1.0)
+
+    def offset_driven_translate(self, control: Sdf.Path) -> Sdf.Path:
+        """A driven translate on a control's offset, after its rest placement (so in the
+        offset's own frame): where driven keys move the control along with a stretched
+        bone. Returns the offset's path."""
+        offset = self.builder.controls_layer.GetPrimAtPath(control.GetParentPath())
+        specs.add_op(offset, "translate", Gf.Vec3d(0, 0, 0), "driven")
+        return offset.path
 
     def _float_input(self, op: Sdf.PrimSpec, name: str, attr: Sdf.Path | None, default: float = 0.0) -> None:
         specs.attribute(op, f"usdrig:{name}", Sdf.ValueTypeNames.Float, float(default))

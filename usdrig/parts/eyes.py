@@ -35,8 +35,8 @@ def _rig(ctx) -> None:
     centre = sum(ctx.position(role) for role in eyes) / len(eyes)
     space = ctx.joint_space("eyes_space", head)
     aim = ctx.control("ctl_eyes", "eye_aim", ctx.upright(centre + ahead), 0.04, ("translate",), space)
-    # doc: the aim control moves with the head (1) or stays in the world (0)
-    ctx.bind_weights(space, [ctx.attr(aim, "followHead", 1.0, 0.0, 1.0)])
+    ctx.bind_weights(space, [ctx.attr(aim, "followHead", 1.0, 0.0, 1.0,
+                                      doc="The eye aim control moves with the head (1) or stays in the world (0).")])
     socket = ctx.joint_space("eyes_socket", head)  # where the eyes sit: on the head joint
     for role in eyes:
         side = role[-1]

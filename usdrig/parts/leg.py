@@ -28,10 +28,11 @@ def _rig(ctx) -> None:
     ik_space = ctx.space("leg_ik_space", ["ctl_cog_C"])
     foot, ankle_goal, ball_goal, _ = ik_foot(ctx, "ik_foot", "ankle", "ball", "toe", "heel", "bank_in",
                                              "bank_out", ik_space, 0.08)
-    ctx.bind_weights(ik_space, [ctx.attr(foot, "followBody", 0.0, 0.0, 1.0)])
+    ctx.bind_weights(ik_space, [ctx.attr(foot, "followBody", 0.0, 0.0, 1.0,
+                                         doc="The IK foot follows the body control (0: world).")])
     switches = settings(ctx, "settings_leg", ctx.position("ankle") - ctx.forward * 0.12 * ctx.scale, space, 1.0)
-    # doc: the knee pole turns (and moves) with the IK foot; 0 leaves it in the foot's space
-    follow = ctx.attr(switches[0].GetPrimPath(), "poleFollow", 0.0, 0.0, 1.0)
+    follow = ctx.attr(switches[0].GetPrimPath(), "poleFollow", 0.0, 0.0, 1.0,
+                      doc="The knee pole turns (and moves) with the IK foot (0: it stays in the leg's IK space).")
     pole_space = ctx.space("leg_pole_space", [ctx.name("leg_ik_space"), ctx.name("ik_foot")], parent=ik_space)
     ctx.bind_weights(pole_space, [follow, follow], invert=[True, False])
     two_bone(ctx, ("thigh", "knee", "ankle"), ankle_goal, "pole_leg", 0.04, pole_space, switches, "ball", ball_goal,

@@ -14,28 +14,42 @@ from ..stack import IK_ORDER
 
 SOFTNESS = 2.0  # the default soft-IK zone, % of the reach (it starts no nearer than the rest pose)
 
-# The foot and paw attributes (degrees, +-180) and their one-line docs.
-FOOT_ATTRIBUTES = {
-    "roll": "> 0 lifts the heel about the ball up to 30 degrees, then rolls onto the toe tip; < 0 rocks back on the heel",
-    "toeLift": "> 0 lifts the toes about the ball",
-    "ballLift": "lifts the heel about the ball, the toes staying down",
-    "bank": "> 0 rolls onto the outer edge, < 0 onto the inner edge",
-    "heelSwivel": "turns the whole foot about the vertical through the heel (> 0: toes outward)",
-    "toeSwivel": "turns the whole foot about the vertical through the ball (> 0: toes outward)",
-}
-
 
 def fk_chain(ctx, roles_and_sizes, parent):
     """FK controls nested down the chain, each driving its joint in parent space (its motion
     relative to the control above it), so a parent joint moved later in the stack (by a
-    spline or IK) carries the chain instead of being counted twice; returns the controls."""
+    spline or IK) carries the chain instead of being counted twice; returns the controls.
+    The first is the limb's ball joint (shoulder, hip: purpose fk_ball, its own rotation
+    order), the others hinges and the wrist or ankle (fk)."""
     out = []
     for role, size in roles_and_sizes:
-        control = ctx.control(f"fk_{role}", "fk", ctx.bind(role), size, ("rotate",), parent)
+        purpose = "fk" if out else "fk_ball"
+        control = ctx.control(f"fk_{role}", purpose, ctx.bind(role), size, ("rotate",), parent)
         ctx.fk(role, control, control_space=parent)
         out.append(control)
         parent = control
     return out
+
+
+def fk_stretch(ctx, roles, volume) -> None:
+    """FK stretch: a `length` attribute (% of the rest length added: 0 rest, 100 twice as
+    long) on the FK controls of the two bones the IK stretches, so FK matches a stretched
+    or locked IK limb. The length rides on the child joint's translation and the girth
+    follows the limb's volume, as in IK; a driven key slides the next FK control along the
+    bone so it stays on its joint."""
+    for role, child in zip(roles[:2], roles[1:3]):
+        control = ctx.find(ctx.name(f"fk_{role}"))
+        length = ctx.attr(control, "length", 0.0, doc="FK stretch: % of the bone's rest length added "
+                          "(0 rest, 100 twice as long); the girth follows the limb's volume.")
+        ctx.fk_length(role, length, volume)
+        child_control = ctx.find(ctx.name(f"fk_{child}"))
+        offset = ctx.rest_of(child_control) @ np.linalg.inv(ctx.rest_of(control))  # in this control's frame
+        along = offset[3, :3] @ np.linalg.inv(offset[:3, :3])  # the bone, in the offset's own frame
+        offset = ctx.offset_driven_translate(child_control)
+        for axis, value in zip("XYZ", along):
+            if abs(value) > 1e-9 * ctx.scale:
+                ctx.driven_key(f"length_{role}_{axis.lower()}", length, offset, f"translate{axis}",
+                               [(0.0, 0.0), (100.0, float(value))])
 
 
 def pole_position(ctx, root: str, mid: str, end: str, distance: float = 1.0) -> np.ndarray:
@@ -52,9 +66,24 @@ def settings(ctx, name: str, at, space, ik_default: float):
     softness (soft IK: 0 off to 100, the whole reach; a curl-style attribute in the usual
     +-180 range)."""
     ctl = ctx.control(name, "settings", ctx.upright(at), 0.025, (), space)
-    return (ctx.attr(ctl, "ikFk", ik_default, 0.0, 1.0), ctx.attr(ctl, "stretch", 0.0, 0.0, 1.0),
-            ctx.attr(ctl, "lock", 0.0, 0.0, 1.0), ctx.attr(ctl, "softness", SOFTNESS),
-            ctx.attr(ctl, "volume", 1.0, 0.0, 1.0))
+    return (ctx.attr(ctl, "ikFk", ik_default, 0.0, 1.0, doc="IK (1) or FK (0) limb; between: a blend."),
+            ctx.attr(ctl, "stretch", 0.0, 0.0, 1.0,
+                     doc="IK stretch: 1 lengthens the limb to reach a goal beyond its length."),
+            ctx.attr(ctl, "lock", 0.0, 0.0, 1.0, doc="Pins the elbow (knee) to the pole control."),
+            ctx.attr(ctl, "softness", SOFTNESS,
+                     doc="Soft IK: the % of the reach (0..100) over which the limb eases into full extension."),
+            ctx.attr(ctl, "volume", 1.0, 0.0, 1.0,
+                     doc="Share of its volume a stretched segment keeps (girth by length ratio^(-volume/2))."))
+
+
+FOOT_DOCS = {  # the foot (paw) roll attributes, degrees (+-180)
+    "roll": "> 0 lifts the heel about the ball up to 30, then rolls onto the toe tip; < 0 rocks back on the heel.",
+    "toeLift": "> 0 lifts the toes about the ball.",
+    "ballLift": "Lifts the heel about the ball, the toes staying down.",
+    "bank": "> 0 rolls onto the outer edge of the foot, < 0 onto the inner edge.",
+    "heelSwivel": "Turns the whole foot about the vertical through the heel (> 0: toes outward).",
+    "toeSwivel": "Turns the whole foot about the vertical through the ball (> 0: toes outward).",
+}
 
 
 def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, bank_in: str, bank_out: str,
@@ -80,8 +109,8 @@ def ik_foot(ctx, goal_name: str, ankle: str, ball: str, toe: str, heel: str, ban
 
     control = ctx.control(goal_name, "ik_goal", ctx.upright(a_pos), size, ("translate", "rotate"), space,
                           axes=frame(ankle))
-    names = [n for n in FOOT_ATTRIBUTES if ankle != ball or n not in ("ballLift", "toeSwivel")]
-    attrs = {name: ctx.attr(control, name, 0.0) for name in names}  # docs: FOOT_ATTRIBUTES
+    names = [n for n in FOOT_DOCS if ankle != ball or n not in ("ballLift", "toeSwivel")]
+    attrs = {name: ctx.attr(control, name, 0.0, doc=FOOT_DOCS[name]) for name in names}
     tag = goal_name.removeprefix("ik_")  # pivot names stay unique per limb: piv_foot_heel_L
 
     def pivot(kind, rest, parent):
@@ -124,6 +153,7 @@ def two_bone(ctx, roles, goal, pole_name: str, pole_size: float, ik_space, switc
     ikfk, stretch, lock, softness, volume = switches
     ctx.two_bone_ik(roles, goal, pole, ikfk, stretch, lock, softness_attr=softness, volume_attr=volume,
                     **ik_options)
+    fk_stretch(ctx, roles, volume)
     if ball_role is not None:
         ctx.fk(ball_role, ball_goal, order=IK_ORDER, influence_attr=ikfk, name=f"drive_ik_{ctx.joint(ball_role).name}")
     return pole
