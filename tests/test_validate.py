@@ -702,3 +702,39 @@ def test_soft_ik_warns_on_a_nearly_straight_limb(fresh, default_rigs, cli):
     bent = np.linalg.norm(_ankle_pulled(default_rigs["biped"] / "rig.usda", 0.0)
                           - _ankle_pulled(default_rigs["biped"] / "rig.usda", 50.0))
     assert straight <= room_mm * 1e-3 * 1.01 and bent > 1e-3, (straight, bent)
+
+
+def test_partial_influence_on_mirrored_frames_stays_mirrored(default_rigs):
+    """A right-side control-rig frame is its left partner's reflection (determinant -1);
+    blending one by a partial influence (autoClavicle 0.5 fades an aim constraint in) kept
+    the left clavicle and turned the right one 90 degrees, at rest (behaviour.mirror found
+    it). The blend of two reflections is the reflection of the blend of their rotations."""
+    from rigtools import Posed
+    from scipy.spatial.transform import Rotation
+
+    from usdrig.solve.linalg import blend
+
+    def frame(rotvec, t, reflect):
+        m = np.eye(4)
+        m[:3, :3] = Rotation.from_rotvec(rotvec).as_matrix().T * 1.3
+        m[3, :3] = t
+        if reflect:
+            m[0, :3] *= -1.0
+        return m
+
+    a, b = ((0.3, -0.2, 0.9), (1, 2, 3)), ((-1.1, 0.4, 0.2), (0, -1, 2))
+    proper, reflected = np.zeros((4, 4)), np.zeros((4, 4))
+    blend(frame(*a, False), frame(*b, False), 0.3, proper)
+    blend(frame(*a, True), frame(*b, True), 0.3, reflected)
+    proper[0, :3] *= -1.0
+    assert np.abs(reflected - proper).max() < 1e-12
+
+    posed = Posed(default_rigs["biped"] / "rig.usda")
+    D = np.diag([-1.0, 1.0, 1.0, 1.0])
+    for rotation in ((0, 0, 0), (22.3, 34.8, 31.6)):
+        for side in "LR":
+            posed.set(f"settings_arm_{side}", "autoClavicle", 0.5)
+            posed.rotate(f"ctl_clavicle_{side}", rotation)
+        world = posed.world()
+        for joint in ("clavicle", "upperarm", "hand"):
+            assert np.abs(D @ world[f"{joint}_L"] @ D - world[f"{joint}_R"]).max() < 1e-9, (rotation, joint)

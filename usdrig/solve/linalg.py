@@ -269,7 +269,12 @@ def slerp(q0, q1, t):
 @kernel
 def blend(current, target, weight, out):
     """out = current blended toward target: translation and scale linearly, rotation by
-    slerp. Weight 0 gives current and 1 gives target exactly. out may be current."""
+    slerp. Weight 0 gives current and 1 gives target exactly. out may be current.
+
+    Two reflections (a right-side control-rig frame is its left partner's mirror image,
+    its X row negated: determinant -1) blend as the rotations their X rows negated give,
+    then negated back, so a right frame's blend is the mirror image of its left partner's
+    (a quaternion of a reflection is not one: the blend turned it into a rotation)."""
     w = clip(weight, 0.0, 1.0)
     if w >= 1.0:
         copy4(target, out)
@@ -278,9 +283,35 @@ def blend(current, target, weight, out):
         copy4(current, out)
         return
     s0, s1 = scale_of(current), scale_of(target)
-    q = slerp(quat_from_rows(current, s0), quat_from_rows(target, s1), w)
+    mirrored = _reflection(current) and _reflection(target)
+    q0 = _rotation_of(current, s0, mirrored)
+    q1 = _rotation_of(target, s1, mirrored)
     t0, t1 = translation(current), translation(target)
-    set_quat(out, q, s0 + (s1 - s0) * w, add3(t0, scale3(sub3(t1, t0), w)))
+    set_quat(out, slerp(q0, q1, w), s0 + (s1 - s0) * w, add3(t0, scale3(sub3(t1, t0), w)))
+    if mirrored:
+        _negate_x_row(out)
+
+
+@kernel(inline="always")
+def _reflection(m):
+    """Whether a matrix's rotation block has determinant < 0."""
+    return dot3(row3(m, 0), cross3(row3(m, 1), row3(m, 2))) < 0.0
+
+
+@kernel(inline="always")
+def _negate_x_row(m):
+    m[0, 0], m[0, 1], m[0, 2] = -m[0, 0], -m[0, 1], -m[0, 2]
+
+
+@kernel(inline="always")
+def _rotation_of(m, scale, mirrored):
+    """quat_from_rows of m, of m with its X row negated when mirrored (m is restored)."""
+    if not mirrored:
+        return quat_from_rows(m, scale)
+    _negate_x_row(m)
+    q = quat_from_rows(m, scale)
+    _negate_x_row(m)
+    return q
 
 
 @kernel
