@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -143,11 +144,16 @@ def edit_positive(stage):
     op.Set(turned)
 
 
-def edit_mirror(stage):
-    op = UsdGeom.Xformable(prim(stage, "pole_arm_R_offset")).GetOrderedXformOps()[0]
+def nudge_offset(stage, name, delta):
+    """Move a control's offset Xform (its one transform op) by delta."""
+    op = UsdGeom.Xformable(prim(stage, name)).GetOrderedXformOps()[0]
     m = op.Get()
-    m.SetTranslateOnly(m.ExtractTranslation() + Gf.Vec3d(0.05, 0, 0))
+    m.SetTranslateOnly(m.ExtractTranslation() + Gf.Vec3d(*delta))
     op.Set(m)
+
+
+def edit_mirror(stage):
+    nudge_offset(stage, "pole_arm_R_offset", (0.05, 0, 0))
 
 
 def edit_rest(stage):
@@ -455,3 +461,280 @@ def test_isolation_group_that_fails_is_checked_part_by_part(rig_folder, monkeypa
     report = validate(rig_folder / "rig.usda", ["rig.isolation"])
     assert [(f.prim, f.message) for f in report.findings] == [
         ("/Biped/Rig/arm_L", "without arm_L: [schema.targets] injected: needs arm_L")]
+
+
+# --------------------------------------------------------------------------- behaviour rules
+
+def edit_mirror_key(stage):
+    """The right foot's roll keyed unlike the left's away from rest (rest still the bind pose)."""
+    prim(stage, "dk_foot_roll_ball_R").GetAttribute("usdrig:drivenValues").Set(Vt.FloatArray([0, 0, 20, 0, 0]))
+
+
+def edit_mirror_offset(stage):
+    """A right FK offset turned about its bone: still on its joint, no longer the left's mirror image."""
+    op = UsdGeom.Xformable(prim(stage, "fk_forearm_R_offset")).GetOrderedXformOps()[0]
+    op.Set(Gf.Matrix4d().SetRotate(Gf.Rotation(Gf.Vec3d(0, 1, 0), 10)) * op.Get())
+
+
+def edit_wrong_driver(stage):
+    """The elbow driven by the hand's control, whole transform: the elbow leaves the upper arm."""
+    driver = prim(stage, "drive_forearm_L")
+    driver.GetAttribute("usdrig:channels").Set("transform")
+    driver.GetRelationship("usdrig:control").SetTargets([prim(stage, "fk_hand_L").GetPath()])
+
+
+def edit_twist_fraction(stage):
+    prim(stage, "twist_forearm_L").GetAttribute("usdrig:fractions").Set(Vt.FloatArray([1 / 3, 1.5]))
+
+
+def edit_twist_flipped(stage):
+    """Source and reference swapped: the twist joints turn against the hand."""
+    twist = prim(stage, "twist_forearm_R")
+    source, reference = (twist.GetAttribute(n).Get() for n in ("usdrig:source", "usdrig:reference"))
+    twist.GetAttribute("usdrig:source").Set(reference)
+    twist.GetAttribute("usdrig:reference").Set(source)
+
+
+def edit_off_joint(stage):
+    """An FK control's offset moved 3 cm off its joint (FK drivers keep the offset: rest still fine)."""
+    nudge_offset(stage, "fk_forearm_L_offset", (0, 0, 0.03))
+
+
+def edit_goal_on_pole(stage):
+    """The arm's IK goal pointed at its pole: the hand follows the pole, away from the IK hand."""
+    prim(stage, "ik_arm_L").GetRelationship("usdrig:goal").SetTargets([prim(stage, "pole_arm_L").GetPath()])
+
+
+def edit_late_driver(stage):
+    """The upper arm re-driven by its FK control after the IK (stack position 300): the IK hand
+    is no longer reached, though the goal is in reach."""
+    source = prim(stage, "drive_upperarm_L")
+    late = stage.DefinePrim(source.GetPath().GetParentPath().AppendChild("drive_upperarm_L_late"), "UsdrigFkDriver")
+    for name in ("usdrig:joint", "usdrig:channels", "usdrig:space", "usdrig:influence"):
+        late.CreateAttribute(name, source.GetAttribute(name).GetTypeName()).Set(source.GetAttribute(name).Get())
+    late.CreateAttribute("usdrig:order", Sdf.ValueTypeNames.Int).Set(300)
+    for name in ("usdrig:control", "usdrig:controlSpace", "usdrig:skeleton"):
+        late.CreateRelationship(name).SetTargets(source.GetRelationship(name).GetTargets())
+
+
+def edit_shear(stage):
+    """A non-uniform scale op on the body's space: what hangs from it shears as it turns."""
+    space = UsdGeom.Xformable(prim(stage, "spine_space_C"))
+    space.AddScaleOp(opSuffix="squash").Set(Gf.Vec3f(1.0, 1.3, 1.0))
+
+
+BEHAVIOUR_CASES = {  # case: (rule, edit, words the finding names: part, control, joint)
+    "mirror_key": ("behaviour.mirror", edit_mirror_key, ("part leg_L", "ik_foot_L", "thigh_R")),
+    "mirror_offset": ("behaviour.mirror", edit_mirror_offset, ("part arm_L", "fk_forearm_L", "forearm_L")),
+    "wrong_driver": ("behaviour.lengths", edit_wrong_driver, ("part arm_L", "fk_hand_L", "forearm_L")),
+    "twist_fraction": ("behaviour.twist", edit_twist_fraction, ("part arm_L", "fk_hand_L", "forearm_twist_02_L")),
+    "twist_flipped": ("behaviour.twist", edit_twist_flipped, ("part arm_R", "forearm_twist_01_R")),
+    "off_joint": ("behaviour.on-joint", edit_off_joint, ("part arm_L", "fk_forearm_L", "forearm_L")),
+    "goal_on_pole": ("behaviour.on-joint", edit_goal_on_pole, ("part arm_L", "pole_arm_L", "hand_L")),
+    "late_driver": ("behaviour.reach", edit_late_driver, ("part arm_L", "ik_hand_L", "hand_L")),
+    "shear": ("behaviour.shear", edit_shear, ("part spine_C", "ctl_hips_C")),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BEHAVIOUR_CASES))
+def test_behaviour_rules_flag_seeded_defects(rig_folder, case, cli):
+    """Each defect shows only when the rig moves (the structural rules pass it, or catch
+    only a side effect): the behaviour rule flags it, naming the part, the control and the
+    joint, with a figure."""
+    rule, edit, words = BEHAVIOUR_CASES[case]
+    path = broken(rig_folder, f"behaviour_{case}", edit)
+    report = validate(path)
+    found = [f for f in report.findings if f.rule == rule]
+    assert found and {f.severity for f in found} == {"error"}, [(f.rule, f.message) for f in report.findings][:5]
+    assert any(all(w in f.message for w in words) and re.search(r"\d\.\d", f.message)
+               for f in found), [f.message for f in found]
+    result = cli("validate", path, "--rules", rule)
+    assert result.code == 1 and rule in result.out
+
+
+def test_behaviour_findings_are_the_same_every_run(rig_folder):
+    path = broken(rig_folder, "behaviour_twice", lambda stage: (edit_mirror_key(stage), edit_twist_fraction(stage)))
+    first, second = validate(path).as_dict(), validate(path).as_dict()
+    assert first == second and {f["rule"] for f in first["findings"]} >= {"behaviour.mirror", "behaviour.twist"}
+
+
+def test_behaviour_poses_leave_the_stage_as_they_found_it(rig_folder):
+    """The seeded poses live on the session layer only while they are solved, and one
+    evaluator call solves them all."""
+    from usdrig import behaviour, schema
+    from usdrig.solve import Evaluator
+    from usdrig.validate import Report
+
+    stage = Usd.Stage.Open(str(rig_folder / "rig.usda"))
+    session = stage.GetSessionLayer()
+    session.pseudoRoot.customData = {"probe": 1}
+    before = session.ExportToString()
+    evaluator = Evaluator(stage)
+    calls = []
+    solve = evaluator.evaluate
+    evaluator.evaluate = lambda times, **kw: calls.append(len(times)) or solve(times, **kw)
+    controls = [p for p in stage.Traverse() if schema.has_api(p, schema.CONTROL_API)]
+    batch = behaviour.poses(stage, evaluator, controls, Report("rig.usda", set(RULES)))
+    assert session.ExportToString() == before and len(calls) == 1 and calls[0] == len(batch.times) > 40
+    assert all(not a.GetTimeSamples() for c in controls for a in c.GetAttributes())
+    assert np.isfinite(batch.world).all() and len(batch.sweeps) == 6  # the biped's twist distributions
+
+
+FITS = Path(__file__).parent / "fits"
+
+
+@pytest.mark.parametrize("fit, init", [("cesiumman", ["--biped", "--height", "1.507"]),
+                                       ("fox", ["--quadruped", "--meters-per-unit", "0.01", "--height", "0.6"])])
+def test_fitted_rigs_pass_every_rule(tmp_path, cli, fit, init):
+    """Rigs fitted to real characters (tests/fits) behave too: 0 findings, behaviour included."""
+    widgets = tmp_path / "w.usda"
+    for args in (["init", *init, "-o", widgets], ["widgets", "set", widgets, "--from-json", FITS / f"{fit}.json"],
+                 ["build", widgets, "-o", tmp_path / "rig.usda"]):
+        assert cli(*args).code == 0
+    result = cli("validate", tmp_path / "rig.usda", "--format", "json", "--strict")
+    assert result.code == 0 and json.loads(result.out)["findings"] == [], result.out[:2000]
+
+
+def test_twist_rule_tells_a_flip_from_a_wrap():
+    """A twist joint whose measure wraps at a half turn (fraction 1, the hand twisted past
+    180) is continuous; one that jumps (the old forearm flip: 120 degrees at once) is not."""
+    from types import SimpleNamespace
+
+    from usdrig.behaviour import _twist_problems, _unwrapped
+    from usdrig.seeded_poses import TWIST_ANGLES
+
+    sweep = SimpleNamespace(angles=TWIST_ANGLES, joints=[1])
+    who = SimpleNamespace(names=["hand", "twist_02"])
+    middle = int(np.argmin(np.abs(TWIST_ANGLES)))
+
+    def problems(joint):
+        wrapped = (np.stack([TWIST_ANGLES, joint], axis=1) + 180.0) % 360.0 - 180.0  # as measured
+        return _twist_problems(sweep, _unwrapped(wrapped, middle), who)
+
+    assert problems(TWIST_ANGLES * 2 / 3) == [] and problems(TWIST_ANGLES * 0.999) == []
+    flip = TWIST_ANGLES * 2 / 3 - np.where(TWIST_ANGLES > 100, 120.0, 0.0)
+    assert re.match(r"twist_02 jumps by 11\d degrees between twists of 98.3 and 103", problems(flip)[0])
+    assert "1.5 of the twist" in problems(TWIST_ANGLES * 1.5)[0]
+    assert "-0.5 of the twist" in problems(-TWIST_ANGLES * 0.5)[0]
+
+
+# --------------------------------------------------------------------------- shot.ranges, behaviour.soft-ik
+
+def test_shot_ranges_warn_naming_control_attribute_time_and_value(rig_folder, tmp_path, cli):
+    """A shot's keys beyond an attribute's documented range are warned about (the rig alone
+    gives none), and what the warning says the evaluator does with them is what it does:
+    ikFk 1.3 poses the arm as 1 does, curl 200 is extrapolated past 180."""
+    from rigtools import Posed, shot_over_copy
+
+    shot = shot_over_copy(rig_folder, tmp_path)
+    layer = Sdf.Layer.FindOrOpen(str(shot))
+    layer.defaultPrim = "Biped"
+    layer.pseudoRoot.SetInfo("upAxis", "Y")
+    layer.pseudoRoot.SetInfo("metersPerUnit", 1.0)
+    stage = Usd.Stage.Open(layer)
+    keys = {("settings_arm_L", "ikFk"): {1: 0.0, 5: 1.3, 9: 1.0}, ("settings_arm_L", "softness"): {1: 2.0, 3: 150.0},
+            ("settings_hand_L", "curl"): {1: 0.0, 7: 200.0, 8: 30.0}, ("ik_hand_L", "followChest"): {1: -0.5}}
+    for (control, attr), samples in keys.items():
+        for time, value in samples.items():
+            prim(stage, control).GetAttribute(f"usdrig:attr:{attr}").Set(value, time)
+    prim(stage, "settings_leg_L").GetAttribute("usdrig:attr:volume").Set(1.5)  # a default, no keys
+    layer.Save()
+
+    report = validate(shot)
+    found = {f.message.split(":")[0]: f for f in report.findings}
+    assert all(f.rule == "shot.ranges" and f.severity == "warning" for f in report.findings), report.findings
+    assert set(found) == {"control settings_arm_L (part arm_L), attribute ikFk",
+                          "control settings_arm_L (part arm_L), attribute softness",
+                          "control settings_hand_L (part hand_L), attribute curl",
+                          "control ik_hand_L (part arm_L), attribute followChest",
+                          "control settings_leg_L (part leg_L), attribute volume"}, list(found)
+    says = {key.split("attribute ")[1]: f.message.split(": ", 1)[1] for key, f in found.items()}
+    assert says["ikFk"].startswith("1.3 at time 5 is outside its range 0..1: the evaluator clamps it to 1 (")
+    assert says["ikFk"].endswith("(1 of 3 keys out of range)")
+    assert says["softness"].startswith("150 at time 3 is outside its range 0..100: the evaluator clamps it to 100")
+    assert says["curl"].startswith("200 at time 7 is outside its range -180..180: the evaluator extrapolates")
+    assert says["followChest"].startswith("-0.5 at time 1 is outside its range 0..1: the evaluator clamps it to 0")
+    assert says["volume"].startswith("1.5 at every time (its default) is outside its range 0..1: the evaluator "
+                                     "clamps it to 1")
+    assert found["control settings_hand_L (part hand_L), attribute curl"].prim.endswith("/settings_hand_L")
+    assert cli("validate", shot).code == 0 and cli("validate", shot, "--strict").code == 1
+    assert validate(rig_folder / "rig.usda", ["shot.ranges"]).findings == []
+
+    posed = Posed(shot)
+    over = posed.pos(5)
+    posed.set("settings_arm_L", "ikFk", 1.0, 5)
+    at_one = posed.pos(5)
+    assert max(np.linalg.norm(over[n] - at_one[n]) for n in ("forearm_L", "hand_L")) < 1e-9
+    curl = posed.pos(7)["index_end_L"]
+    posed.set("settings_hand_L", "curl", 180.0, 7)
+    assert np.linalg.norm(curl - posed.pos(7)["index_end_L"]) > 1e-3
+
+
+def _ankle_pulled(rig: Path, softness: float) -> np.ndarray:
+    """The IK ankle with the IK foot pulled 3 cm down, past full extension."""
+    from rigtools import Posed
+
+    posed = Posed(rig)
+    posed.set("settings_leg_L", "ikFk", 1.0)
+    posed.set("settings_leg_L", "softness", softness)
+    posed.translate("ik_foot_L", (0.0, -0.03, 0.0))
+    return posed.pos()["ankle_L"]
+
+
+def test_soft_ik_warns_on_a_nearly_straight_limb(fresh, default_rigs, cli):
+    """A leg whose widgets are in a line but for 1 degree builds and passes every other rule,
+    but its softness has almost no room to act: warned, naming the IK, part, control and the
+    figure. Softness 0 and 50 then pull the ankle to within the room the warning states,
+    while on the default (bent) leg they differ by millimetres."""
+    folder = fresh("biped")
+    for name, xyz in (("knee_L", (0.1, 0.52, -0.006)), ("ankle_L", (0.11, 0.09, -0.02))):
+        assert cli("widgets", "set", folder / "w.usda", name, *map(str, xyz)).code == 0
+    assert cli("build", folder / "w.usda", "-o", folder / "rig.usda").code == 0
+    report = validate(folder / "rig.usda")
+    assert {f.rule for f in report.findings} == {"behaviour.soft-ik"}, report.findings[:3]
+    assert [f.prim.rsplit("/", 1)[-1] for f in report.findings] == ["ik_leg_L", "ik_leg_R"]
+    message = report.findings[0].message
+    assert message.startswith("ik_leg_L (part leg_L, control settings_leg_L, attribute softness): "
+                              "thigh_L-knee_L-ankle_L is nearly straight at rest"), message
+    room_mm = float(re.search(r"\(([\d.e-]+) mm\)", message).group(1))
+    assert 0.0 < room_mm < 0.1 and report.findings[0].severity == "warning"
+    straight = np.linalg.norm(_ankle_pulled(folder / "rig.usda", 0.0) - _ankle_pulled(folder / "rig.usda", 50.0))
+    bent = np.linalg.norm(_ankle_pulled(default_rigs["biped"] / "rig.usda", 0.0)
+                          - _ankle_pulled(default_rigs["biped"] / "rig.usda", 50.0))
+    assert straight <= room_mm * 1e-3 * 1.01 and bent > 1e-3, (straight, bent)
+
+
+def test_partial_influence_on_mirrored_frames_stays_mirrored(default_rigs):
+    """A right-side control-rig frame is its left partner's reflection (determinant -1);
+    blending one by a partial influence (autoClavicle 0.5 fades an aim constraint in) kept
+    the left clavicle and turned the right one 90 degrees, at rest (behaviour.mirror found
+    it). The blend of two reflections is the reflection of the blend of their rotations."""
+    from rigtools import Posed
+    from scipy.spatial.transform import Rotation
+
+    from usdrig.solve.linalg import blend
+
+    def frame(rotvec, t, reflect):
+        m = np.eye(4)
+        m[:3, :3] = Rotation.from_rotvec(rotvec).as_matrix().T * 1.3
+        m[3, :3] = t
+        if reflect:
+            m[0, :3] *= -1.0
+        return m
+
+    a, b = ((0.3, -0.2, 0.9), (1, 2, 3)), ((-1.1, 0.4, 0.2), (0, -1, 2))
+    proper, reflected = np.zeros((4, 4)), np.zeros((4, 4))
+    blend(frame(*a, False), frame(*b, False), 0.3, proper)
+    blend(frame(*a, True), frame(*b, True), 0.3, reflected)
+    proper[0, :3] *= -1.0
+    assert np.abs(reflected - proper).max() < 1e-12
+
+    posed = Posed(default_rigs["biped"] / "rig.usda")
+    D = np.diag([-1.0, 1.0, 1.0, 1.0])
+    for rotation in ((0, 0, 0), (22.3, 34.8, 31.6)):
+        for side in "LR":
+            posed.set(f"settings_arm_{side}", "autoClavicle", 0.5)
+            posed.rotate(f"ctl_clavicle_{side}", rotation)
+        world = posed.world()
+        for joint in ("clavicle", "upperarm", "hand"):
+            assert np.abs(D @ world[f"{joint}_L"] @ D - world[f"{joint}_R"]).max() < 1e-9, (rotation, joint)
