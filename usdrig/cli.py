@@ -344,6 +344,20 @@ def bind(rig, mesh, out, max_influences, method, quiet):
          f"{result.seconds:.2f} s)")
 
 
+@command("fit",
+         arg("widget_file", type=Path, help="The widget layer to place (edited in place, as widgets set does)."),
+         arg("--mesh", type=Path, required=True, metavar="FILE", help="The character's meshes (never modified)."),
+         arg("--landmarks", type=Path, metavar="FILE", help="JSON object: widget or landmark name -> [x, y, z]."),
+         arg("--report", type=Path, metavar="FILE", help="Write how each widget was found, as JSON."),
+         arg("--keep-asymmetry", action="store_true", help="Fit an asymmetric mesh's right side on its own."))
+def fit(widget_file, mesh, landmarks, report, keep_asymmetry):
+    """Place every widget of the layer from the character's mesh."""
+    from .fit.command import fit as run_fit, summary
+
+    result = run_fit(widget_file, mesh, landmarks, report, keep_asymmetry)
+    echo(summary(result, widget_file))
+
+
 @command("schema-path")
 def schema_path():
     """Print the schema plugin folder (for PXR_PLUGINPATH_NAME in DCCs)."""

@@ -329,15 +329,20 @@ def _save(ws: WidgetStage) -> None:
 def set_positions(file: str | os.PathLike, positions: dict[str, tuple[float, float, float]]) -> None:
     """Move widgets to world positions (parents first, so every named widget lands exactly)."""
     ws = read(file)
+    place(ws, positions)
+    _save(ws)
+
+
+def place(ws: WidgetStage, positions: dict[str, tuple[float, float, float]]) -> None:
+    """set_positions on a read stage, not saved: the edits are opinions in its root layer."""
     order = list(ws.widgets)
     targets = {}
     for name, pos in positions.items():
         ws.get(name)
-        targets[name] = np.array(numbers_of(pos, f"{file}: position of '{name}'", count=3))
+        targets[name] = np.array(numbers_of(pos, f"{ws.file}: position of '{name}'", count=3))
     for name in sorted(targets, key=order.index):
         _set_world_position(ws.stage, ws.stage.GetPrimAtPath(ws.widgets[name].path), targets[name])
-    read(file, ws.stage)  # the edited stage must still be a valid widget stage
-    _save(ws)
+    read(ws.file, ws.stage)  # the edited stage must still be a valid widget stage
 
 
 def read_positions(path: str | os.PathLike) -> dict[str, tuple[float, float, float]]:

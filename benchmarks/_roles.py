@@ -1,0 +1,152 @@
+"""Measuring a fit against the artists' rigs: usdrig's widgets and joints mapped to their roles.
+
+The artists' joints (tests/data/*_truth.json) carry anatomical roles (*_roles.json). This
+module maps each role to the usdrig widget that plays it, measures how far a widget layer
+puts those widgets from the artist's joints (in % of the character's height), and how often
+`usdrig bind` picks the artist's strongest joint for a point (usdrig's joints mapped to the
+artist's by role: a joint with no role of its own, such as a twist joint, spine_02 or a
+finger, counts as its nearest ancestor that has one).
+
+It is measurement, not product: the benchmark and the tests import it; usdrig never does.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+DATA = Path(__file__).resolve().parent.parent / "tests" / "data"
+
+CHARACTERS = {"cesiumman": "biped", "fox": "quadruped"}
+
+# artist role (side suffix removed) -> usdrig widget role (side suffix removed)
+ROLE_WIDGETS = {
+    "biped": {"hips": "hips", "spine_1": "spine_01", "chest": "chest", "neck_1": "neck_01", "head": "head",
+              "upperarm": "upperarm", "forearm": "forearm", "hand": "hand",
+              "thigh": "thigh", "knee": "knee", "ankle": "ankle", "ball": "ball"},
+    "quadruped": {"root": "root", "pelvis": "pelvis", "spine_1": "spine_01", "chest": "chest", "neck_1": "neck_01",
+                  "head": "head", "front_upperarm": "upperarm", "front_forearm": "forearm", "carpus": "carpus",
+                  "tail_1": "tail_01", "tail_2": "tail_02", "tail_3": "tail_03",
+                  "hind_thigh": "thigh", "hind_shin": "shin", "metatarsus": "metatarsus", "hind_toe": "hind_toe"},
+}
+
+
+@dataclass
+class Truth:
+    name: str
+    plan: str
+    height: float  # in the mesh file's units
+    up_axis: str
+    meters_per_unit: float
+    joints: dict[str, np.ndarray]  # artist joint -> world position (mesh file's units and frame)
+    roles: dict[str, str]  # artist joint -> role (joints without one left out)
+    parents: dict[str, str | None]
+    influence_joints: np.ndarray  # (points, 4) artist joint indices per mesh point
+    influence_weights: np.ndarray
+    joint_order: list[str]
+
+    def widget_of(self, role: str) -> str:
+        """The usdrig widget name that plays an artist role ('front_upperarm_L' -> 'upperarm_L')."""
+        side = role[-1] if role[-2:] in ("_L", "_R") else "C"
+        base = role[:-2] if side != "C" else role
+        return f"{ROLE_WIDGETS[self.plan][base]}_{side}"
+
+
+def truth(name: str, data: Path = DATA) -> Truth:
+    t = json.loads((data / f"{name}_truth.json").read_text())
+    roles = json.loads((data / f"{name}_roles.json").read_text())["roles"]
+    mesh = t["meshes"][0]
+    return Truth(name, CHARACTERS[name], float(t["height"]), t["up_axis"], float(t["meters_per_unit"]),
+                 {j["name"]: np.array(j["position"], float) for j in t["joints"]},
+                 {k: v for k, v in roles.items() if v}, {j["name"]: j["parent"] for j in t["joints"]},
+                 _indices(mesh["influence_joints"], [j["name"] for j in t["joints"]]),
+                 np.array(mesh["influence_weights"], float), [j["name"] for j in t["joints"]])
+
+
+def _indices(names: list[list[str]], order: list[str]) -> np.ndarray:
+    index = {name: i for i, name in enumerate(order)}
+    return np.array([[index.get(n, -1) if n else -1 for n in row] for row in names], int)  # None: no influence
+
+
+def _layer_to_mesh(ws, t: Truth) -> np.ndarray:
+    """4x4 (row vectors) taking widget-stage coordinates into the truth's (mesh file's) frame."""
+    from usdrig.layers import Conventions
+
+    mesh_conv = Conventions(t.up_axis, t.meters_per_unit)
+    rot = mesh_conv.canonical_to_stage @ ws.conv.canonical_to_stage.T * (ws.conv.meters_per_unit / t.meters_per_unit)
+    m = np.eye(4)
+    m[:3, :3] = rot.T
+    return m
+
+
+def widget_positions_in_truth_frame(widget_file, t: Truth, keep_asymmetry: bool = False) -> dict[str, np.ndarray]:
+    """Every widget's resolved position (right side mirrored as the build does), in the truth's frame."""
+    from usdrig import widgets
+
+    ws = widgets.read(widget_file)
+    m = _layer_to_mesh(ws, t)
+    return {k: (np.append(v, 1.0) @ m)[:3] for k, v in widgets.resolved_positions(ws, keep_asymmetry).items()}
+
+
+def role_errors(widget_file, t: Truth, keep_asymmetry: bool = False) -> list[tuple[str, str, float]]:
+    """(role, widget, distance in % of height) for every artist joint with a role."""
+    pos = widget_positions_in_truth_frame(widget_file, t, keep_asymmetry)
+    out = []
+    for joint, role in t.roles.items():
+        widget = t.widget_of(role)
+        out.append((role, widget, 100.0 * float(np.linalg.norm(pos[widget] - t.joints[joint])) / t.height))
+    return out
+
+
+def summary(errors: list[tuple[str, str, float]]) -> tuple[float, float]:
+    values = [e for _, _, e in errors]
+    return float(np.mean(values)), float(np.max(values))
+
+
+# widgets between two role-playing widgets of one chain, which the artists' rigs do not have
+BETWEEN = [("spine_01_C", ("spine_02_C", "spine_03_C"), "chest_C"), ("neck_01_C", ("neck_02_C",), "head_C")]
+
+
+def artist_positions(t: Truth, ws) -> dict[str, list[float]]:
+    """The artist's joint positions for the widgets that play their roles, in the widget stage's
+    frame and units (both sides: build with keep_asymmetry to keep the right side as placed),
+    and the widgets between two of them in a chain (spine_02, spine_03, neck_02) evenly spaced."""
+    inverse = np.linalg.inv(_layer_to_mesh(ws, t))
+    out = {t.widget_of(role): (np.append(t.joints[j], 1.0) @ inverse)[:3] for j, role in t.roles.items()}
+    for start, middle, end in BETWEEN:
+        for i, name in enumerate(middle, 1):
+            out[name] = out[start] + (out[end] - out[start]) * i / (len(middle) + 1)
+    return {name: [float(v) for v in p] for name, p in out.items()}
+
+
+def joint_to_artist(rig_file, t: Truth) -> np.ndarray:
+    """For each usdrig skeleton joint, the index (in the truth's joint order) of the artist
+    joint it stands for: its own role's, or its nearest ancestor's; -1 where none has one."""
+    from pxr import Usd, UsdSkel
+
+    stage = Usd.Stage.Open(str(rig_file))
+    skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
+    tokens = [str(tok) for tok in skel.GetJointsAttr().Get()]
+    by_widget = {t.widget_of(role): t.joint_order.index(j) for j, role in t.roles.items()}
+    out = []
+    for token in tokens:
+        parts = token.split("/")
+        found = -1
+        for leaf in reversed(parts):
+            if leaf in by_widget:
+                found = by_widget[leaf]
+                break
+        out.append(found)
+    return np.array(out)
+
+
+def strongest_agreement(rig_file, result, t: Truth) -> float:
+    """% of mesh points whose strongest usdrig joint (mapped to the artist's) is the artist's
+    strongest joint. `result` is a usdrig.bind BindResult for the truth's mesh."""
+    mapping = joint_to_artist(rig_file, t)
+    ours = mapping[result.joint_indices[np.arange(len(result.joint_indices)),
+                                        np.argmax(result.joint_weights, axis=1)]]
+    theirs = t.influence_joints[np.arange(len(t.influence_joints)), np.argmax(t.influence_weights, axis=1)]
+    return 100.0 * float(np.mean(ours == theirs))

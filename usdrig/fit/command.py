@@ -1,0 +1,174 @@
+"""`usdrig fit`: read the widget layer and the meshes, measure the body, write every widget.
+
+The order is: every input read and checked, the body voxelised, its frame found, the
+template's measures run, landmarks applied, the rest carried from the template, the right
+side mirrored; only then is anything written (the widget layer, and the report with it as
+one commit), so a refused mesh leaves every file as it was.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import widgets
+from ..errors import UsdrigError
+from ..layers import AtomicWriter
+from ..template import MIRROR
+from . import biped, frame as frames, landmarks as marks, quadruped
+from .anatomy import Body, ground_pieces
+from .estimate import LANDMARK, PROPORTION, Estimate
+from .meshes import read_meshes
+from .transfer import Transfer
+from .volume import voxelize
+
+ANALYSES = {"biped": biped.fit, "quadruped": quadruped.fit}
+ASYMMETRIC = 0.95  # a body whose mirror image covers less of it than this is asymmetric
+MOST_YAW = 30.0  # degrees a character may face away from the layer's forward
+
+
+@dataclass
+class FitResult:
+    positions: dict[str, list[float]]  # widget -> stage position written
+    report: dict
+    seconds: float
+
+
+def _decimals(height_units: float) -> int:
+    return int(np.clip(6 - np.floor(np.log10(max(height_units, 1e-30))), 0, 12))
+
+
+def _root(body: Body, frame, out: dict[str, Estimate]) -> None:
+    """The root on the ground at the stage's origin when the character stands over it (an
+    artist models round it), else under the middle of its feet."""
+    feet = ground_pieces(body)[:4]
+    lo = np.min([[p.x[0], p.z[0]] for p in feet], axis=0)
+    hi = np.max([[p.x[1], p.z[1]] for p in feet], axis=0)
+    origin = frame.to_character(np.zeros(3))
+    if lo[0] <= origin[0] <= hi[0] and lo[1] <= origin[2] <= hi[1]:
+        out["root_C"] = Estimate(np.array([origin[0], body.ground, origin[2]]), "the ground at the stage's origin, "
+                                 "which the character stands over", PROPORTION)
+    else:
+        mid = 0.5 * (lo + hi)
+        out["root_C"] = Estimate(np.array([mid[0], body.ground, mid[1]]), "the ground under the middle of the feet",
+                                 PROPORTION)
+
+
+def _to_character(ws, frame, position) -> np.ndarray:
+    canonical = ws.conv.canonical_to_stage.T @ np.asarray(position, float) * ws.conv.meters_per_unit
+    return frame.to_character(canonical)
+
+
+def _to_stage(ws, frame, position) -> np.ndarray:
+    return ws.conv.to_stage(frame.to_canonical(position))
+
+
+def _axis_name(direction: np.ndarray) -> str:
+    i = int(np.argmax(np.abs(direction)))
+    return f"{'+' if direction[i] > 0 else '-'}{'XYZ'[i]}"
+
+
+def fit(widget_file: str | os.PathLike, mesh_file: str | os.PathLike, landmarks_file=None, report_file=None,
+        keep_asymmetry: bool = False) -> FitResult:
+    start = time.perf_counter()
+    widget_file, mesh_file = str(widget_file), str(mesh_file)
+    ws = widgets.read(widget_file)
+    meshes = read_meshes(mesh_file)
+    marked = marks.read(landmarks_file, ws) if landmarks_file is not None else {}
+    vol = voxelize(meshes.triangles)
+    frames.check_standing(vol, ws.plan, mesh_file)
+    frame = frames.detect(vol, ws.plan, mesh_file)
+    if abs(frame.yaw) > MOST_YAW:
+        raise UsdrigError(f"{mesh_file}: the character faces {frame.yaw:+.0f} degrees from the widget layer's "
+                          f"forward ({_axis_name(ws.conv.forward)}); turn the mesh to face it")
+    if not frame.identity:
+        keep = np.setdiff1d(np.arange(len(meshes.triangles)), vol.dropped)
+        vol = voxelize(frame.to_character(meshes.triangles[keep].reshape(-1, 3)).reshape(-1, 3, 3))
+        vol.dropped = keep[vol.dropped] if len(vol.dropped) else vol.dropped
+    body = Body(vol)
+    asymmetric = frame.symmetry < ASYMMETRIC
+    both = keep_asymmetry and asymmetric
+    sides = (1.0, -1.0) if both else (1.0,)
+    analysis = ANALYSES.get(ws.plan)
+    if analysis is None:
+        raise UsdrigError(f"{widget_file}: fit knows the biped and quadruped templates, not '{ws.plan}'")
+    estimates, extra = analysis(body, mesh_file, sides)
+    _root(body, frame, estimates)
+    for name, position in marked.items():
+        estimates[name] = Estimate(_to_character(ws, frame, position), "landmark", LANDMARK)
+        w = ws.widgets[name]
+        if not both and w.side == "R" and w.mirror and w.mirror not in marked:  # the left side carries it
+            estimates[w.mirror] = Estimate(MIRROR @ estimates[name].position, "landmark (of its twin, mirrored)",
+                                           LANDMARK)
+    transfer = Transfer(ws, estimates, extra.get("hands", {}))
+    final: dict[str, Estimate] = {}
+    for w in ws.widgets.values():  # namespace order: parents first
+        if w.side == "R" and not both:
+            continue
+        if w.name in estimates:
+            final[w.name] = estimates[w.name]
+        elif w.parent in final:
+            final[w.name] = transfer.place(w.name, final[w.parent].position, w.parent)
+        else:
+            final[w.name] = Estimate(transfer.body * transfer.template[w.name] + [0, body.ground, 0],
+                                     "the template, scaled", 0.2)
+    if not both:
+        for w in ws.widgets.values():
+            if w.side == "R" and w.mirror in final:
+                left = final[w.mirror]
+                final[w.name] = Estimate(MIRROR @ left.position, f"mirrored: {left.how}", left.confidence)
+            elif w.side == "R":
+                final[w.name] = Estimate(transfer.body * transfer.template[w.name], "the template, scaled", 0.2)
+    height_units = body.height / ws.conv.meters_per_unit
+    digits = _decimals(height_units)
+    positions = {}
+    for name in ws.widgets:
+        stage = _to_stage(ws, frame, final[name].position)
+        if name in marked:
+            stage = np.array(marked[name], float)
+        positions[name] = [round(float(v), digits) + 0.0 for v in stage]
+    report = _report(ws, meshes, vol, frame, body, final, positions, asymmetric, both, mesh_file)
+    widgets.place(ws, positions)
+    protected = [mesh_file] + ([str(landmarks_file)] if landmarks_file is not None else [])
+    with AtomicWriter(protected=protected) as writer:
+        if report_file is not None:
+            writer.add_text(report_file, json.dumps(report, indent=1) + "\n")
+        writer.add_layer(ws.stage.GetRootLayer().realPath, ws.stage.GetRootLayer())
+    return FitResult(positions, report, time.perf_counter() - start)
+
+
+def _report(ws, meshes, vol, frame, body, final, positions, asymmetric, both, mesh_file) -> dict:
+    conv = ws.conv
+    normal = conv.direction(frame.left)
+    offset = float(np.dot(frame.origin, frame.left)) / conv.meters_per_unit
+    used = sorted(set(meshes.paths) - {meshes.paths[i] for i in set(meshes.piece[vol.dropped].tolist())})
+    dropped = sorted({meshes.paths[i] for i in set(meshes.piece[vol.dropped].tolist())} - set(used))
+    note = ("mirrored from the left side" if not both else "each side fitted on its own")
+    if asymmetric and not both:
+        note += " (the mesh is asymmetric: --keep-asymmetry fits each side on its own)"
+    if not frame.identity:
+        note += "; the mirror plane is not the layer's x = 0: build with --keep-asymmetry to keep the right side"
+    return {
+        "mesh": mesh_file,
+        "template": ws.plan,
+        "meshes": {"used": used, "ignored (apart from the body)": dropped},
+        "height": round(body.height / conv.meters_per_unit, _decimals(body.height / conv.meters_per_unit)),
+        "mirror_plane": {"normal": [round(float(v), 6) + 0.0 for v in normal], "offset": round(offset, 6) + 0.0,
+                         "symmetry": round(frame.symmetry, 4)},
+        "facing": {"direction": [round(float(v), 6) + 0.0 for v in conv.direction(frame.forward)],
+                   "axis": _axis_name(conv.direction(frame.forward)), "yaw_degrees": frame.yaw},
+        "right_side": note,
+        "widgets": {name: {"position": positions[name], "how": final[name].how,
+                           "confidence": round(final[name].confidence, 2)} for name in ws.widgets},
+    }
+
+
+def summary(result: FitResult, widget_file) -> str:
+    r = result.report
+    return (f"fitted {len(result.positions)} widgets in {widget_file} ({r['template']}: {r['height']:g} units tall, "
+            f"facing {r['facing']['axis']}, mirror plane symmetry {100 * r['mirror_plane']['symmetry']:.1f} %; "
+            f"{result.seconds:.2f} s)")
+
