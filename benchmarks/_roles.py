@@ -33,6 +33,13 @@ ROLE_WIDGETS = {
 }
 
 
+# Chains the artist built with fewer joints than usdrig's template map by position along the
+# chain, not by number: the fox's tail has 3 joints (tail_1 at the root, tail_2 a fifth of the
+# way along, tail_3 three fifths), usdrig's 5 evenly spaced ones (tail_01 at the root, tail_02
+# at a fifth, tail_04 at three fifths). Measured from the artist's skeleton, never from a fit.
+CHAIN_ROLES = {"fox": {"tail_3": "tail_04_C"}}
+
+
 @dataclass
 class Truth:
     name: str
@@ -49,6 +56,8 @@ class Truth:
 
     def widget_of(self, role: str) -> str:
         """The usdrig widget name that plays an artist role ('front_upperarm_L' -> 'upperarm_L')."""
+        if role in CHAIN_ROLES.get(self.name, {}):
+            return CHAIN_ROLES[self.name][role]
         side = role[-1] if role[-2:] in ("_L", "_R") else "C"
         base = role[:-2] if side != "C" else role
         return f"{ROLE_WIDGETS[self.plan][base]}_{side}"
@@ -106,7 +115,8 @@ def summary(errors: list[tuple[str, str, float]]) -> tuple[float, float]:
 
 
 # widgets between two role-playing widgets of one chain, which the artists' rigs do not have
-BETWEEN = [("spine_01_C", ("spine_02_C", "spine_03_C"), "chest_C"), ("neck_01_C", ("neck_02_C",), "head_C")]
+BETWEEN = [("spine_01_C", ("spine_02_C", "spine_03_C"), "chest_C"), ("neck_01_C", ("neck_02_C",), "head_C"),
+           ("tail_02_C", ("tail_03_C",), "tail_04_C")]
 
 
 def artist_positions(t: Truth, ws) -> dict[str, list[float]]:
@@ -116,6 +126,8 @@ def artist_positions(t: Truth, ws) -> dict[str, list[float]]:
     inverse = np.linalg.inv(_layer_to_mesh(ws, t))
     out = {t.widget_of(role): (np.append(t.joints[j], 1.0) @ inverse)[:3] for j, role in t.roles.items()}
     for start, middle, end in BETWEEN:
+        if start not in out or end not in out:
+            continue
         for i, name in enumerate(middle, 1):
             out[name] = out[start] + (out[end] - out[start]) * i / (len(middle) + 1)
     return {name: [float(v) for v in p] for name, p in out.items()}
@@ -150,3 +162,47 @@ def strongest_agreement(rig_file, result, t: Truth) -> float:
                                         np.argmax(result.joint_weights, axis=1)]]
     theirs = t.influence_joints[np.arange(len(t.influence_joints)), np.argmax(t.influence_weights, axis=1)]
     return 100.0 * float(np.mean(ours == theirs))
+
+
+INIT = {"cesiumman": {"plan": "biped"}, "fox": {"plan": "quadruped", "meters_per_unit": 0.01}}
+
+
+def fitted_layer(folder: Path, name: str, mesh: Path | None = None, **options) -> Path:
+    """A fresh widget layer for the character (in its mesh's units), fitted to its mesh."""
+    from usdrig.fit.command import fit
+    from usdrig.widgets import init
+
+    layer = Path(folder) / f"{name}.usda"
+    init(layer, **INIT[name])
+    fit(layer, mesh or DATA / f"{name}_body.usda", **options)
+    return layer
+
+
+def hand_fit_layer(folder: Path, name: str) -> Path:
+    """The shipped hand fit (tests/fits) as a widget layer: today's baseline."""
+    from usdrig.widgets import init, set_positions
+
+    layer = Path(folder) / f"{name}.hand.usda"
+    init(layer, **INIT[name])
+    set_positions(layer, json.loads((DATA.parent / "fits" / f"{name}.json").read_text()))
+    return layer
+
+
+def agreement(folder: Path, layer: Path, t: Truth, artist: bool = False) -> float:
+    """Build the layer (with artist=True: a copy with its role widgets moved to the artist's
+    joints, both sides kept) and bind the character's mesh; the strongest-joint agreement in %."""
+    from usdrig.bind import bind
+    from usdrig.build import build
+    from usdrig.widgets import init, read, set_positions
+
+    folder = Path(folder)
+    if artist:
+        copy = folder / f"{layer.stem}.artist.usda"
+        init(copy, **INIT[t.name])
+        set_positions(copy, {name: [float(v) for v in w.position] for name, w in read(layer).widgets.items()})
+        set_positions(copy, artist_positions(t, read(copy)))
+        layer = copy
+    rig = folder / f"{layer.stem}.rig.usda"
+    build(layer, rig, keep_asymmetry=artist)
+    result = bind(rig, DATA / f"{t.name}_body.usda", folder / f"{layer.stem}.character.usda")
+    return strongest_agreement(rig, result, t)

@@ -155,18 +155,19 @@ def neck_and_head(body: Body, chest_y: float, out: dict[str, Estimate]) -> None:
     stop = neck
     while stop < widest and thin[stop + 1]:
         stop += 1
-    base, top = pieces[start], pieces[stop]
+    base, neck_top = pieces[start], pieces[stop]
+    top = pieces[min(stop + 1, widest)]  # the head joint where the head begins, over the neck
     middle = pieces[(start + stop) // 2]
     out["neck_01_C"] = measured([0.0, base.y, base.centre[2]], "the neck's base (twice its thinnest)")
     out["neck_02_C"] = measured([0.0, middle.y, middle.centre[2]], "halfway up the neck", PROPORTION)
-    out["head_C"] = measured([0.0, top.y, top.centre[2]], "the neck's top, where the head widens")
-    out["head_end_C"] = measured([0.0, body.top, top.centre[2]], "the top of the head")
+    out["head_C"] = measured([0.0, top.y, neck_top.centre[2]], "where the head begins above the neck")
+    out["head_end_C"] = measured([0.0, body.top, neck_top.centre[2]], "the top of the head")
     # the chin at the front of the head's lowest slice; the jaw's hinge above and behind it
     height = body.top - top.y
     low = torso_piece(body, top.y + 0.05 * height) or top
     depth = low.z[1] - low.z[0]
     chin = np.array([0.0, low.y, low.z[1] - 0.15 * depth])
-    hinge = np.array([0.0, top.y + 0.13 * height, top.centre[2] + 0.25 * (chin[2] - top.centre[2])])
+    hinge = np.array([0.0, top.y + 0.13 * height, neck_top.centre[2] + 0.25 * (chin[2] - neck_top.centre[2])])
     out["jaw_C"] = measured(hinge, "above the head joint, a quarter of the way to the chin", PROPORTION)
     out["jaw_end_C"] = measured(chin, "the front of the head's lowest slice (chin)", PROPORTION)
 

@@ -71,8 +71,9 @@ def mirror_plane(vol: Volume) -> tuple[np.ndarray, float, float]:
     pts = _samples(vol)
     coarse = [(np.radians(a),) + _plane(vol, pts[::4], np.radians(a), 0) for a in range(0, 180, 3)]
     angle = max(coarse, key=lambda c: c[1])[0]
-    fine = [(angle + np.radians(a),) + _plane(vol, pts, angle + np.radians(a), 4) for a in np.arange(-3, 3.01, 0.5)]
-    angle, score, offset = max(fine, key=lambda c: c[1])
+    fine = [(angle + np.radians(a),) + _plane(vol, pts, angle + np.radians(a), 0) for a in np.arange(-3, 3.01, 0.5)]
+    angle = max(fine, key=lambda c: c[1])[0]
+    score, offset = _plane(vol, pts, angle, 4)
     normal = np.array([np.cos(angle), 0.0, np.sin(angle)])
     if normal[0] < -1e-12 or (abs(normal[0]) <= 1e-12 and normal[2] < 0):
         normal, offset = -normal, -offset

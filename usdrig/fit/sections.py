@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from .volume import FULL, Volume
+from .volume import Volume
 
 
 @dataclass
@@ -55,7 +55,8 @@ class Trace:
 
 def cut(vol: Volume, centre, normal, reach: float) -> list[np.ndarray]:
     """The connected pieces (voxel centres) of the solid in the slab one voxel thick through
-    `centre` across `normal`, within `reach` of the centre."""
+    `centre` across `normal`, within `reach` of the centre. Connectivity is read in the
+    slab's own plane: the voxels projected onto it, neighbours one pixel apart."""
     centre, normal = np.asarray(centre, float), np.asarray(normal, float)
     normal = normal / np.linalg.norm(normal)
     lo = np.maximum(vol.index(centre - reach), 0)
@@ -70,11 +71,16 @@ def cut(vol: Volume, centre, normal, reach: float) -> list[np.ndarray]:
     keep = (np.abs(off @ normal) <= half) & (np.einsum("ij,ij->i", off, off) <= reach * reach)
     if not keep.any():
         return []
-    mask = np.zeros(box.shape, bool)
-    mask[tuple(idx[keep].T)] = True
-    labels, count = ndimage.label(mask, FULL)
-    which = labels[tuple(idx[keep].T)]
+    u = np.cross(normal, [1.0, 0, 0] if abs(normal[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    v = np.cross(normal, u)
     kept = pts[keep]
+    pix = np.rint(np.stack([off[keep] @ u, off[keep] @ v], axis=1) / vol.pitch).astype(np.int64)
+    pix -= pix.min(axis=0)
+    image = np.zeros(tuple(pix.max(axis=0) + 1), bool)
+    image[pix[:, 0], pix[:, 1]] = True
+    labels, count = ndimage.label(image, np.ones((3, 3), bool))
+    which = labels[pix[:, 0], pix[:, 1]]
     return [kept[which == k] for k in range(1, count + 1)]
 
 
@@ -106,7 +112,9 @@ def trace(vol: Volume, start, direction, length: float, reach: float, follow: bo
     c = np.asarray(start, float)
     walked = 0.0
     while walked <= length:
-        s = section_at(vol, c, d, reach, near=c)
+        # a cut needs to reach a few radii past the limb (to see the trunk it runs into), no more
+        near = reach if not out.sections else min(reach, 3.0 * out.sections[-1].radius + 4.0 * vol.pitch)
+        s = section_at(vol, c, d, near, near=c)
         if s is None:
             out.stopped = "left the solid"
             break
