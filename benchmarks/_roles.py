@@ -40,6 +40,14 @@ ROLE_WIDGETS = {
 CHAIN_ROLES = {"fox": {"tail_3": "tail_04_C"}}
 
 
+# Roles the roles files call doubtful: CesiumMan's "ball" sits 40 % along the foot, about 7 cm
+# behind an anatomical ball ("it could also be read as a generic foot/toe joint"); the fox's
+# first front-leg joint could be a scapula and its carpus a metacarpus. The artist-joint
+# baseline of the bind agreement leaves these where the fit put them (strict=True moves them
+# too), so it measures the fit's placement of the clear joints, not a naming doubt.
+DOUBTFUL = {"cesiumman": {"ball"}, "fox": {"front_upperarm", "carpus"}}
+
+
 @dataclass
 class Truth:
     name: str
@@ -119,12 +127,18 @@ BETWEEN = [("spine_01_C", ("spine_02_C", "spine_03_C"), "chest_C"), ("neck_01_C"
            ("tail_02_C", ("tail_03_C",), "tail_04_C")]
 
 
-def artist_positions(t: Truth, ws) -> dict[str, list[float]]:
-    """The artist's joint positions for the widgets that play their roles, in the widget stage's
-    frame and units (both sides: build with keep_asymmetry to keep the right side as placed),
-    and the widgets between two of them in a chain (spine_02, spine_03, neck_02) evenly spaced."""
+def _base(role: str) -> str:
+    return role[:-2] if role[-2:] in ("_L", "_R") else role
+
+
+def artist_positions(t: Truth, ws, strict: bool = True) -> dict[str, list[float]]:
+    """The artist's joint positions for the widgets that play their roles (the doubtful ones
+    too only when strict), in the widget stage's frame and units (both sides: build with
+    keep_asymmetry to keep the right side as placed), and the widgets between two of them in
+    a chain (spine_02, spine_03, neck_02) evenly spaced."""
     inverse = np.linalg.inv(_layer_to_mesh(ws, t))
-    out = {t.widget_of(role): (np.append(t.joints[j], 1.0) @ inverse)[:3] for j, role in t.roles.items()}
+    out = {t.widget_of(role): (np.append(t.joints[j], 1.0) @ inverse)[:3] for j, role in t.roles.items()
+           if strict or _base(role) not in DOUBTFUL.get(t.name, ())}
     for start, middle, end in BETWEEN:
         if start not in out or end not in out:
             continue
@@ -188,19 +202,20 @@ def hand_fit_layer(folder: Path, name: str) -> Path:
     return layer
 
 
-def agreement(folder: Path, layer: Path, t: Truth, artist: bool = False) -> float:
+def agreement(folder: Path, layer: Path, t: Truth, artist: bool = False, strict: bool = False) -> float:
     """Build the layer (with artist=True: a copy with its role widgets moved to the artist's
-    joints, both sides kept) and bind the character's mesh; the strongest-joint agreement in %."""
+    joints, both sides kept; the doubtful roles too with strict) and bind the character's mesh;
+    the strongest-joint agreement in %."""
     from usdrig.bind import bind
     from usdrig.build import build
     from usdrig.widgets import init, read, set_positions
 
     folder = Path(folder)
     if artist:
-        copy = folder / f"{layer.stem}.artist.usda"
+        copy = folder / f"{layer.stem}.artist{'.strict' if strict else ''}.usda"
         init(copy, **INIT[t.name])
         set_positions(copy, {name: [float(v) for v in w.position] for name, w in read(layer).widgets.items()})
-        set_positions(copy, artist_positions(t, read(copy)))
+        set_positions(copy, artist_positions(t, read(copy), strict))
         layer = copy
     rig = folder / f"{layer.stem}.rig.usda"
     build(layer, rig, keep_asymmetry=artist)

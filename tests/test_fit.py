@@ -102,7 +102,8 @@ def test_every_role_lies_near_the_artists_joint(shared_fits, name):
 @pytest.mark.parametrize("name", sorted(_roles.CHARACTERS))
 def test_fit_binds_about_as_well_as_the_artists_joints(shared_fits, tmp_path, name):
     """Fit, build and bind: the strongest joint agrees with the artist's weights nearly as
-    often as when the joints sit exactly where the artist put them (measured here)."""
+    often as when the joints sit exactly where the artist put them (measured here; the roles
+    the roles files call doubtful stay where the fit put them, see _roles.DOUBTFUL)."""
     t = _roles.truth(name)
     fit = _roles.agreement(tmp_path, shared_fits[name], t)
     artist = _roles.agreement(tmp_path, shared_fits[name], t, artist=True)

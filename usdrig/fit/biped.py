@@ -109,6 +109,9 @@ def arm(body: Body, side: float, crotch: float, file: str, out: dict[str, Estima
     radii = np.array([s.radius for s in tr.sections])
     hand = np.nonzero((arc >= 0.12 * total) & (arc <= 0.45 * total))[0]
     iw = int(hand[np.argmin(radii[hand])]) if len(hand) else int(np.argmin(np.abs(arc - 0.25 * total)))
+    thinnest = radii[iw]
+    while iw > 0 and radii[iw - 1] <= 1.05 * thinnest:  # the wrist ends the thin stretch, where the hand widens
+        iw -= 1
     wrist = tr.sections[iw].centre
     centres = tr.centres
     i, deviation = crease(centres[iw:])
@@ -135,7 +138,7 @@ def arm(body: Body, side: float, crotch: float, file: str, out: dict[str, Estima
     elbow = bent(shoulder, elbow, wrist, BACK)
     out[_side("upperarm", side)] = measured(shoulder, "the upper arm's axis just inside the torso's side")
     out[_side("forearm", side)] = measured(elbow, how)
-    out[_side("hand", side)] = measured(wrist, "the thinnest cut of the arm's hand end (wrist)")
+    out[_side("hand", side)] = measured(wrist, "the hand's end of the forearm's thinnest stretch (wrist)")
     return tip
 
 
