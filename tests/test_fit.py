@@ -178,6 +178,22 @@ def variant(folder: Path, name: str, kind: str) -> Path:
         r = 0.02 * height
         eyes = [(f"eye_{s}", *sphere([sign * 0.03 * height, y, front - 0.5 * r], r)) for s, sign in (("L", 1), ("R", -1))]
         return write_meshes(folder / "eyes.usda", [("body", points, faces)] + eyes, "Y", t.meters_per_unit)
+    if kind == "fingers":  # four finger boxes beyond each mitten: the wrist must stay at the wrist
+        pieces = [("body", points, faces)]
+        for j, role in t.roles.items():
+            if role.startswith("hand_"):
+                wrist = t.joints[j]
+                tip = points[np.argmax(np.sign(wrist[0]) * points[:, 0])]
+                along = (tip - wrist) / np.linalg.norm(tip - wrist)
+                across = np.cross(along, [0.0, 1.0, 0.0])
+                across /= np.linalg.norm(across)
+                frame = np.stack([across, np.cross(along, across), along], axis=1)
+                for k, offset in enumerate((-0.02, -0.007, 0.007, 0.02)):
+                    b = box([0, 0, 0], 1.0)
+                    finger = (b[0] * [0.008 * height, 0.008 * height, 0.05 * height]) @ frame.T
+                    pieces.append((f"finger_{role[-1]}{k}", finger + tip + (0.02 * along + offset * across) * height,
+                                   b[1]))
+        return write_meshes(folder / "fingers.usda", pieces, "Y", t.meters_per_unit)
     raise ValueError(kind)
 
 
@@ -217,6 +233,16 @@ def t_pose(name="cesiumman"):
             joints[j] = turn @ (t.joints[j] - shoulder) + shoulder
     t.joints = joints
     return out, faces, t
+
+
+def test_fingered_hands_keep_the_wrist(cli, tmp_path):
+    mesh = variant(tmp_path, "cesiumman", "fingers")
+    layer = fitted(cli, tmp_path, "cesiumman", mesh, "--report", tmp_path / "fit.json")
+    used = json.loads((tmp_path / "fit.json").read_text())["meshes"]["used"]
+    assert len(used) == 9, used  # the body and eight fingers, all touching it
+    errors = {role: e for role, _, e in _roles.role_errors(layer, _roles.truth("cesiumman"))}
+    assert errors["hand_L"] < 3.0 and errors["hand_R"] < 3.0, errors
+    check_bounds(layer, _roles.truth("cesiumman"))
 
 
 def test_t_pose_fits_within_bounds(cli, tmp_path):
@@ -292,3 +318,23 @@ def test_unknown_landmark_is_refused(cli, tmp_path):
     result = cli("fit", layer, "--mesh", data_file("cesiumman_body.usda"), "--landmarks", tmp_path / "marks.json")
     assert result.code == 2 and "'elbow' is neither a widget" in result.err
     assert layer.read_bytes() == before
+
+
+def test_turned_and_shifted_character_is_fitted_in_its_own_frame(cli, tmp_path):
+    """Turned 12 degrees round the up axis and 5 cm off the origin: the report finds the plane
+    and the facing, and every widget (the right side mirrored in the character's own plane)
+    lies on the character."""
+    points, faces = body_arrays("cesiumman")
+    t = _roles.truth("cesiumman")
+    a = np.radians(12.0)
+    turn = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    shift = np.array([0.05, 0.0, 0.0])
+    mesh = write_meshes(tmp_path / "turned.usda", [("body", points @ turn.T + shift, faces)])
+    t.joints = {j: turn @ p + shift for j, p in t.joints.items()}
+    layer = fitted(cli, tmp_path, "cesiumman", mesh, "--report", tmp_path / "fit.json")
+    report = json.loads((tmp_path / "fit.json").read_text())
+    assert abs(report["facing"]["yaw_degrees"] - 12.0) < 1.0
+    assert np.allclose(report["mirror_plane"]["normal"], turn @ [1, 0, 0], atol=0.02)
+    assert abs(report["mirror_plane"]["offset"] - 0.05 * np.cos(a)) < 0.01
+    assert "--keep-asymmetry" in report["right_side"]
+    check_bounds(layer, t, keep_asymmetry=True)

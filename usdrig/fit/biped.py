@@ -83,10 +83,10 @@ def torso_piece(body: Body, y: float):
     return max(pieces, key=lambda p: p.area) if pieces else None
 
 
-def spine_point(body: Body, y: float, how: str) -> Estimate:
+def spine_point(body: Body, y: float, how: str, file: str) -> Estimate:
     piece = torso_piece(body, y)
     if piece is None:
-        raise UsdrigError("the biped's trunk is not on its mirror plane")
+        raise UsdrigError(f"{file}: the biped's trunk does not cross its mirror plane at height {y:.3g} m")
     start = np.array([0.0, piece.y, piece.centre[2]])
     return measured(depth_point(body, start, BACK), how)
 
@@ -95,22 +95,26 @@ def arm(body: Body, side: float, crotch: float, file: str, out: dict[str, Estima
     """Upper arm, forearm (elbow) and hand (wrist) of one arm; returns the hand's tip."""
     pts = body.points
     upper = pts[pts[:, 1] > crotch]
-    tip = upper[np.argmax(side * upper[:, 0])]
+    tip = upper[np.argmax(side * upper[:, 0])] if len(upper) else np.zeros(3)
     pitch = body.vol.pitch
     if side * tip[0] < 0.15 * body.height:
         raise UsdrigError(f"{file}: no arm reaches out on the biped's {'left' if side > 0 else 'right'} "
                           f"(fit needs a T- or A-pose)")
     tr = trace(body.vol, tip - [side * 2 * pitch, 0, 0], [-side, 0.0, 0.0], abs(tip[0]), 0.15 * body.height,
-               keep=lambda s: side * s.centre[0] > 0.03 * body.height)
+               join_after=0.12 * body.height, keep=lambda s: side * s.centre[0] > 0.03 * body.height)
     if len(tr.sections) < 8:
         raise UsdrigError(f"{file}: the biped's {'left' if side > 0 else 'right'} arm is too short to measure")
     arc = tr.arc()
     total = arc[-1]
     radii = np.array([s.radius for s in tr.sections])
-    hand = np.nonzero((arc >= 0.12 * total) & (arc <= 0.45 * total))[0]
+    # the palm is the hand end's widest cut (fingers, thinner, lie beyond it); the wrist is
+    # the thinnest cut between the palm and the elbow's side, moved to the hand's end of the
+    # stretch that thin (where the hand starts to widen)
+    palm = int(np.argmax(np.where(arc <= 0.35 * total, radii, -1.0)))
+    hand = np.nonzero((arc > arc[palm]) & (arc <= 0.45 * total))[0]
     iw = int(hand[np.argmin(radii[hand])]) if len(hand) else int(np.argmin(np.abs(arc - 0.25 * total)))
     thinnest = radii[iw]
-    while iw > 0 and radii[iw - 1] <= 1.05 * thinnest:  # the wrist ends the thin stretch, where the hand widens
+    while iw > palm + 1 and radii[iw - 1] <= 1.05 * thinnest:
         iw -= 1
     wrist = tr.sections[iw].centre
     centres = tr.centres
@@ -142,10 +146,12 @@ def arm(body: Body, side: float, crotch: float, file: str, out: dict[str, Estima
     return tip
 
 
-def neck_and_head(body: Body, chest_y: float, out: dict[str, Estimate]) -> None:
+def neck_and_head(body: Body, chest_y: float, file: str, out: dict[str, Estimate]) -> None:
     levels = range(body.level(chest_y), body.last + 1)
     pieces = [torso_piece(body, body.y(j)) for j in levels]
     pieces = [p for p in pieces if p is not None]
+    if len(pieces) < 6:
+        raise UsdrigError(f"{file}: the biped has no neck and head above its shoulders")
     areas = np.array([p.area for p in pieces])
     ys = np.array([p.y for p in pieces])
     upper = ys >= 0.5 * (chest_y + body.top)
@@ -196,13 +202,13 @@ def fit(body: Body, file: str, sides=(1.0,)) -> tuple[dict[str, Estimate], dict]
     spacing = 2.0 * abs(thighs[0][0]) if len(thighs) == 1 else abs(thighs[0][0] - thighs[1][0])
     hips_y = float(np.mean([t[1] for t in thighs])) + 0.5 * spacing
     chest_y = float(np.mean([out[_side("upperarm", s)].position[1] for s in sides]))
-    out["hips_C"] = spine_point(body, hips_y, "above the thighs by half their spacing, 60 % toward the back")
-    out["chest_C"] = spine_point(body, chest_y, "the shoulder line, 60 % toward the back")
+    out["hips_C"] = spine_point(body, hips_y, "above the thighs by half their spacing, 60 % toward the back", file)
+    out["chest_C"] = spine_point(body, chest_y, "the shoulder line, 60 % toward the back", file)
     for k in (1, 2, 3):
         y = hips_y + (chest_y - hips_y) * k / 4.0
-        out[f"spine_0{k}_C"] = spine_point(body, y, "evenly between hips and chest")
+        out[f"spine_0{k}_C"] = spine_point(body, y, "evenly between hips and chest", file)
         out[f"spine_0{k}_C"].confidence = PROPORTION
-    neck_and_head(body, chest_y, out)
+    neck_and_head(body, chest_y, file, out)
     for s in sides:
         clavicle(body, s, out)
     out["root_C"] = measured([0.0, body.ground, 0.0], "the ground under the character", PROPORTION)

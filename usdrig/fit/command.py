@@ -71,68 +71,80 @@ def _axis_name(direction: np.ndarray) -> str:
     return f"{'+' if direction[i] > 0 else '-'}{'XYZ'[i]}"
 
 
+def measure(meshes, plan: str, file: str, keep_asymmetry: bool):
+    """The body in its own frame and the template's measures of it: (vol, frame, body,
+    estimates, extra, asymmetric, both sides measured)."""
+    vol = voxelize(meshes.triangles)
+    frames.check_standing(vol, plan, file)
+    frame = frames.detect(vol, plan, file)
+    if abs(frame.yaw) > MOST_YAW:
+        raise UsdrigError(f"{file}: the character faces {frame.yaw:+.0f} degrees away from the widget layer's "
+                          f"forward; turn the mesh to face it")
+    if not frame.identity:  # measure in the character's frame: the body's voxels anew, turned
+        keep = np.setdiff1d(np.arange(len(meshes.triangles)), vol.dropped)
+        vol = voxelize(frame.to_character(meshes.triangles[keep].reshape(-1, 3)).reshape(-1, 3, 3))
+        vol.dropped = keep[vol.dropped]
+    body = Body(vol)
+    asymmetric = frame.symmetry < ASYMMETRIC
+    both = keep_asymmetry and asymmetric
+    analysis = ANALYSES.get(plan)
+    if analysis is None:
+        raise UsdrigError(f"{file}: fit knows the biped and quadruped templates, not '{plan}'")
+    estimates, extra = analysis(body, file, (1.0, -1.0) if both else (1.0,))
+    _root(body, frame, estimates)
+    return vol, frame, body, estimates, extra, asymmetric, both
+
+
+def complete(ws, estimates: dict[str, Estimate], transfer: Transfer, both: bool) -> dict[str, Estimate]:
+    """Every widget of the layer: measured, else carried from the template onto its parent;
+    the right side mirrored from the left unless both sides were measured."""
+    final: dict[str, Estimate] = {}
+
+    def carried(w) -> Estimate:
+        if w.parent in final:
+            return transfer.place(w.name, final[w.parent].position, w.parent)
+        return Estimate(transfer.body * transfer.template[w.name], "the template, scaled", 0.2)
+
+    for w in ws.widgets.values():  # namespace order: parents first
+        if w.side != "R" or both:
+            final[w.name] = estimates.get(w.name) or carried(w)
+    for w in ws.widgets.values():
+        if w.name in final:
+            continue
+        if w.mirror in final:
+            left = final[w.mirror]
+            final[w.name] = Estimate(MIRROR @ left.position, f"mirrored: {left.how}", left.confidence)
+        else:
+            final[w.name] = carried(w)
+    return final
+
+
 def fit(widget_file: str | os.PathLike, mesh_file: str | os.PathLike, landmarks_file=None, report_file=None,
         keep_asymmetry: bool = False) -> FitResult:
     start = time.perf_counter()
     widget_file, mesh_file = str(widget_file), str(mesh_file)
     ws = widgets.read(widget_file)
+    stack = [layer.realPath for layer in ws.stage.GetLayerStack(includeSessionLayers=False) if layer.realPath]
+    if report_file is not None and os.path.realpath(report_file) in {os.path.realpath(p) for p in stack}:
+        raise UsdrigError(f"{report_file}: the report would overwrite a layer of the widget stage")
     meshes = read_meshes(mesh_file)
     marked = marks.read(landmarks_file, ws) if landmarks_file is not None else {}
-    vol = voxelize(meshes.triangles)
-    frames.check_standing(vol, ws.plan, mesh_file)
-    frame = frames.detect(vol, ws.plan, mesh_file)
-    if abs(frame.yaw) > MOST_YAW:
-        raise UsdrigError(f"{mesh_file}: the character faces {frame.yaw:+.0f} degrees from the widget layer's "
-                          f"forward ({_axis_name(ws.conv.forward)}); turn the mesh to face it")
-    if not frame.identity:
-        keep = np.setdiff1d(np.arange(len(meshes.triangles)), vol.dropped)
-        vol = voxelize(frame.to_character(meshes.triangles[keep].reshape(-1, 3)).reshape(-1, 3, 3))
-        vol.dropped = keep[vol.dropped] if len(vol.dropped) else vol.dropped
-    body = Body(vol)
-    asymmetric = frame.symmetry < ASYMMETRIC
-    both = keep_asymmetry and asymmetric
-    sides = (1.0, -1.0) if both else (1.0,)
-    analysis = ANALYSES.get(ws.plan)
-    if analysis is None:
-        raise UsdrigError(f"{widget_file}: fit knows the biped and quadruped templates, not '{ws.plan}'")
-    estimates, extra = analysis(body, mesh_file, sides)
-    _root(body, frame, estimates)
+    vol, frame, body, estimates, extra, asymmetric, both = measure(meshes, ws.plan, mesh_file, keep_asymmetry)
     for name, position in marked.items():
         estimates[name] = Estimate(_to_character(ws, frame, position), "landmark", LANDMARK)
         w = ws.widgets[name]
         if not both and w.side == "R" and w.mirror and w.mirror not in marked:  # the left side carries it
-            estimates[w.mirror] = Estimate(MIRROR @ estimates[name].position, "landmark (of its twin, mirrored)",
+            estimates[w.mirror] = Estimate(MIRROR @ estimates[name].position, "landmark (its twin's, mirrored)",
                                            LANDMARK)
-    transfer = Transfer(ws, estimates, extra.get("hands", {}))
-    final: dict[str, Estimate] = {}
-    for w in ws.widgets.values():  # namespace order: parents first
-        if w.side == "R" and not both:
-            continue
-        if w.name in estimates:
-            final[w.name] = estimates[w.name]
-        elif w.parent in final:
-            final[w.name] = transfer.place(w.name, final[w.parent].position, w.parent)
-        else:
-            final[w.name] = Estimate(transfer.body * transfer.template[w.name] + [0, body.ground, 0],
-                                     "the template, scaled", 0.2)
-    if not both:
-        for w in ws.widgets.values():
-            if w.side == "R" and w.mirror in final:
-                left = final[w.mirror]
-                final[w.name] = Estimate(MIRROR @ left.position, f"mirrored: {left.how}", left.confidence)
-            elif w.side == "R":
-                final[w.name] = Estimate(transfer.body * transfer.template[w.name], "the template, scaled", 0.2)
-    height_units = body.height / ws.conv.meters_per_unit
-    digits = _decimals(height_units)
+    final = complete(ws, estimates, Transfer(ws, estimates, extra.get("hands", {})), both)
+    digits = _decimals(body.height / ws.conv.meters_per_unit)
     positions = {}
     for name in ws.widgets:
-        stage = _to_stage(ws, frame, final[name].position)
-        if name in marked:
-            stage = np.array(marked[name], float)
+        stage = np.array(marked[name], float) if name in marked else _to_stage(ws, frame, final[name].position)
         positions[name] = [round(float(v), digits) + 0.0 for v in stage]
     report = _report(ws, meshes, vol, frame, body, final, positions, asymmetric, both, mesh_file)
     widgets.place(ws, positions)
-    protected = [mesh_file] + ([str(landmarks_file)] if landmarks_file is not None else [])
+    protected = [mesh_file] + stack[1:] + ([str(landmarks_file)] if landmarks_file is not None else [])
     with AtomicWriter(protected=protected) as writer:
         if report_file is not None:
             writer.add_text(report_file, json.dumps(report, indent=1) + "\n")
@@ -144,8 +156,10 @@ def _report(ws, meshes, vol, frame, body, final, positions, asymmetric, both, me
     conv = ws.conv
     normal = conv.direction(frame.left)
     offset = float(np.dot(frame.origin, frame.left)) / conv.meters_per_unit
-    used = sorted(set(meshes.paths) - {meshes.paths[i] for i in set(meshes.piece[vol.dropped].tolist())})
-    dropped = sorted({meshes.paths[i] for i in set(meshes.piece[vol.dropped].tolist())} - set(used))
+    kept = np.ones(len(meshes.piece), bool)
+    kept[vol.dropped] = False
+    used = sorted({meshes.paths[i] for i in np.unique(meshes.piece[kept])})
+    dropped = sorted(set(meshes.paths) - set(used))
     note = ("mirrored from the left side" if not both else "each side fitted on its own")
     if asymmetric and not both:
         note += " (the mesh is asymmetric: --keep-asymmetry fits each side on its own)"

@@ -140,8 +140,8 @@ def plane_runs(body: Body, z_from: float, z_to: float) -> tuple[np.ndarray, np.n
 
 def spine_at(body: Body, z: float, how: str, confidence=None) -> Estimate:
     zs, bottoms, tops = plane_runs(body, z, z)
-    if not len(zs):
-        raise UsdrigError("the quadruped's trunk is not on its mirror plane")
+    if not len(zs):  # a gap in the body on the mirror plane: keep the point where it is
+        return measured([0.0, body.ground + 0.5 * body.height, z], how, 0.2)
     start = np.array([0.0, 0.5 * (bottoms[0] + tops[0]), z])
     e = measured(depth_point(body, start, UP), how)
     if confidence is not None:

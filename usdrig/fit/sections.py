@@ -28,11 +28,6 @@ class Section:
         """Radius of the circle of the same area."""
         return float(np.sqrt(self.area / np.pi))
 
-    def extent(self, axis) -> tuple[float, float]:
-        """(min, max) of the piece's points along a direction."""
-        v = self.points @ np.asarray(axis, float)
-        return float(v.min()), float(v.max())
-
 
 @dataclass
 class Trace:
@@ -102,10 +97,11 @@ def section_at(vol: Volume, centre, normal, reach: float, near=None) -> Section 
 
 
 def trace(vol: Volume, start, direction, length: float, reach: float, follow: bool = True,
-          join_ratio: float = 2.5, step: float | None = None, keep=None) -> Trace:
+          join_ratio: float = 2.5, join_after: float = 0.0, step: float | None = None, keep=None) -> Trace:
     """Walk cuts from `start` along `direction` for up to `length`. With `follow` the cut
     turns with the centreline; the walk stops where the cut leaves the solid, its area
-    jumps above `join_ratio` times the median of the last ones, or `keep(section)` is false."""
+    jumps above `join_ratio` times the median of the last ones once `join_after` has been
+    walked (a finger widening into the palm is no trunk), or `keep(section)` is false."""
     step = step or vol.pitch
     out = Trace()
     d = np.asarray(direction, float) / np.linalg.norm(direction)
@@ -119,7 +115,7 @@ def trace(vol: Volume, start, direction, length: float, reach: float, follow: bo
             out.stopped = "left the solid"
             break
         recent = out.areas[-8:]
-        if len(recent) >= 4 and s.area > join_ratio * float(np.median(recent)):
+        if walked >= join_after and len(recent) >= 4 and s.area > join_ratio * float(np.median(recent)):
             out.stopped = "joined"
             break
         if keep is not None and not keep(s):
