@@ -210,10 +210,11 @@ def test_variants_fit_within_bounds(cli, tmp_path, name, kind):
         assert report["meshes"]["used"] == ["/Character/body", "/Character/eye_L", "/Character/eye_R"]
 
 
-def t_pose(name="cesiumman"):
-    """CesiumMan with the arms raised to horizontal: each arm point turned about its shoulder
-    by the share of its skin weight on that arm (linear blend skinning), the artist's arm
-    joints turned with it. Returns points, faces and a Truth of the posed joints."""
+def t_pose(name="cesiumman", lower=0.0):
+    """CesiumMan with the arms raised to horizontal (then lowered by `lower` degrees): each arm
+    point turned about its shoulder by the share of its skin weight on that arm (linear blend
+    skinning), the artist's arm joints turned with it. Returns points, faces and a Truth of
+    the posed joints."""
     points, faces = body_arrays(name)
     t = _roles.truth(name)
     out, joints = points.copy(), dict(t.joints)
@@ -221,7 +222,7 @@ def t_pose(name="cesiumman"):
         chain = [j for j, r in t.roles.items() if r in (f"upperarm_{side}", f"forearm_{side}", f"hand_{side}")]
         shoulder = t.joints[next(j for j in chain if t.roles[j] == f"upperarm_{side}")]
         elbow = t.joints[next(j for j in chain if t.roles[j] == f"forearm_{side}")]
-        angle = sign * np.arctan2(shoulder[1] - elbow[1], abs(elbow[0] - shoulder[0]))  # raise to level
+        angle = sign * (np.arctan2(shoulder[1] - elbow[1], abs(elbow[0] - shoulder[0])) - np.radians(lower))
         c, s = np.cos(angle), np.sin(angle)
         turn = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
         index = [t.joint_order.index(j) for j in chain]

@@ -352,7 +352,8 @@ def bind(rig, mesh, out, max_influences, method, quiet):
          arg("--keep-asymmetry", action="store_true", help="Fit an asymmetric mesh's right side on its own."))
 def fit(widget_file, mesh, landmarks, report, keep_asymmetry):
     """Place every widget of the layer from the character's mesh."""
-    from .fit.command import fit as run_fit, summary
+    from .fit import fit as run_fit
+    from .fit.command import summary
 
     result = run_fit(widget_file, mesh, landmarks, report, keep_asymmetry)
     echo(summary(result, widget_file))

@@ -1,1 +1,4 @@
-"""Fitting: a template's widgets placed from a character's meshes (`usdrig fit`)."""
+"""`usdrig fit`: a template's widgets placed from a character's meshes."""
+from .command import FitResult, fit
+
+__all__ = ["FitResult", "fit"]
