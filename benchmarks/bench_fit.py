@@ -12,7 +12,7 @@ Bind agreement (unless --no-bind): fit + build + bind, the share of mesh points 
 strongest joint is the artist's, beside the same with the joints at the artist's positions
 (doubtful roles left at the fit's; "strict": those moved too) and with the hand fit.
 
-Speed: the whole fit of the 3k-point CesiumMan and of a copy subdivided to over 100k points,
+Speed: the whole fit of the 3k-point CesiumMan and of a copy subdivided to 150k points (x64),
 beside the time of reading the mesh (opening the stage, reading every mesh's arrays) as the
 baseline, medians of interleaved runs in this process. Targets: < 2 s and < 15 s.
 """
@@ -56,38 +56,15 @@ def accuracy(folder: Path, bind: bool) -> None:
                   f"(strict {strict:.1f} %), hand fit {by_hand:.1f} %   target: fit >= artist's - 2")
 
 
-def subdivided(source: Path, target: Path, points: int) -> Path:
-    import numpy as np
-    import trimesh
-    from pxr import Usd, UsdGeom
-
-    stage = Usd.Stage.Open(str(source))
-    mesh = next(UsdGeom.Mesh(p) for p in stage.Traverse() if p.IsA(UsdGeom.Mesh))
-    tm = trimesh.Trimesh(np.array(mesh.GetPointsAttr().Get()),
-                         np.array(mesh.GetFaceVertexIndicesAttr().Get()).reshape(-1, 3), process=True)
-    v, f = tm.vertices, tm.faces
-    while len(v) < points:
-        v, f = trimesh.remesh.subdivide(v, f)
-    out = Usd.Stage.CreateNew(str(target))
-    UsdGeom.SetStageUpAxis(out, UsdGeom.GetStageUpAxis(stage))
-    UsdGeom.SetStageMetersPerUnit(out, UsdGeom.GetStageMetersPerUnit(stage))
-    root = UsdGeom.Xform.Define(out, "/Body")
-    out.SetDefaultPrim(root.GetPrim())
-    m = UsdGeom.Mesh.Define(out, "/Body/mesh")
-    m.CreatePointsAttr(v.tolist())
-    m.CreateFaceVertexCountsAttr([3] * len(f))
-    m.CreateFaceVertexIndicesAttr(f.reshape(-1).tolist())
-    out.GetRootLayer().Save()
-    return target
-
-
 def speed(folder: Path, runs: int = 3) -> None:
     from usdrig.fit.command import fit
     from usdrig.fit.meshes import read_meshes
     from usdrig.widgets import init
 
+    from bench_bind import subdivided  # CesiumMan's seams merged, each triangle split in four per level
+
     cases = [("cesiumman", _roles.DATA / "cesiumman_body.usda"),
-             ("cesiumman subdivided", subdivided(_roles.DATA / "cesiumman_body.usda", folder / "sub.usda", 100_000))]
+             ("cesiumman x64", subdivided(_roles.DATA / "cesiumman_body.usda", 3, folder / "sub.usda"))]
     print(f"\n{'mesh':22} {'points':>8} {'read s':>8} {'fit s':>8} {'ratio':>7}   target")
     for (name, mesh), target in zip(cases, (2.0, 15.0)):
         layer = folder / f"speed_{name.replace(' ', '_')}.usda"
