@@ -311,6 +311,17 @@ def test_unfitable_mesh_is_refused_and_nothing_is_written(cli, tmp_path, case):
     assert after == before
 
 
+@pytest.mark.parametrize("plan, mesh, expect", [("biped", "fox_body.usda", "not a standing biped"),
+                                                ("quadruped", "cesiumman_body.usda", "not a standing quadruped")])
+def test_the_other_templates_body_is_refused(cli, tmp_path, plan, mesh, expect):
+    layer = tmp_path / "w.usda"
+    assert cli("init", f"--{plan}", "-o", layer).code == 0
+    before = layer.read_bytes()
+    result = cli("fit", layer, "--mesh", data_file(mesh))
+    assert result.code == 2 and expect in result.err and len(result.err.strip().splitlines()) == 1
+    assert layer.read_bytes() == before
+
+
 def test_unknown_landmark_is_refused(cli, tmp_path):
     (tmp_path / "marks.json").write_text(json.dumps({"elbow": [0, 1, 0]}))
     layer = tmp_path / "w.usda"

@@ -78,8 +78,8 @@ def measure(meshes, plan: str, file: str, keep_asymmetry: bool):
     frames.check_standing(vol, plan, file)
     frame = frames.detect(vol, plan, file)
     if abs(frame.yaw) > MOST_YAW:
-        raise UsdrigError(f"{file}: the character faces {frame.yaw:+.0f} degrees away from the widget layer's "
-                          f"forward; turn the mesh to face it")
+        way = "backwards" if abs(frame.yaw) > 135 else f"{abs(frame.yaw):.0f} degrees to its {'left' if frame.yaw > 0 else 'right'}"
+        raise UsdrigError(f"{file}: the character faces {way} of the widget layer's forward; turn the mesh to face it")
     if not frame.identity:  # measure in the character's frame: the body's voxels anew, turned
         keep = np.setdiff1d(np.arange(len(meshes.triangles)), vol.dropped)
         vol = voxelize(frame.to_character(meshes.triangles[keep].reshape(-1, 3)).reshape(-1, 3, 3))

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from ..errors import UsdrigError
 from .volume import Volume
@@ -96,10 +97,31 @@ def _facing(vol: Volume, pts: np.ndarray, axis: np.ndarray, plan: str) -> float:
     return float(np.sign(front.max() - back.max()))
 
 
+FEET = {"biped": (2, "two feet"), "quadruped": (4, "four paws")}
+
+
+def _check_feet(vol: Volume, pts: np.ndarray, plan: str, file: str) -> None:
+    """Refuse a body that does not stand on the template's feet: a slice a little above the
+    ground must hold that many pieces (a box, a robe or a biped seen as a quadruped do not)."""
+    height = float(np.ptp(pts[:, 1]))
+    level = int(np.rint((pts[:, 1].min() + 0.03 * height - vol.origin[1]) / vol.pitch))
+    labels, count = ndimage.label(vol.solid[:, level, :], np.ones((3, 3), bool))
+    sizes = np.bincount(labels.ravel())[1:] * vol.pitch ** 2
+    feet = int(np.sum(sizes > 5e-4 * height ** 2))
+    need, what = FEET.get(plan, (2, "two feet"))
+    if feet < need:
+        raise UsdrigError(f"{file}: not a standing {plan}: {feet} piece(s) on the ground where {what} should stand")
+
+
 def detect(vol: Volume, plan: str, file: str) -> Frame:
     pts = _samples(vol)
     normal, offset, score = mirror_plane(vol)
     in_plane = np.cross(normal, [0.0, 1.0, 0.0])  # horizontal, perpendicular to the normal
+    _check_feet(vol, pts, plan, file)
+    length, height = float(np.ptp(pts @ in_plane)), float(np.ptp(pts[:, 1]))
+    if plan == "biped" and length > 0.6 * height:
+        raise UsdrigError(f"{file}: not a standing biped: {length:.3g} m front to back for {height:.3g} m tall "
+                          f"(a quadruped's widget layer is made by init --quadruped)")
     sign = _facing(vol, pts, in_plane, plan)
     if sign == 0.0:
         raise UsdrigError(f"{file}: cannot tell which way the character faces")
