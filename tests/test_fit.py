@@ -176,7 +176,8 @@ def variant(folder: Path, name: str, kind: str) -> Path:
         front = head[:, 2].max()
         y = float(np.median(head[:, 1]))
         r = 0.02 * height
-        eyes = [(f"eye_{s}", *sphere([sign * 0.03 * height, y, front - 0.5 * r], r)) for s, sign in (("L", 1), ("R", -1))]
+        eyes = [(f"eye_{s}", *sphere([sign * 0.03 * height, y, front - 0.5 * r], r))
+                for s, sign in (("L", 1), ("R", -1))]
         return write_meshes(folder / "eyes.usda", [("body", points, faces)] + eyes, "Y", t.meters_per_unit)
     if kind == "fingers":  # four finger boxes beyond each mitten: the wrist must stay at the wrist
         pieces = [("body", points, faces)]

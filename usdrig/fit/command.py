@@ -78,7 +78,8 @@ def measure(meshes, plan: str, file: str, keep_asymmetry: bool):
     frames.check_standing(vol, plan, file)
     frame = frames.detect(vol, plan, file)
     if abs(frame.yaw) > MOST_YAW:
-        way = "backwards" if abs(frame.yaw) > 135 else f"{abs(frame.yaw):.0f} degrees to its {'left' if frame.yaw > 0 else 'right'}"
+        turn = f"{abs(frame.yaw):.0f} degrees to its {'left' if frame.yaw > 0 else 'right'}"
+        way = "backwards" if abs(frame.yaw) > 135 else turn
         raise UsdrigError(f"{file}: the character faces {way} of the widget layer's forward; turn the mesh to face it")
     if not frame.identity:  # measure in the character's frame: the body's voxels anew, turned
         keep = np.setdiff1d(np.arange(len(meshes.triangles)), vol.dropped)
