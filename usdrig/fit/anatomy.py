@@ -4,8 +4,8 @@ All in the character frame (x the character's left, y up, z forward; the mirror 
 x = 0, the ground is the lowest voxel). A leg is followed up from its foot through
 horizontal slices (the piece of each slice that overlaps the piece below it) until it
 meets the other leg or the trunk; a span is the run of solid along a line; a crease is the
-point of a centreline farthest from its chord, and a profile's breakpoints are the corners
-of its best piecewise-linear fit.
+point of a centreline farthest from its chord, and a profile's corner is where its best fit
+by two straight pieces bends.
 """
 from __future__ import annotations
 
@@ -135,7 +135,6 @@ def column(body: Body, start: Piece, side: float, join_ratio: float = 2.5) -> Co
         mask = merged
     else:
         out.stopped = "top"
-    # the slices before the one a leg meets its twin or the trunk in are already part-way in
     return out
 
 
@@ -179,32 +178,17 @@ def crease(points: np.ndarray) -> tuple[int, float]:
     return i, float(perp[i])
 
 
-def breakpoints(x: np.ndarray, y: np.ndarray, count: int, least: int = 3) -> list[int]:
-    """Indices of the corners of the best continuous-free piecewise-linear fit of y(x) with
-    `count` + 1 pieces of at least `least` samples each (least squares, exhaustive)."""
-    n = len(x)
+def corner(x: np.ndarray, y: np.ndarray, least: int = 3) -> int:
+    """Index of the corner of the best fit of y(x) by two straight pieces of at least `least`
+    samples each (least squares, every split tried)."""
 
     def cost(i, j):  # residual of one line through samples i..j-1
-        xs, ys = x[i:j], y[i:j]
-        if len(xs) < 2:
-            return 0.0
-        a = np.vstack([xs, np.ones_like(xs)]).T
-        _, res, *_ = np.linalg.lstsq(a, ys, rcond=None)
+        a = np.vstack([x[i:j], np.ones(j - i)]).T
+        _, res, *_ = np.linalg.lstsq(a, y[i:j], rcond=None)
         return float(res[0]) if len(res) else 0.0
 
-    best, where = np.inf, []
-    if count == 1:
-        for i in range(least, n - least + 1):
-            c = cost(0, i) + cost(i, n)
-            if c < best:
-                best, where = c, [i]
-    else:
-        for i in range(least, n - 2 * least + 1):
-            for j in range(i + least, n - least + 1):
-                c = cost(0, i) + cost(i, j) + cost(j, n)
-                if c < best:
-                    best, where = c, [i, j]
-    return where
+    splits = range(least, len(x) - least + 1)
+    return min(splits, key=lambda i: (cost(0, i) + cost(i, len(x)), i)) if len(splits) else len(x) // 2
 
 
 def line_fit(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

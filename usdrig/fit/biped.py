@@ -8,13 +8,16 @@ ball 70 % of the way from heel to toe.
 
 Arms: each arm is walked in from its tip (the body's point farthest out on that side)
 with cuts across its axis until the cut runs into the torso. The wrist is the thinnest cut
-of the hand's end of the arm, the elbow the centreline's crease between wrist and torso,
-and the upper arm joint lies on the upper arm's axis just inside the torso's side.
+between the palm (the hand's widest) and the elbow, at the hand's end of that thin
+stretch; the elbow is the centreline's crease between wrist and torso, and the upper arm
+joint lies on the upper arm's axis just inside the torso's side.
 
 Trunk: the hips above the thighs by half their spacing; the chest at the shoulder line;
 spine joints evenly between, at 60 % of the torso's depth toward the back. The neck is the
-thinnest part between the shoulders and the head's widest slice: the neck's joints sit
-where it is thinner than twice its thinnest, the head joint at its top.
+thinnest part between the shoulders and the head's widest slice: its base where it gets
+thinner than twice its thinnest, the head joint where it gets thicker again (the head
+begins). The chin is the front of the head's lowest slice, the clavicles sit beside the
+neck's base.
 """
 from __future__ import annotations
 
@@ -58,8 +61,7 @@ def leg(body: Body, foot, side: float, file: str, out: dict[str, Estimate]) -> f
     length = thigh[1] - body.ground
     ia = lowest_slim(col, body.ground + 0.5 * length)
     ankle = col.pieces[ia].centre
-    it = len(col.pieces) - 1
-    i, deviation = crease(col.centres[ia:it + 1])
+    i, deviation = crease(col.centres[ia:])
     radius = float(np.sqrt(np.median([p.area for p in col.pieces[ia:]]) / np.pi))
     if deviation > 0.15 * radius:
         knee, how = col.pieces[ia + i].centre, "the leg's crease between ankle and thigh"
@@ -125,12 +127,10 @@ def arm(body: Body, side: float, crotch: float, file: str, out: dict[str, Estima
     below = torso_piece(body, end[1] - 2.5 * arm_radius)
     half = min(max(abs(below.x[0]), abs(below.x[1])), abs(end[0])) if below is not None else abs(end[0])
     if deviation > 0.15 * arm_radius and 0 < i < len(centres) - iw - 2:
-        ie = iw + i
-        elbow, how = centres[ie], "the arm's crease between wrist and torso"
-        upper_pts = centres[ie:]
-        c, d = line_fit(upper_pts) if len(upper_pts) >= 3 else (end, end - elbow)
+        elbow, how = centres[iw + i], "the arm's crease between wrist and torso"
+        c, d = line_fit(centres[iw + i:])  # the upper arm's axis
     else:
-        ie, elbow, how = None, None, ""
+        elbow, how = None, ""
         c, d = line_fit(centres[iw:])
     if abs(d[0]) < 1e-6:
         shoulder = end
@@ -193,7 +193,7 @@ def clavicle(body: Body, side: float, out: dict[str, Estimate]) -> None:
 
 def fit(body: Body, file: str, sides=(1.0,)) -> tuple[dict[str, Estimate], dict]:
     """Estimates for the biped's widgets (left side, and right with sides=(1, -1)), and the
-    measures the template transfer scales by."""
+    hands' (wrist, tip) the template's fingers are fitted to."""
     out: dict[str, Estimate] = {}
     found = feet(body, file)
     crotch = max(leg(body, found[s], s, file, out) for s in sides)
@@ -211,6 +211,5 @@ def fit(body: Body, file: str, sides=(1.0,)) -> tuple[dict[str, Estimate], dict]
     neck_and_head(body, chest_y, file, out)
     for s in sides:
         clavicle(body, s, out)
-    out["root_C"] = measured([0.0, body.ground, 0.0], "the ground under the character", PROPORTION)
     hands = {"L" if s > 0 else "R": (out[_side("hand", s)].position, tips[s]) for s in sides}
     return out, {"hands": hands}

@@ -4,21 +4,24 @@ Legs: each paw's column of horizontal slices up to where the leg meets the trunk
 other leg). Front leg: the elbow a little below that junction, the carpus where the paw
 ends (and no lower than a quarter of the elbow's height); the shoulder joint above the leg
 at mid-depth of the trunk. Hind leg: the hock is the leg's backmost bend, the stifle the
-foremost point above it, and the hip joint lies above the paw at mid-depth of the trunk.
+foremost point above it, and the hip joint, at mid-depth of the trunk, lies above the
+middle of paw and stifle.
 
-Trunk: the pelvis at the centre of the body's cut through the hip joints; the underside
-of the body from the shoulders to the snout is fitted with three straight pieces (chest,
-the neck rising, the head's underside): the first corner is the neck's base, the second
-the throat, under the head joint. The chest sits midway between pelvis and neck base;
-spine, neck and tail run at 60 % of the body's depth from below. The tail is walked in
-from its tip to the rump and split evenly; the ears are walked down from their tips.
+Trunk, on the mirror plane (the body's underside and top there, per voxel column): the
+pelvis at the centre of the body's cut through the hip joints; the neck's base above the
+front of the shoulders; the head joint in the middle of the head's cut from the back of
+the skull (the top line's corner) to the throat (the underside's corner); the chest midway
+between pelvis and neck base. Spine, neck and tail run at 60 % of the body's depth from
+below. The tail runs from its root (the underside's highest point behind the hips) to its
+tip and is split evenly; the ears are walked down from their tips.
 """
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 
 from ..errors import UsdrigError
-from .anatomy import SPINE_DEPTH, Body, breakpoints, column, crease, depth_point, ground_pieces, lowest_slim, sole
+from .anatomy import SPINE_DEPTH, Body, column, corner, crease, depth_point, ground_pieces, lowest_slim, sole
 from .estimate import PROPORTION, Estimate, bent, measured
 from .sections import trace
 
@@ -157,9 +160,8 @@ def head_and_neck(body: Body, neck_z: float, file: str, out: dict[str, Estimate]
     if len(zs) < 12:
         raise UsdrigError(f"{file}: the quadruped has no head and neck in front of its shoulders")
     crown = int(np.argmax(tops))
-    occiput = zs[breakpoints(zs[:crown + 1], tops[:crown + 1], 1)[0]] if crown >= 6 else zs[crown]
-    throat = zs[breakpoints(zs, bottoms, 1)[0]]
-    io, it = int(np.argmin(np.abs(zs - occiput))), int(np.argmin(np.abs(zs - throat)))
+    io = corner(zs[:crown + 1], tops[:crown + 1]) if crown >= 6 else crown  # back of the skull
+    it = corner(zs, bottoms)  # the throat
     head = 0.5 * (np.array([0.0, tops[io], zs[io]]) + np.array([0.0, bottoms[it], zs[it]]))
     out["neck_01_C"] = spine_at(body, neck_z, "the front of the shoulders (neck base)")
     out["head_C"] = measured(head, "the middle of the head's cut from the back of the skull to the throat")
@@ -239,8 +241,6 @@ def fit(body: Body, file: str, sides=(1.0,)) -> tuple[dict[str, Estimate], dict]
 
 def pelvis(body: Body, y: float, z: float) -> np.ndarray:
     """Centroid of the piece of the body's cut across z that holds the mirror-plane point at y."""
-    from scipy import ndimage
-
     vol = body.vol
     k = int(np.clip(np.rint((z - vol.origin[2]) / vol.pitch), 0, vol.solid.shape[2] - 1))
     labels, _ = ndimage.label(vol.solid[:, :, k], np.ones((3, 3), bool))
