@@ -18,7 +18,7 @@ from .. import widgets
 from ..errors import UsdrigError
 from ..layers import AtomicWriter
 from ..template import MIRROR
-from . import biped, frame as frames, landmarks as marks, quadruped
+from . import biped, eyes, frame as frames, landmarks as marks, quadruped
 from .anatomy import Body, ground_pieces
 from .estimate import LANDMARK, PROPORTION, Estimate
 from .meshes import read_meshes
@@ -81,9 +81,11 @@ def measure(meshes, plan: str, file: str, keep_asymmetry: bool):
         turn = f"{abs(frame.yaw):.0f} degrees to its {'left' if frame.yaw > 0 else 'right'}"
         way = "backwards" if abs(frame.yaw) > 135 else turn
         raise UsdrigError(f"{file}: the character faces {way} of the widget layer's forward; turn the mesh to face it")
+    triangles = meshes.triangles
     if not frame.identity:  # measure in the character's frame: the body's voxels anew, turned
-        keep = np.setdiff1d(np.arange(len(meshes.triangles)), vol.dropped)
-        vol = voxelize(frame.to_character(meshes.triangles[keep].reshape(-1, 3)).reshape(-1, 3, 3))
+        triangles = frame.to_character(triangles.reshape(-1, 3)).reshape(-1, 3, 3)
+        keep = np.setdiff1d(np.arange(len(triangles)), vol.dropped)
+        vol = voxelize(triangles[keep])
         vol.dropped = keep[vol.dropped]
     body = Body(vol)
     asymmetric = frame.symmetry < ASYMMETRIC
@@ -92,6 +94,7 @@ def measure(meshes, plan: str, file: str, keep_asymmetry: bool):
     if analysis is None:
         raise UsdrigError(f"{file}: fit knows the biped and quadruped templates, not '{plan}'")
     estimates, extra = analysis(body, file, (1.0, -1.0) if both else (1.0,))
+    eyes.place(body, plan, triangles, meshes.piece, estimates)
     _root(body, frame, estimates)
     return vol, frame, body, estimates, extra, asymmetric, both
 

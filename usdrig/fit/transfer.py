@@ -3,7 +3,7 @@ the measures do not know) placed by carrying the template's layout onto measured
 
 Each such widget keeps its template offset from its parent widget, scaled to the character:
 fingers in the hand's own frame (the template hand turned and stretched onto the measured
-wrist and hand tip), the jaw by the head's size, everything else by the legs' length.
+wrist and hand tip), the jaw and the eyes by the head's size, everything else by the legs' length.
 """
 from __future__ import annotations
 
@@ -78,5 +78,5 @@ class Transfer:
             scale = float(np.linalg.norm(tip - wrist) / np.linalg.norm(t_tip - t_wrist))
             return Estimate(parent_position + scale * (turn @ offset), "the template's hand fitted to wrist and "
                             "hand tip", TEMPLATE)
-        scale = self.head if w.part_type == "jaw" else self.body
+        scale = self.head if w.part_type in ("jaw", "eyes") else self.body
         return Estimate(parent_position + scale * offset, "the template's offset from its parent, scaled", TEMPLATE)
