@@ -15,6 +15,7 @@ import pytest
 from pxr import Usd, UsdGeom
 
 from conftest import data_file
+from usdrig.parts import REGISTRY
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 import _roles  # noqa: E402  (the measuring code lives with the benchmark)
@@ -351,3 +352,57 @@ def test_turned_and_shifted_character_is_fitted_in_its_own_frame(cli, tmp_path):
     assert abs(report["mirror_plane"]["offset"] - 0.05 * np.cos(a)) < 0.01
     assert "--keep-asymmetry" in report["right_side"]
     check_bounds(layer, t, keep_asymmetry=True)
+
+
+# --------------------------------------------------------------------------- eyes
+
+EYES = pytest.mark.skipif("eyes" not in REGISTRY, reason="the biped's eyes part (i-parts13) is not merged yet")
+
+
+def eye_positions(layer, name="cesiumman"):
+    pos = _roles.widget_positions_in_truth_frame(layer, _roles.truth(name))
+    return {k: v for k, v in pos.items() if k.startswith("eye")} | {"head_C": pos["head_C"]}
+
+
+@EYES
+def test_eyes_sit_behind_the_face_front_mirrored(shared_fits):
+    """Without eye meshes: each eye inside the head, a little behind the face (a ray ahead
+    leaves the body within 6 % of the height), between chin and crown, off the mirror plane;
+    the right eye the left's mirror image, each gaze end straight ahead of its eye."""
+    import trimesh
+
+    points, faces = body_arrays("cesiumman")
+    body = trimesh.Trimesh(points, faces)  # merges the seam duplicates: one closed piece
+    height = _roles.truth("cesiumman").height
+    eyes = eye_positions(shared_fits["cesiumman"])
+    left = eyes["eye_L"]
+    assert body.contains([left])[0]
+    hits, _, _ = body.ray.intersects_location([left], [[0.0, 0.0, 1.0]])
+    assert len(hits) and 0.005 * height < hits[:, 2].min() - left[2] < 0.06 * height, hits
+    chin = points[(np.abs(points[:, 0]) < 0.02) & (points[:, 1] < eyes["head_C"][1] + 0.05 * height)][:, 1].max()
+    assert chin + 0.3 * (points[:, 1].max() - chin) < left[1] < chin + 0.7 * (points[:, 1].max() - chin)
+    assert 0.02 * height < left[0] < 0.1 * height and left[2] > eyes["head_C"][2]
+    assert np.allclose(eyes["eye_R"], [-1, 1, 1] * left, atol=1e-6)
+    for side in "LR":
+        gaze = eyes[f"eye_end_{side}"] - eyes[f"eye_{side}"]
+        assert gaze[2] > 0.01 * height and np.allclose(gaze[:2], 0.0, atol=1e-6)
+
+
+@EYES
+@pytest.mark.parametrize("pieces", ["one mesh per eye", "both eyes in one mesh"])
+def test_eye_meshes_place_the_eyes(cli, tmp_path, pieces):
+    """The file's eyeballs (higher and farther apart than the proportions would put them)
+    are where the eye joints go, within 1 mm; a sphere behind the head is no eye."""
+    points, faces = body_arrays("cesiumman")
+    height = _roles.truth("cesiumman").height
+    r, centre = 0.02 * height, np.array([0.085, 1.39, 0.128 - 0.02 * height])
+    left, right = sphere(centre, r), sphere(centre * [-1, 1, 1], r)
+    if pieces == "one mesh per eye":
+        eyes = [("eye_L", *left), ("eye_R", *right)]
+    else:
+        eyes = [("eyes", np.concatenate([left[0], right[0]]), np.concatenate([left[1], right[1] + len(left[0])]))]
+    bun = [("bun", *sphere([0.0, 1.35, -0.12], r))]  # inside the back of the head, on the plane
+    mesh = write_meshes(tmp_path / "eyes.usda", [("body", points, faces)] + eyes + bun)
+    found = eye_positions(fitted(cli, tmp_path, "cesiumman", mesh))
+    assert np.linalg.norm(found["eye_L"] - centre) < 0.001
+    assert np.linalg.norm(found["eye_R"] - centre * [-1, 1, 1]) < 0.001
