@@ -111,15 +111,31 @@ def test_fit_binds_about_as_well_as_the_artists_joints(shared_fits, tmp_path, na
     assert fit >= artist - 2.0, f"fit {fit:.1f} % vs artist's joints {artist:.1f} %"
 
 
-@pytest.mark.parametrize("name", sorted(_roles.CHARACTERS))
-def test_fitted_rig_builds_and_validates(shared_fits, tmp_path, name):
+@pytest.mark.xfail(strict=True, reason="CesiumMan's artist put the 'ball' 40 % along the foot (doubtful in the "
+                   "roles file), the fit at the ball of the foot: 88.2 % against 93.1 % with every joint moved")
+def test_fit_binds_as_well_as_every_artist_joint(shared_fits, tmp_path):
+    """The issue's measure read strictly on CesiumMan (the doubtful ball moved to the artist's
+    joint too): not met; the fox meets it either way (test above). Strict xfail: passing fails."""
+    t = _roles.truth("cesiumman")
+    fit = _roles.agreement(tmp_path, shared_fits["cesiumman"], t)
+    strict = _roles.agreement(tmp_path, shared_fits["cesiumman"], t, artist=True, strict=True)
+    assert fit >= strict - 2.0, f"fit {fit:.1f} % vs every artist joint {strict:.1f} %"
+
+
+def builds_clean(layer: Path, keep_asymmetry: bool = False) -> None:
+    """The fitted layer builds, and the rig validates with no error."""
     from usdrig.build import build
     from usdrig.validate import validate
 
-    build(shared_fits[name], tmp_path / "rig.usda")
-    report = validate(tmp_path / "rig.usda")
-    errors = [f for f in report.findings if f.severity == "error"]
+    rig = layer.with_name(layer.stem + ".rig.usda")
+    build(layer, rig, keep_asymmetry=keep_asymmetry)
+    errors = [f for f in validate(rig).findings if f.severity == "error"]
     assert not errors, errors[:3]
+
+
+@pytest.mark.parametrize("name", sorted(_roles.CHARACTERS))
+def test_fitted_rig_builds_and_validates(shared_fits, name):
+    builds_clean(shared_fits[name])
 
 
 def test_report_says_how_the_character_stands(cli, tmp_path):
@@ -155,6 +171,7 @@ def test_widget_layer_conventions_win(cli, tmp_path):
     layer = fitted(cli, tmp_path, "cesiumman", data_file("cesiumman_body.usda"),
                    init={"plan": "biped", "up_axis": "Z", "meters_per_unit": 0.01})
     check_bounds(layer, _roles.truth("cesiumman"))
+    builds_clean(layer)
 
 
 # --------------------------------------------------------------------------- robustness
@@ -205,6 +222,7 @@ def test_variants_fit_within_bounds(cli, tmp_path, name, kind):
     mesh = variant(tmp_path, name, kind)
     layer = fitted(cli, tmp_path, name, mesh, "--report", tmp_path / "fit.json")
     check_bounds(layer, _roles.truth(name))
+    builds_clean(layer)
     report = json.loads((tmp_path / "fit.json").read_text())
     if kind == "prop":
         assert report["meshes"]["ignored (apart from the body)"] == ["/Character/prop"]
@@ -246,14 +264,20 @@ def test_fingered_hands_keep_the_wrist(cli, tmp_path):
     errors = {role: e for role, _, e in _roles.role_errors(layer, _roles.truth("cesiumman"))}
     assert errors["hand_L"] < 3.0 and errors["hand_R"] < 3.0, errors
     check_bounds(layer, _roles.truth("cesiumman"))
+    builds_clean(layer)
 
 
-def test_t_pose_fits_within_bounds(cli, tmp_path):
-    points, faces, truth = t_pose()
-    assert abs(points[:, 0].max() - truth.joints["Skeleton_arm_joint_L__4_"][0]) > 0.45  # the arms reach out level
+@pytest.mark.parametrize("lower", [0.0, 55.0])
+def test_t_pose_fits_within_bounds(cli, tmp_path, lower):
+    """The arms raised level (a T-pose), and lowered to 55 degrees below level (a steep A-pose)."""
+    points, faces, truth = t_pose(lower=lower)
+    shoulder = truth.joints["Skeleton_arm_joint_L__4_"]
+    tip = points[np.argmax(points[:, 0])]
+    assert abs(np.degrees(np.arctan2(shoulder[1] - tip[1], tip[0] - shoulder[0])) - lower) < 8.0
     mesh = write_meshes(tmp_path / "tpose.usda", [("body", points, faces)])
     layer = fitted(cli, tmp_path, "cesiumman", mesh)
     check_bounds(layer, truth)
+    builds_clean(layer)
 
 
 @pytest.mark.parametrize("name", sorted(_roles.CHARACTERS))
@@ -352,6 +376,7 @@ def test_turned_and_shifted_character_is_fitted_in_its_own_frame(cli, tmp_path):
     assert abs(report["mirror_plane"]["offset"] - 0.05 * np.cos(a)) < 0.01
     assert "--keep-asymmetry" in report["right_side"]
     check_bounds(layer, t, keep_asymmetry=True)
+    builds_clean(layer, keep_asymmetry=True)
 
 
 # --------------------------------------------------------------------------- eyes
