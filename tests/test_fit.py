@@ -431,3 +431,25 @@ def test_eye_meshes_place_the_eyes(cli, tmp_path, pieces):
     found = eye_positions(fitted(cli, tmp_path, "cesiumman", mesh))
     assert np.linalg.norm(found["eye_L"] - centre) < 0.001
     assert np.linalg.norm(found["eye_R"] - centre * [-1, 1, 1]) < 0.001
+
+
+@EYES
+def test_a_quadrupeds_added_eyes_follow_its_head(cli, tmp_path):
+    """Eyes added to the fox (no eye meshes): the quadruped layout's offset from the head,
+    scaled by the head (not the biped's, whose roles are the same), inside the head, mirrored."""
+    import trimesh
+
+    from usdrig.parts import REGISTRY as parts
+
+    layer = tmp_path / "fox.usda"
+    assert cli("init", "--quadruped", "--meters-per-unit", "0.01", "-o", layer).code == 0
+    assert cli("widgets", "add", layer, "eyes", "--parent", "head_C").code == 0
+    assert cli("fit", layer, "--mesh", data_file("fox_body.usda")).code == 0
+    eyes = eye_positions(layer, "fox")
+    spec = {s.name: np.array(s.position) for s in parts["eyes"].layout("quadruped")}
+    head = {s.name: np.array(s.position) for s in parts["neck"].layout("quadruped")}["head"]
+    ours, template = eyes["eye_L"] - eyes["head_C"], spec["eye_L"] - head
+    assert np.degrees(np.arccos(ours @ template / np.linalg.norm(ours) / np.linalg.norm(template))) < 1.0
+    points, faces = body_arrays("fox")
+    assert trimesh.Trimesh(points, faces).contains([eyes["eye_L"]])[0]
+    assert np.allclose(eyes["eye_R"], [-1, 1, 1] * eyes["eye_L"], atol=1e-4)

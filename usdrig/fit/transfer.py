@@ -15,13 +15,18 @@ from .estimate import TEMPLATE, Estimate
 
 
 def template_positions(ws) -> dict[str, np.ndarray]:
-    """Every widget's template position (canonical metres of the plan's default character)."""
+    """Every widget's template position (canonical metres of the plan's default character):
+    from the layer's own plan's layout (a neck's roles are the same in both), else the layout
+    the part's roles match (a part foreign to the plan)."""
     out = {}
     groups: dict[str, list] = {}
     for w in ws.widgets.values():
         groups.setdefault(w.part, []).append(w)
     for members in groups.values():
-        _, layout = REGISTRY[members[0].part_type].layout_matching({m.role for m in members})
+        part, roles = REGISTRY[members[0].part_type], {m.role for m in members}
+        layout = part.layout(ws.plan)
+        if not roles <= {spec.name for spec in layout}:
+            _, layout = part.layout_matching(roles)
         by_role = {spec.name: np.array(spec.position, float) for spec in layout}
         for m in members:
             p = by_role[m.role]
