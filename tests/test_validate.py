@@ -189,6 +189,23 @@ def test_each_rule_fires(rig_folder, rule, cli):
     assert result.code == 1 and rule in result.out
 
 
+def test_mirror_placement_is_not_asked_of_a_rig_built_to_keep_asymmetry(tmp_path, cli):
+    """A right knee moved on its own and built with --keep-asymmetry: the partners are still
+    required, their mirror placement is not; the same rig read as an ordinary build fails."""
+    layer = tmp_path / "w.usda"
+    assert cli("init", "--biped", "-o", layer).code == 0
+    assert cli("widgets", "set", layer, "knee_R", "-0.14", "0.5", "0.06").code == 0
+    assert cli("build", layer, "-o", tmp_path / "rig.usda", "--keep-asymmetry").code == 0
+    assert "mirror.partners" not in rules_fired(tmp_path / "rig.usda")[0]
+
+    def ordinary(stage):
+        data = dict(Sdf.Layer.FindOrOpen(str(tmp_path / "rig.usda")).customLayerData["usdrig"])
+        stage.GetRootLayer().customLayerData = {"usdrig": data | {"keepAsymmetry": False}}
+
+    fired, report = rules_fired(broken(tmp_path, "ordinary", ordinary), ["mirror.partners"])
+    assert fired == {"mirror.partners"} and any("knee" in f.message or "leg" in f.message for f in report.findings)
+
+
 def test_usd_validation_rule(rig_folder):
     path = broken(rig_folder, "metadata", lambda stage: None, defaults=False)
     fired, _ = rules_fired(path, ["usd.validation"])

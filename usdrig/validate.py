@@ -41,7 +41,8 @@ RULES: dict[str, tuple[str, str]] = {
     "control.ranges": ("error", "attribute limits: 0..1 for blend weights, -180..180 otherwise"),
     "control.uniform-scale": ("error", "a control's scale channel is one uniform positive factor at every sample"),
     "control.positive": ("warning", "a small positive FK rotation bends its bone toward the joint's +Z"),
-    "mirror.partners": ("error", "left/right controls have mirror partners placed as mirror images"),
+    "mirror.partners": ("error", "left/right controls have mirror partners placed as mirror images (unless built "
+                                 "with --keep-asymmetry)"),
     "rig.rest": ("error", "the rest pose evaluates to the bind pose"),
     "rig.isolation": ("error", "each body part deactivated alone still evaluates and validates"),
     "rig.layers": ("error", "every sublayer a build wrote carries the build hash of the layer naming it"),
@@ -103,7 +104,7 @@ def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
     rest_world = _rest(evaluator, report)
     _uniform_scale(evaluator, report)
     _positive(stage, evaluator, report)
-    _mirror(controls, evaluator, report)
+    _mirror(controls, evaluator, report, _kept_asymmetry(stage))
     _release(evaluator)
     if isolation and "rig.isolation" in report.rules:
         _isolation(stage, skel, evaluator.rig, rest_world, usd_errors, report)
@@ -509,7 +510,16 @@ def _positive_each(stage, evaluator, report, drivers, children, session) -> None
                        f"the bend direction of {token}")
 
 
-def _mirror(controls, evaluator, report) -> None:
+def _kept_asymmetry(stage: Usd.Stage) -> bool:
+    """Whether build was asked to keep the right side as placed (--keep-asymmetry)."""
+    layer = rig_layer(stage)
+    return bool(layer is not None and layer.customLayerData["usdrig"].get("keepAsymmetry"))
+
+
+def _mirror(controls, evaluator, report, asymmetric: bool) -> None:
+    """Every left/right control has its partner and, unless the build kept the right side as
+    placed (an asymmetric character, or one standing off the layer's x = 0), sits at its
+    mirror image."""
     by_name = {p.GetName(): p for p in controls}
     reflect = np.diag([-1.0, 1.0, 1.0, 1.0])
     for name, prim in by_name.items():
@@ -519,7 +529,7 @@ def _mirror(controls, evaluator, report) -> None:
         if partner not in by_name:
             report.add("mirror.partners", prim.GetPath(), f"no mirror partner {partner}")
             continue
-        if name.endswith("_R"):
+        if name.endswith("_R") or asymmetric:
             continue
         left = evaluator.rest_world(prim.GetPath())
         right = evaluator.rest_world(by_name[partner].GetPath())
