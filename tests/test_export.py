@@ -279,7 +279,7 @@ def test_gltf_and_bin_hold_the_glb_content(built, tmp_path, checked):
 
 UNREAL_BIPED = (["pelvis", "spine_01", "spine_02", "spine_03", "spine_04", "neck_01", "neck_02", "head", "jaw"] +
                 [f"{n}_{s}" for s in "lr" for n in
-                 ["clavicle", "upperarm", "upperarm_twist_01", "upperarm_twist_02", "lowerarm", "lowerarm_twist_01",
+                 ["eye", "clavicle", "upperarm", "upperarm_twist_01", "upperarm_twist_02", "lowerarm", "lowerarm_twist_01",
                   "lowerarm_twist_02", "hand", "thumb_01", "thumb_02", "thumb_03"] +
                  [f"{f}_{p}" for f in ("index", "middle", "ring", "pinky") for p in ("metacarpal", "01", "02", "03")] +
                  ["thigh", "thigh_twist_01", "thigh_twist_02", "calf", "foot", "ball"]])

@@ -20,11 +20,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Gf, Usd, UsdGeom
 
 from .errors import UsdrigError
 from .rotations import rotation_kind
-from .shot import ShotCopy, rotate_op, typed_value
+from .shot import ShotCopy, rotate_axes, rotate_op, typed_value
 from .solve import mathx
 from .solve.probe import Probe
 
@@ -87,7 +87,7 @@ def translate_op(prim: Usd.Prim) -> UsdGeom.XformOp | None:
 
 def _op_matrix(op: UsdGeom.XformOp, value) -> np.ndarray:
     """The row-vector matrix of an op with a value (pxr's Python API gives only the
-    authored value's): translate, scale, rotate (one or three axes), transform."""
+    authored value's): translate, scale, rotate (one or three axes), orient, transform."""
     kind = op.GetOpType().name.replace("Type", "")
     out = np.eye(4)
     if kind == "Transform":
@@ -103,6 +103,9 @@ def _op_matrix(op: UsdGeom.XformOp, value) -> np.ndarray:
         for a, angle in zip(axes, angles):  # the first axis applies first (row vectors)
             rot = rot @ mathx.axis_rotation("XYZ".index(a), angle)
         out[:3, :3] = rot
+    elif kind == "Orient":  # a fixed orient:axes pair around a world-aligned goal's rotate op
+        q = Gf.Quatd(float(value.GetReal()), Gf.Vec3d(value.GetImaginary()))
+        out = np.array(Gf.Matrix4d(1.0).SetRotate(q), float)
     else:
         raise UsdrigError(f"{op.GetAttr().GetPath()}: cannot solve for a {kind} op")
     return np.linalg.inv(out) if op.IsInverseOp() else out
@@ -121,11 +124,13 @@ def _local(prim: Usd.Prim, time: float, values: dict) -> np.ndarray:
 def channels_for_local(prim: Usd.Prim, local: np.ndarray, time: float, reference: dict) -> dict[str, tuple]:
     """Values of the control's rotate and translate channels that give it `local` (its
     transform in its parent): the rotation from the rotate op (nearest the reference
-    angles), the translation from the translate op (the outermost op, so added last);
-    a control without one of them keeps what it has."""
+    angles; a world-aligned goal's rotate op turns inside its fixed orient:axes pair,
+    shot.rotate_axes), the translation from the translate op (the outermost op, so added
+    last); a control without one of them keeps what it has."""
     out: dict[str, tuple] = {}
     rot = rotate_op(prim)
-    rows = local[:3, :3] / np.linalg.norm(local[0, :3])
+    axes = rotate_axes(prim)
+    rows = axes @ (local[:3, :3] / np.linalg.norm(local[0, :3])) @ axes.T
     if rot is not None:
         order = _order(rot)
         near = reference.get(rot.GetName())

@@ -32,7 +32,7 @@ from .rekey import (
     times_to_key,
     transform_channels,
 )
-from .shot import ShotCopy
+from .shot import ShotCopy, rotate_op
 from .solve import Evaluator
 from .solve.probe import Probe
 
@@ -105,6 +105,9 @@ def switch(shot_file: str | os.PathLike, control: str, attr: str, value: float, 
         raise UsdrigError(f"{where}: {attribute.GetName()} is not a space or follow attribute (no "
                           f"UsdrigConstraint's usdrig:weightAttrs reads it)")
     moved = list(dict.fromkeys(c for s in spaces for c in controls_in(s)))
+    for c in moved:  # one that cannot turn back (translate only: the eye aim) carries the ones below it
+        if rotate_op(c) is None:
+            moved += [below for below in controls_in(c) if below not in moved]
     evaluator = Evaluator(stage, str(shot_file))
     keyed = [attribute] + [a for c in moved for a in c.GetAttributes() if a.GetName().startswith("xformOp:")]
     times, hold = times_to_key(time, frames, keys, keyed, where)
@@ -117,9 +120,10 @@ def switch(shot_file: str | os.PathLike, control: str, attr: str, value: float, 
         switched = {probe.slots_of(attribute)[0]: float(value)}
         variables = Variables([ch for c in moved for ch in transform_channels(probe, c, size)])
         x = variables.values(probe)
-        _, worlds = probe.evaluate(variables.slots + list(switched), np.append(x, value)[None])
         solved = {}
         for c in moved:  # the closed form: each control's local for its old world in its new parent
+            _, worlds = probe.evaluate(variables.slots + list(switched),  # the ones above it solved
+                                       np.append(variables.vector(solved, x), value)[None])
             parent = worlds[0, evaluator.index[c.GetParent().GetPath()]]
             local = before.controls[c.GetPath()][k] @ np.linalg.inv(parent)
             reference = {ch.name: variables.of(ch, x) for ch in variables.channels if ch.prim == c}

@@ -43,6 +43,7 @@ BIPED: dict[str, tuple] = {
     "neck_02": ("neck_02", None, None),
     "head": ("head", "Head", "mixamorig:Head"),
     "jaw": ("jaw", "Jaw", None),
+    "eye": ("eye_{s}", "{s}Eye", "mixamorig:{s}Eye"),
     "clavicle": ("clavicle_{s}", "{s}Shoulder", "mixamorig:{s}Shoulder"),
     "upperarm": ("upperarm_{s}", "{s}UpperArm", "mixamorig:{s}Arm"),
     "upperarm_twist_01": ("upperarm_twist_01_{s}", None, None),
