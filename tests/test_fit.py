@@ -15,7 +15,6 @@ import pytest
 from pxr import Usd, UsdGeom
 
 from conftest import data_file
-from usdrig.parts import REGISTRY
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 import _roles  # noqa: E402  (the measuring code lives with the benchmark)
@@ -381,15 +380,11 @@ def test_turned_and_shifted_character_is_fitted_in_its_own_frame(cli, tmp_path):
 
 # --------------------------------------------------------------------------- eyes
 
-EYES = pytest.mark.skipif("eyes" not in REGISTRY, reason="the biped's eyes part (i-parts13) is not merged yet")
-
-
 def eye_positions(layer, name="cesiumman"):
     pos = _roles.widget_positions_in_truth_frame(layer, _roles.truth(name))
     return {k: v for k, v in pos.items() if k.startswith("eye")} | {"head_C": pos["head_C"]}
 
 
-@EYES
 def test_eyes_sit_behind_the_face_front_mirrored(shared_fits):
     """Without eye meshes: each eye inside the head, a little behind the face (a ray ahead
     leaves the body within 6 % of the height), between chin and crown, off the mirror plane;
@@ -413,7 +408,6 @@ def test_eyes_sit_behind_the_face_front_mirrored(shared_fits):
         assert gaze[2] > 0.01 * height and np.allclose(gaze[:2], 0.0, atol=1e-6)
 
 
-@EYES
 @pytest.mark.parametrize("pieces", ["one mesh per eye", "both eyes in one mesh"])
 def test_eye_meshes_place_the_eyes(cli, tmp_path, pieces):
     """The file's eyeballs (higher and farther apart than the proportions would put them)
@@ -433,7 +427,6 @@ def test_eye_meshes_place_the_eyes(cli, tmp_path, pieces):
     assert np.linalg.norm(found["eye_R"] - centre * [-1, 1, 1]) < 0.001
 
 
-@EYES
 def test_a_quadrupeds_added_eyes_follow_its_head(cli, tmp_path):
     """Eyes added to the fox (no eye meshes): the quadruped layout's offset from the head,
     scaled by the head (not the biped's, whose roles are the same), inside the head, mirrored."""
