@@ -42,7 +42,8 @@ RULES: dict[str, tuple[str, str]] = {
     "control.ranges": ("error", "attribute limits: 0..1 for blend weights, -180..180 otherwise"),
     "control.uniform-scale": ("error", "a control's scale channel is one uniform positive factor at every sample"),
     "control.positive": ("warning", "a small positive FK rotation bends its bone toward the joint's +Z"),
-    "mirror.partners": ("error", "left/right controls have mirror partners placed as mirror images"),
+    "mirror.partners": ("error", "left/right controls have mirror partners placed as mirror images (unless built "
+                                 "with --keep-asymmetry)"),
     "rig.rest": ("error", "the rest pose evaluates to the bind pose"),
     "rig.isolation": ("error", "each body part deactivated alone still evaluates and validates"),
     "rig.layers": ("error", "every sublayer a build wrote carries the build hash of the layer naming it"),
@@ -107,7 +108,8 @@ def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
     rest_world = _rest(evaluator, report)
     _uniform_scale(evaluator, report)
     _positive(stage, evaluator, report)
-    _mirror(controls, evaluator, report)
+    asymmetric = _kept_asymmetry(stage)  # built to keep the right side as placed: no mirror rules
+    _mirror(controls, evaluator, report, asymmetric)
     who = behaviour.Who(stage, evaluator.rig)
     behaviour.on_joint(stage, evaluator, who, report)
     behaviour.soft_ik(stage, evaluator, who, report)
@@ -115,7 +117,8 @@ def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
     behaviour.finite(poses, who, report)
     behaviour.shear(poses, who, report)
     behaviour.lengths(poses, who, report)
-    behaviour.mirror(poses, who, report)
+    if not asymmetric:
+        behaviour.mirror(poses, who, report)
     behaviour.reach(poses, who, report)
     behaviour.twist(poses, who, report)
     _release(evaluator)
@@ -525,7 +528,16 @@ def _positive_each(stage, evaluator, report, drivers, children, session) -> None
                        f"the bend direction of {token}")
 
 
-def _mirror(controls, evaluator, report) -> None:
+def _kept_asymmetry(stage: Usd.Stage) -> bool:
+    """Whether build was asked to keep the right side as placed (--keep-asymmetry)."""
+    layer = rig_layer(stage)
+    return bool(layer is not None and layer.customLayerData["usdrig"].get("keepAsymmetry"))
+
+
+def _mirror(controls, evaluator, report, asymmetric: bool) -> None:
+    """Every left/right control has its partner and, unless the build kept the right side as
+    placed (an asymmetric character, or one standing off the layer's x = 0), sits at its
+    mirror image."""
     by_name = {p.GetName(): p for p in controls}
     reflect = np.diag([-1.0, 1.0, 1.0, 1.0])
     for name, prim in by_name.items():
@@ -535,7 +547,7 @@ def _mirror(controls, evaluator, report) -> None:
         if partner not in by_name:
             report.add("mirror.partners", prim.GetPath(), f"no mirror partner {partner}")
             continue
-        if name.endswith("_R"):
+        if name.endswith("_R") or asymmetric:
             continue
         left = evaluator.rest_world(prim.GetPath())
         right = evaluator.rest_world(by_name[partner].GetPath())
