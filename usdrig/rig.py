@@ -205,9 +205,12 @@ class PartContext:
               parent: Sdf.Path | None = None, rest: np.ndarray | None = None,
               influence_attr: Sdf.Path | None = None, side: str | None = None) -> Sdf.Path:
         """A group whose transform follows targets (control names, or paths of this part's
-        Xforms) through a constraint; rest: its rest placement (default its parent's: what
-        an 'aim' turns about); influence_attr: an attribute that fades the constraint; side:
-        as for control()."""
+        Xforms) through a constraint; rest: its rest placement (default its parent's), what
+        the constraint blends about and an 'aim' turns about: put it on the control it
+        carries (ctx.upright(position)), so a weight between 0 and 1 (and an orient space at
+        any weight) turns that control about itself instead of swinging it about the world's
+        origin; influence_attr: an attribute that fades the constraint; side: as for
+        control()."""
         path = self._space_group(short, parent, rest, side)
         paths = [t if isinstance(t, Sdf.Path) else self.find(t) if t is not None else None for t in targets]
         found = [(t, i) for i, t in enumerate(paths) if t is not None]
@@ -218,10 +221,11 @@ class PartContext:
         return path
 
     def joint_space(self, short: str, joint: Joint, kind: str = "parent", parent: Sdf.Path | None = None,
-                    side: str | None = None) -> Sdf.Path:
+                    side: str | None = None, rest: np.ndarray | None = None) -> Sdf.Path:
         """A group that rides on a skeleton joint: its posed world as the joint operators leave
-        it, so what hangs below follows the blended skeleton (FK, IK or between)."""
-        path = self._space_group(short, parent, None, side)
+        it, so what hangs below follows the blended skeleton (FK, IK or between). rest: as
+        for space() (default: world-aligned on the joint)."""
+        path = self._space_group(short, parent, self.upright(joint.position) if rest is None else rest, side)
         self._space_targets[path] = [skeleton_path(self.builder.character)]
         self._constraint(self.name(short, side), path, kind, [skeleton_path(self.builder.character)], [joint.token],
                          [1.0])

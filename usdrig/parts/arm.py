@@ -20,8 +20,8 @@ def _rig(ctx) -> None:
     clavicle (orient switch spine/body, then autoClavicle: an aim, faded in by that
     attribute, at a point a third of the way from the wrist's rest to the IK hand, by ikFk),
     FK chain, two-bone IK with pole, twist joints."""
-    space = ctx.space("arm_space", ["chest_follow_C"])
-    ik_space = ctx.space("arm_ik_space", ["ctl_cog_C", "chest_follow_C"])
+    space = ctx.space("arm_space", ["chest_follow_C"], rest=ctx.upright(ctx.position("clavicle")))
+    ik_space = ctx.space("arm_ik_space", ["ctl_cog_C", "chest_follow_C"], rest=ctx.upright(ctx.position("hand")))
     ik_hand = ctx.control("ik_hand", "ik_goal", ctx.upright(ctx.position("hand")), 0.05, ("translate", "rotate"),
                           ik_space, axes=ctx.bind("hand"))
     ctx.bind_weights(ik_space, [
@@ -30,7 +30,8 @@ def _rig(ctx) -> None:
     switches = settings(ctx, "settings_arm", ctx.position("hand") + ctx.up * 0.08 * ctx.scale, space, 0.0)
     auto = ctx.attr(switches[0].GetPrimPath(), "autoClavicle", 0.0, 0.0, 1.0,
                     doc="The clavicle turns toward the IK hand (a third of its reach): it rises with the hand overhead.")
-    clav_space = ctx.space("clavicle_space", ["chest_follow_C", "ctl_cog_C"], kind="orient", parent=space)
+    clav_space = ctx.space("clavicle_space", ["chest_follow_C", "ctl_cog_C"], kind="orient", parent=space,
+                           rest=ctx.upright(ctx.position("clavicle")))
     reach = ctx.pivot("clavicle_reach", ctx.bind("hand"), clav_space)  # the wrist's rest, as the clavicle's space moves
     auto_space = ctx.space("clavicle_auto", [ik_hand, reach], [1.0, 2.0],
                            kind="aim", parent=clav_space, rest=ctx.bind("clavicle"), influence_attr=auto)

@@ -4,7 +4,7 @@ from .base import BACKWARD, PartType, WidgetSpec
 def _rig(ctx) -> None:
     """An FK chain following the head; a positive bend folds the ear back."""
     joints = sorted(ctx.joints().values(), key=lambda j: ctx.builder.plan.index(j.name))
-    parent = ctx.space("ear_space", ["ctl_head_C"])
+    parent = ctx.space("ear_space", ["ctl_head_C"], rest=ctx.upright(joints[0].position))
     for j in joints:
         if j.deform:
             control = ctx.control(f"fk_{j.role}", "fk", ctx.bind(j.role), 0.025, ("rotate",), parent)

@@ -33,7 +33,7 @@ def _rig(ctx) -> None:
     ahead = ctx.forward * AIM_DISTANCE * ctx.scale
     eyes = [role for role in ("eye_L", "eye_R") if role in ctx.joints()]
     centre = sum(ctx.position(role) for role in eyes) / len(eyes)
-    space = ctx.joint_space("eyes_space", head)
+    space = ctx.joint_space("eyes_space", head, rest=ctx.upright(centre + ahead))
     aim = ctx.control("ctl_eyes", "eye_aim", ctx.upright(centre + ahead), 0.04, ("translate",), space)
     ctx.bind_weights(space, [ctx.attr(aim, "followHead", 1.0, 0.0, 1.0,
                                       doc="The eye aim control moves with the head (1) or stays in the world (0).")])

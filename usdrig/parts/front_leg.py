@@ -25,13 +25,13 @@ def _rig(ctx) -> None:
     carpus) with an elbow pole behind the elbow (half an upper arm out, so it stays clear
     of the hind leg's), paw space switch (world/body), one settings control (ikFk,
     stretch, elbow lock)."""
-    space = ctx.space("front_leg_space", ["chest_follow_C"])
+    space = ctx.space("front_leg_space", ["chest_follow_C"], rest=ctx.upright(ctx.position("scapula")))
     scapula = ctx.control("ctl_scapula", "clavicle", ctx.upright(ctx.position("scapula")), 0.06,
                           ("translate", "rotate"), space, axes=ctx.bind("scapula"))
     ctx.fk("scapula", scapula, "transform", control_space=space)  # the chest moves later (spline)
     fk_chain(ctx, (("upperarm", 0.05), ("forearm", 0.045), ("carpus", 0.035), ("metacarpus", 0.03),
                    ("front_toe", 0.025)), scapula)
-    ik_space = ctx.space("front_leg_ik_space", ["ctl_cog_C"])
+    ik_space = ctx.space("front_leg_ik_space", ["ctl_cog_C"], rest=ctx.upright(ctx.position("carpus")))
     paw, carpus_goal, toe_goal, _ = ik_foot(ctx, "ik_front_paw", "carpus", "metacarpus", "front_toe_end",
                                             "front_heel", "front_bank_in", "front_bank_out", ik_space, 0.05,
                                             toe_role="metacarpus")

@@ -25,9 +25,9 @@ def _rig(ctx) -> None:
     so the hock folds as the body lowers); stifle pole in front of the stifle (half a thigh
     out, clear of the front leg's), paw space switch, one settings control (ikFk, stretch,
     stifle lock, springBlend)."""
-    space = ctx.space("hind_leg_space", ["ctl_hips_C"])
+    space = ctx.space("hind_leg_space", ["ctl_hips_C"], rest=ctx.upright(ctx.position("thigh")))
     fk_chain(ctx, (("thigh", 0.06), ("shin", 0.05), ("metatarsus", 0.04), ("hind_toe", 0.03)), space)
-    ik_space = ctx.space("hind_leg_ik_space", ["ctl_cog_C"])
+    ik_space = ctx.space("hind_leg_ik_space", ["ctl_cog_C"], rest=ctx.upright(ctx.position("hind_toe")))
     paw, paw_goal, toe_goal, _ = ik_foot(ctx, "ik_hind_paw", "hind_toe", "hind_toe", "hind_toe_end",
                                          "hind_heel", "hind_bank_in", "hind_bank_out", ik_space, 0.05)
     ctx.bind_weights(ik_space, [ctx.attr(paw, "followBody", 0.0, 0.0, 1.0,

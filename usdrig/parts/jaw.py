@@ -3,7 +3,7 @@ from .base import DOWN, PartType, WidgetSpec
 
 def _rig(ctx) -> None:
     """A jaw control following the head; a positive X rotation opens the mouth."""
-    space = ctx.space("jaw_space", ["ctl_head_C"])
+    space = ctx.space("jaw_space", ["ctl_head_C"], rest=ctx.upright(ctx.position("jaw")))
     # parent space: the head joint is placed later in the stack (neck spline, head FK)
     ctx.fk("jaw", ctx.control("ctl_jaw", "jaw", ctx.bind("jaw"), 0.05, ("rotate",), space), control_space=space)
 

@@ -23,9 +23,9 @@ def _rig(ctx) -> None:
     IK foot with foot-roll pivots (roll, toeLift, ballLift, bank, heelSwivel, toeSwivel as
     driven keys), foot space switch (world/body), one settings control (ikFk, stretch,
     lock, poleFollow) and thigh twist joints."""
-    space = ctx.space("leg_space", ["ctl_hips_C"])
+    space = ctx.space("leg_space", ["ctl_hips_C"], rest=ctx.upright(ctx.position("thigh")))
     fk_chain(ctx, (("thigh", 0.09), ("knee", 0.07), ("ankle", 0.06), ("ball", 0.045)), space)
-    ik_space = ctx.space("leg_ik_space", ["ctl_cog_C"])
+    ik_space = ctx.space("leg_ik_space", ["ctl_cog_C"], rest=ctx.upright(ctx.position("ankle")))
     foot, ankle_goal, ball_goal, _ = ik_foot(ctx, "ik_foot", "ankle", "ball", "toe", "heel", "bank_in",
                                              "bank_out", ik_space, 0.08)
     ctx.bind_weights(ik_space, [ctx.attr(foot, "followBody", 0.0, 0.0, 1.0,
@@ -33,7 +33,8 @@ def _rig(ctx) -> None:
     switches = settings(ctx, "settings_leg", ctx.position("ankle") - ctx.forward * 0.12 * ctx.scale, space, 1.0)
     follow = ctx.attr(switches[0].GetPrimPath(), "poleFollow", 0.0, 0.0, 1.0,
                       doc="The knee pole turns (and moves) with the IK foot (0: it stays in the leg's IK space).")
-    pole_space = ctx.space("leg_pole_space", [ctx.name("leg_ik_space"), ctx.name("ik_foot")], parent=ik_space)
+    pole_space = ctx.space("leg_pole_space", [ctx.name("leg_ik_space"), ctx.name("ik_foot")], parent=ik_space,
+                           rest=ctx.upright(ctx.position("ankle")))  # the pole swings about the foot
     ctx.bind_weights(pole_space, [follow, follow], invert=[True, False])
     two_bone(ctx, ("thigh", "knee", "ankle"), ankle_goal, "pole_leg", 0.04, pole_space, switches, "ball", ball_goal,
              pole_purpose="pole_knee")

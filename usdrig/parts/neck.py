@@ -21,13 +21,15 @@ def _rig(ctx) -> None:
     neck joint's), its orientation following the chest (followChest; 0 = world),
     head control under it with an orient space switch (followNeck / followBody; both 0 =
     world), a neck spline rooted on the chest joint, and head FK."""
-    anchor = ctx.space("neck_anchor", ["chest_follow_C"])  # the neck base stays on the chest
-    space = ctx.space("neck_space", ["chest_follow_C"], kind="orient", parent=anchor)
+    anchor = ctx.space("neck_anchor", ["chest_follow_C"], rest=ctx.upright(ctx.position("neck_01")))  # the neck base stays on the chest
+    space = ctx.space("neck_space", ["chest_follow_C"], kind="orient", parent=anchor,
+                      rest=ctx.upright(ctx.position("neck_01")))
     neck = ctx.control("ctl_neck", "neck", ctx.upright(ctx.position("neck_01")), 0.1, ("translate", "rotate"), space,
                        axes=ctx.bind("neck_01"))  # slides along the world's axes, turns about the neck's
     ctx.bind_weights(space, [ctx.attr(neck, "followChest", 1.0, 0.0, 1.0,
                                       doc="Neck orientation follows the chest (0: world); its base stays on it.")])
-    head_space = ctx.space("head_space", ["ctl_neck_C", "ctl_cog_C"], kind="orient", parent=neck)
+    head_space = ctx.space("head_space", ["ctl_neck_C", "ctl_cog_C"], kind="orient", parent=neck,
+                           rest=ctx.upright(ctx.position("head")))
     head = ctx.control("ctl_head", "head", ctx.upright(ctx.position("head")), 0.13, ("translate", "rotate"), head_space)
     ctx.bind_weights(head_space, [
         ctx.attr(head, "followNeck", 1.0, 0.0, 1.0, doc="Head orientation follows the neck (both 0: world)."),

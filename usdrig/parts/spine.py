@@ -28,7 +28,7 @@ def _rig(ctx) -> None:
     joints = ctx.joints()
     chain = sorted(joints.values(), key=lambda j: ctx.builder.plan.index(j.name))
     hips, spine, chest = chain[0].role, [j.role for j in chain[1:]], chain[-1].role
-    space = ctx.space("spine_space", ["ctl_cog_C"])
+    space = ctx.space("spine_space", ["ctl_cog_C"], rest=ctx.upright(ctx.position(hips)))
     # The hips turn about the base of the spine, as a pelvis does, so the spine (and all above
     # it) stays put; the chest turns about the middle of the spine, so turning it bends the
     # spine the same way all along (about its own origin the curve would have to S-bend).

@@ -15,7 +15,7 @@ def _rig(ctx) -> None:
     through base, middle and tip controls, blended by the settings control's ikFk."""
     joints = sorted(ctx.joints().values(), key=lambda j: ctx.builder.plan.index(j.name))
     roles = [j.role for j in joints if j.deform]
-    space = ctx.space("tail_space", ["ctl_hips_C"])
+    space = ctx.space("tail_space", ["ctl_hips_C"], rest=ctx.upright(ctx.position(roles[0])))
     settings = ctx.control("settings_tail", "settings", ctx.upright(ctx.position(roles[0]) + ctx.up * 0.08 * ctx.scale),
                            0.02, (), space)
     ikfk = ctx.attr(settings, "ikFk", 0.0, 0.0, 1.0, doc="Spline tail (1) or FK tail (0); between: a blend.")
