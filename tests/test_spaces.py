@@ -197,3 +197,29 @@ def test_at_rest_every_control_sits_on_its_rest_and_every_joint_on_its_bind(defa
     binds = np.array([np.array(m) for m in skeleton.GetAttribute("bindTransforms").Get()])
     assert np.abs(poses.joint_worlds("skeleton")[0] - binds).max() < 1e-6
 
+
+@pytest.mark.parametrize("plan", ["biped", "quadruped"])
+def test_the_spine_middle_follows_hips_and_chest_half_and_half(default_rigs, plan):
+    """ctl_spine_mid hangs in a 0.5/0.5 space of the hips and chest controls (as Rigify's
+    torso middle): turning the chest 40° (about its pivot mid-spine) or the hips moves it
+    half as far as a rigid follow of that control would, and so does a chest moved 10 cm."""
+    stage = Usd.Stage.Open(str(default_rigs[plan] / "rig.usda"))
+    stage.SetEditTarget(stage.GetSessionLayer())
+    prims = {p.GetName(): p for p in stage.Traverse()}
+    evaluator = usdrig.Evaluator(stage)
+    index = {p.rsplit("/", 1)[-1]: i for i, p in enumerate(evaluator.controls)}
+    rest = evaluator.evaluate([0.0]).control_worlds()[0]
+    mid = rest[index["ctl_spine_mid_C"], 3, :3]
+    for name, move in (("ctl_chest_C", "rotate"), ("ctl_hips_C", "rotate"), ("ctl_chest_C", "translate")):
+        stage.GetSessionLayer().Clear()
+        if move == "rotate":
+            _rotate(prims[name], TURN)
+        else:
+            op = next(o for o in UsdGeom.Xformable(prims[name]).GetOrderedXformOps() if o.GetName() == "xformOp:translate")
+            op.Set(Gf.Vec3d(0.0, 0.0, 0.1))
+        worlds = usdrig.Evaluator(stage).evaluate([0.0]).control_worlds()[0]
+        motion = np.linalg.inv(rest[index[name]]) @ worlds[index[name]]
+        rigid = (np.append(mid, 1.0) @ motion)[:3]  # where following that control alone would put it
+        moved = worlds[index["ctl_spine_mid_C"], 3, :3]
+        assert np.linalg.norm(rigid - mid) > 0.005, (name, move)  # the motion moves the middle at all
+        assert np.linalg.norm(moved - (mid + 0.5 * (rigid - mid))) < 1e-9, (plan, name, move)

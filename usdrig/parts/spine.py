@@ -18,7 +18,8 @@ _QUADRUPED = (
 )
 
 def _rig(ctx) -> None:
-    """Hips and chest controls (spline ends), a mid control, an FK chain and an IK/FK switch.
+    """Hips and chest controls (spline ends), a mid control (following both half and half),
+    an FK chain and an IK/FK switch.
 
     The hips joint follows the hips control. Spine joints follow their FK controls (stack
     100), which hang from the body (cog) space, so the hips turn alone in FK as in spline
@@ -38,7 +39,11 @@ def _rig(ctx) -> None:
     chest_ctl = ctx.control("ctl_chest", "spline", ctx.upright(ctx.position(chest)), 0.2, ("translate", "rotate"), space,
                             pivot=middle)
     mid_role = spine[len(spine) // 2 - 1] if len(spine) > 2 else spine[0]
-    mid_ctl = ctx.control("ctl_spine_mid", "spline_mid", ctx.upright(ctx.position(mid_role)), 0.1, ("translate",), space)
+    # the middle follows hips and chest half and half (as Rigify's torso middle does), about itself
+    mid_space = ctx.space("spine_mid_space", [hips_ctl, chest_ctl], [0.5, 0.5], parent=space,
+                          rest=ctx.upright(ctx.position(mid_role)))
+    mid_ctl = ctx.control("ctl_spine_mid", "spline_mid", ctx.upright(ctx.position(mid_role)), 0.1, ("translate",),
+                          mid_space)
     settings = ctx.control("settings_spine", "settings",
                            ctx.upright(ctx.position(hips) - ctx.forward * 0.25 * ctx.scale), 0.03, (), space)
     ikfk = ctx.attr(settings, "ikFk", 1.0, 0.0, 1.0, doc="Spline spine (1) or FK spine (0); between: a blend.")
