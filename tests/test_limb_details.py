@@ -161,6 +161,32 @@ def test_auto_clavicle_raises_the_clavicle_with_the_ik_hand(biped):
     assert np.allclose(biped.pos()["upperarm_L"], rest["upperarm_L"], atol=1e-12)
 
 
+@pytest.mark.parametrize("auto", [0.3, 0.5, 1.0])
+def test_auto_clavicle_mirrors_at_any_strength(biped, auto):
+    """Equal values on both sides give mirror-image clavicles and arms, a partial
+    autoClavicle too, with the chest turned: it blends the right side's mirrored
+    (reflected) frames as their mirror image, where a quaternion blend of a reflection
+    threw the right hand 0.8 m at autoClavicle 0.01; and a little autoClavicle moves a
+    hand a little."""
+    biped.rotate("ctl_chest_C", (20.0, 0.0, 0.0))
+    for side in "LR":
+        biped.set(f"settings_arm_{side}", "ikFk", 1.0)
+        biped.translate(f"ik_hand_{side}", (0.1, 0.35, 0.05))
+    before = biped.pos()
+    for side in "LR":
+        biped.set(f"settings_arm_{side}", "autoClavicle", 0.01)
+    for side in "LR":
+        assert np.linalg.norm(biped.pos()[f"hand_{side}"] - before[f"hand_{side}"]) < 1e-3, side
+    for side in "LR":
+        biped.set(f"settings_arm_{side}", "ikFk", 1.0)
+        biped.set(f"settings_arm_{side}", "autoClavicle", auto)
+        biped.translate(f"ik_hand_{side}", (0.1, 0.35, 0.05))
+    p = biped.pos()
+    for name in ("clavicle", "upperarm", "forearm", "hand"):
+        assert np.allclose(p[f"{name}_R"], M @ p[f"{name}_L"], atol=1e-9), name
+    assert p["upperarm_L"][1] > rest_positions(biped)["upperarm_L"][1] + 0.005 * auto
+
+
 def test_pole_follow_turns_the_knee_with_the_foot(biped):
     def knee_and_toe(p, side):
         a, m, e = p[f"thigh_{side}"], p[f"knee_{side}"], p[f"ankle_{side}"]

@@ -92,7 +92,8 @@ def limb_shot(default_rigs, tmp_path, part: str, case: str, seed: int = 7):
     """An IK limb keyed at frames 1 and 24: the goal (its IK goal prim: the wrist, ankle or
     hock) at a seeded random place and turn, in reach (plain, lock) or beyond it (stretch
     1, or softness 10: the limb eases toward full extension, short of the goal); with lock 1
-    the pole keyed too. The
+    the pole keyed too; autoClavicle 1 (the clavicle turns toward the IK hand) or
+    poleFollow 1 (the knee pole turns with the foot, turned 60° more). The
     FK controls are keyed off the pose as well, so matching has to change them."""
     kind, side = part.rsplit("_", 1)
     plan, settings, goal, pole = (f"{n}_{side}" if i else n for i, n in enumerate(LIMBS[kind]))
@@ -104,14 +105,16 @@ def limb_shot(default_rigs, tmp_path, part: str, case: str, seed: int = 7):
     a, m, e = bind[chain]
     reach = np.linalg.norm(m - a) + np.linalg.norm(e - m)
     shot.attr(settings, "ikFk").Set(1.0)
-    shot.attr(settings, {"stretch": "stretch", "lock": "lock", "softness": "softness"}.get(case, "volume")).Set(
+    shot.attr(settings, {"stretch": "stretch", "lock": "lock", "softness": "softness", "autoClavicle": "autoClavicle",
+                         "poleFollow": "poleFollow"}.get(case, "volume")).Set(
         {"stretch": 1.0, "lock": 1.0, "softness": 10.0}.get(case, 1.0))
     fk = [n for n in shot.controls if n.startswith("fk_") and n.endswith(side) and
           shot.controls[n].GetAttribute("usdrig:control:part").Get() == part]
     for t in (1.0, 24.0):
         for name in fk:
             shot.op(name, "Rotate").Set(Gf.Vec3f(*rng.uniform(-20, 20, 3)), t)
-        shot.op(goal, "Rotate").Set(Gf.Vec3f(*rng.uniform(-20, 20, 3)), t)
+        turn = rng.uniform(-20, 20, 3) + ((0.0, 60.0, 0.0) if case == "poleFollow" else 0.0)  # the pole turns along
+        shot.op(goal, "Rotate").Set(Gf.Vec3f(*turn), t)
         if case == "lock":
             shot.op(pole, "Translate").Set(Gf.Vec3d(*rng.uniform(-0.08, 0.08, 3)), t)
         direction = (e - a) / np.linalg.norm(e - a) + rng.uniform(-0.3, 0.3, 3)
@@ -128,6 +131,7 @@ def assert_pose_kept(before, after, joints, what):
 @pytest.mark.parametrize("part,case", [
     *[(p, c) for p in ("arm_L", "leg_L", "front_leg_L", "hind_leg_L") for c in ("plain", "stretch", "lock", "softness")],
     *[(p, "stretch") for p in ("arm_R", "leg_R", "front_leg_R", "hind_leg_R")],
+    *[(p, c) for c, side in (("autoClavicle", "arm"), ("poleFollow", "leg")) for p in (f"{side}_L", f"{side}_R")],
 ])
 def test_match_limb_both_directions_over_a_range(default_rigs, tmp_path, cli, part, case):
     shot, chain, reach, (goal, pole, settings), goal_prim = limb_shot(default_rigs, tmp_path, part, case)
@@ -145,7 +149,11 @@ def test_match_limb_both_directions_over_a_range(default_rigs, tmp_path, cli, pa
         assert ends.max() > 0.95 and short.max() > 5e-3
     elif case == "lock":  # the mid joint on the pole, its segments off their rest lengths
         assert np.abs(segments / rest - 1.0).max() > 0.02
-    limb = shot.below(chain)
+    # the limb and what carries it: the clavicle, which the auto-clavicle turns toward the IK hand
+    limb = shot.below([shot.evaluator.rig.parents[chain[0]]] if case == "autoClavicle" else chain)
+    if case == "autoClavicle":  # the IK hand does turn the clavicle
+        rest = shot.evaluator.rig.bind_world[limb[0]]
+        assert np.abs(shot.evaluator.evaluate([1.0]).world[0, limb[0], :3, :3] - rest[:3, :3]).max() > 0.02
     result = run_ok(cli, "match", source, "--part", part, "--to", "fk", "--frames", "1:24", "-o", tmp_path / "fk.usda")
     assert not result.err
     fk = positions(tmp_path / "fk.usda")

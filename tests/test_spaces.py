@@ -16,7 +16,7 @@ import pytest
 from pxr import Gf, Usd, UsdGeom
 
 import usdrig
-from usdrig.switch import controls_in
+from usdrig.rekey import controls_in
 
 TURN = 40.0  # degrees, about the driving control's X
 # a space target that is no control, and the control that moves it: the chest joint's

@@ -34,7 +34,7 @@ def random_shot(rig_folder: Path, folder: Path, seed: int) -> Path:
                     op.Set(Gf.Vec3d(*rng.uniform(-0.05, 0.05, 3)), t)
             for attr in prim.GetAttributes():
                 short = attr.GetName().removeprefix("usdrig:attr:")
-                if short.startswith(("follow", "ikFk")):
+                if short.startswith(("follow", "ikFk", "poleFollow", "autoClavicle")):
                     attr.Set(float(rng.uniform(0.0, 1.0)), t)
     layer.Save()
     return folder / "shot.usda"
@@ -42,12 +42,13 @@ def random_shot(rig_folder: Path, folder: Path, seed: int) -> Path:
 
 def space_attributes(stage: Usd.Stage) -> list[tuple[str, str]]:
     """(control name, attribute) of every space or follow attribute: whatever a
-    UsdrigConstraint's usdrig:weightAttrs names, but ikFk (it weights the auto-clavicle's IK
-    hand target, yet it is match's switch, not a space's)."""
+    UsdrigConstraint's usdrig:weightAttrs or usdrig:influenceAttr names (autoClavicle), but
+    ikFk (it weights the auto-clavicle's IK hand target, yet it is match's switch)."""
     found = []
     for prim in stage.Traverse():
-        if prim.GetTypeName() == "UsdrigConstraint" and prim.GetRelationship("usdrig:weightAttrs"):
-            for path in prim.GetRelationship("usdrig:weightAttrs").GetTargets():
+        if prim.GetTypeName() == "UsdrigConstraint":
+            for path in [t for name in ("usdrig:weightAttrs", "usdrig:influenceAttr")
+                         if (rel := prim.GetRelationship(name)) for t in rel.GetTargets()]:
                 entry = (path.GetPrimPath().name, path.name.removeprefix("usdrig:attr:"))
                 if entry not in found and entry[1] != "ikFk":
                     found.append(entry)
@@ -58,12 +59,12 @@ def worlds(path: Path, times) -> np.ndarray:
     return Evaluator(Usd.Stage.Open(str(path))).evaluate(list(times)).world
 
 
-@pytest.mark.parametrize("plan,count", [("biped", 16), ("quadruped", 7)])
+@pytest.mark.parametrize("plan,count", [("biped", 18), ("quadruped", 7)])
 def test_every_space_switch_keeps_every_joint(default_rigs, tmp_path, plan, count):
     shot = random_shot(default_rigs[plan], tmp_path, seed=11)
     stage = Usd.Stage.Open(str(shot))
     attributes = space_attributes(stage)
-    assert len(attributes) == count  # neck, head, clavicles, IK hands, feet, knee poles, eyes and paws
+    assert len(attributes) == count  # neck, head, clavicles (and autoClavicle), IK hands, feet, knee poles, eyes, paws
     frames = np.arange(1.0, 25.0)
     before = worlds(shot, frames)
     every = np.arange(before.shape[1])
@@ -100,6 +101,7 @@ def test_switch_command_and_its_errors(default_rigs, tmp_path, cli):
     for args, message in (
         (("--control", "ctl_head_C", "--attr", "neckStretch", "--to", "1", "--time", "3"),
          "not a space or follow attribute"),
+        (("--control", "settings_arm_L", "--attr", "ikFk", "--to", "1", "--time", "3"), "`usdrig match`"),
         (("--control", "nobody", "--attr", "followNeck", "--to", "1", "--time", "3"), "no control 'nobody'"),
         (("--control", "ctl_head_C", "--attr", "followNeck", "--to", "2", "--time", "3"), "outside followNeck's range"),
         (("--control", "ctl_head_C", "--attr", "followNeck", "--to", "1"), "give --time T, --frames S:E or --keys"),

@@ -34,9 +34,11 @@ from .rekey import (
     Variables,
     channel,
     channels_for_local,
+    controls_in,
     meters_per_unit,
     refine,
     size_of,
+    spaces_weighted_by,
     times_to_key,
     transform_channels,
 )
@@ -115,7 +117,15 @@ class Systems:
         self.lift = _toe_lift(stage, self.ball, control_of(goal), self.index) if goal is not None else None
         # the joints both sides turn: their rotations count (the others' follow from the
         # positions below them, or cannot be matched: a spline's end joint in FK)
-        self.turned = np.array(sorted({self._joint(op) for op in self.fk} & written), np.int64)
+        # the controls the switch moves through a space it weights (the auto-clavicle's aim at
+        # the IK hand, weighted by ikFk): both directions key them back where they were, so
+        # the joints they drive (the clavicle) count too
+        self.carried = [c for space in spaces_weighted_by(stage, self.switch) for c in controls_in(space)]
+        carried = {p.GetPath() for p in self.carried}
+        carried_joints = {self._joint(p) for p in ops if p.GetTypeName() == "UsdrigFkDriver"
+                          and target_prim(stage, p, "usdrig:control").GetPath() in carried}
+        self.turned = np.array(sorted(({self._joint(op) for op in self.fk} & written) | carried_joints), np.int64)
+        written |= carried_joints
         below = set(written)
         for j in range(len(rig.tokens)):  # what hangs from the switched joints (skeleton order)
             if rig.parents[j] in below:
@@ -127,7 +137,8 @@ class Systems:
 
     def keyed(self) -> list[Usd.Attribute]:
         """Every channel of the part's controls and its switch: the times --keys works at."""
-        prims = self.fk_controls + self.ik_controls + [self.stage.GetPrimAtPath(self.switch.GetPrim().GetPath())]
+        prims = self.fk_controls + self.ik_controls + self.carried + \
+            [self.stage.GetPrimAtPath(self.switch.GetPrim().GetPath())]
         out = [self.switch]
         for prim in prims:
             for name in prim.GetAttribute(schema.CONTROL_CHANNELS).Get() or []:
@@ -185,6 +196,20 @@ class _Solver:
         self.ev = systems.evaluator
         self.bind = self.ev.rig.bind_world
         self.switch_slot = probe.slots_of(systems.switch)[0]
+        now = self.probe.value(self.switch_slot)
+        _, controls = self.probe.evaluate([self.switch_slot], np.array([[now]]))
+        self.carried_worlds = [controls[0, self.ev.index[c.GetPath()]] for c in systems.carried]
+
+    def _carried_channels(self) -> list:
+        return [c for control in self.s.carried for c in transform_channels(self.probe, control, self.size)]
+
+    def _carry(self, variables: Variables, x: np.ndarray, value: float) -> np.ndarray:
+        """x with the carried controls (parents first) set back to their worlds before the
+        switch, the switch at value."""
+        for control, world in zip(self.s.carried, self.carried_worlds):
+            _, controls = self._evaluate(variables, x, value)
+            x = self._set_local(variables, x, control, world, controls, self.probe.time)
+        return x
 
     def _evaluate(self, variables: Variables, x: np.ndarray, value: float):
         world, controls = self.probe.evaluate(variables.slots + [self.switch_slot], np.append(x, value)[None])
@@ -227,8 +252,8 @@ class _Solver:
                 found = channel(self.probe, length.GetPrim(), length.GetName(), self.size) if length else None
                 if found is not None:
                     channels.append(found)
-        variables = Variables(channels)
-        x = variables.values(self.probe)
+        variables = Variables(self._carried_channels() + channels)
+        x = self._carry(variables, variables.values(self.probe), 0.0)
         t = self.probe.time
         first = s.fk[0] if s.fk else None
         carrier = self.ev.rig.parents[s._joint(first)] if first is not None else -1
@@ -290,7 +315,7 @@ class _Solver:
         goal = target_prim(stage, ik, "usdrig:goal")
         control = control_of(goal)
         pole = target_prim(stage, ik, "usdrig:pole")
-        channels = transform_channels(self.probe, control, self.size)
+        channels = self._carried_channels() + transform_channels(self.probe, control, self.size)
         locked = _lock(self.ev, self.probe, s.ik_joints) > 0.0
         if locked:  # the mid joint goes toward the pole: its position counts
             channels += transform_channels(self.probe, pole, self.size)
@@ -300,18 +325,12 @@ class _Solver:
             channels.append(lift_channel)
         variables = Variables(channels)
         everything = Variables(channels + ([] if locked else transform_channels(self.probe, pole, self.size)))
-        x = everything.values(self.probe)
+        x = self._carry(everything, everything.values(self.probe), 1.0)
         t = self.probe.time
         _, controls = self._evaluate(everything, x, 1.0)
         r, m, e = s.ik_joints
         a, mid, end = (self.target[j, 3, :3] for j in (r, m, e))
-        # the pole: on the bend plane, out from the mid joint (on the mid joint when locked)
         line = end - a
-        off = (mid - a) - np.dot(mid - a, line) / max(np.dot(line, line), 1e-300) * line
-        where = mid if locked else mid + off / max(np.linalg.norm(off), 1e-300) * np.linalg.norm(mid - a)
-        pole_target = self._world(controls, pole).copy()
-        pole_target[3, :3] = where
-        x = self._set_local(everything, x, pole, pole_target, controls, t)
         # the goal: the end joint's rotation, on the root-end line where the IK puts the end
         # joint on the FK one (farther out where soft IK holds the end back), through the
         # pivots between the control and the goal
@@ -332,8 +351,16 @@ class _Solver:
         x = placed(self._goal_distance(everything, placed, r, e, np.linalg.norm(line)) if np.any(line) else 0.0)
         if lift_channel is not None:
             x = self._lift(everything, x, lift, control)
-        # refined: the control (and the toe lift, and a locked pole); an unlocked pole only
-        # sets the bend plane, which the closed form has exactly
+        x = self._carry(everything, x, 1.0)  # the auto-clavicle aims at the goal as now placed
+        # the pole, after the goal (a knee pole may follow the foot): on the bend plane, out
+        # from the mid joint (on the mid joint when locked)
+        _, controls = self._evaluate(everything, x, 1.0)
+        off = (mid - a) - np.dot(mid - a, line) / max(np.dot(line, line), 1e-300) * line
+        pole_target = self._world(controls, pole).copy()
+        pole_target[3, :3] = mid if locked else mid + off / max(np.linalg.norm(off), 1e-300) * np.linalg.norm(mid - a)
+        x = self._set_local(everything, x, pole, pole_target, controls, t)
+        # refined: the control (and the toe lift, a locked pole and the carried controls); an
+        # unlocked pole only sets the bend plane, which the closed form has exactly
         held = {c.slot + k: v for c in everything.channels if c not in variables.channels
                 for k, v in enumerate(everything.of(c, x))}
         sub = np.array([v for c in variables.channels for v in everything.of(c, x)])

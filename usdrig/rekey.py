@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pxr import Gf, Usd, UsdGeom
 
+from . import schema
 from .errors import UsdrigError
 from .rotations import rotation_kind
 from .shot import ShotCopy, rotate_axes, rotate_op, typed_value
@@ -148,6 +149,36 @@ def channels_for_local(prim: Usd.Prim, local: np.ndarray, time: float, reference
     if move is not None and ops and ops[0].GetName() == move.GetName():
         inner = _local(prim, time, {**out, move.GetName(): (0.0, 0.0, 0.0)})
         out[move.GetName()] = tuple(local[3, :3] - inner[3, :3])
+    return out
+
+
+def spaces_weighted_by(stage: Usd.Stage, attr: Usd.Attribute) -> list[Usd.Prim]:
+    """The Xforms constrained by a UsdrigConstraint whose weights or influence read the
+    attribute (a follow switch; the auto-clavicle's autoClavicle, and its ikFk weight)."""
+    found = []
+    for prim in stage.Traverse():
+        if prim.GetTypeName() != "UsdrigConstraint":
+            continue
+        reads = [t for name in ("usdrig:weightAttrs", "usdrig:influenceAttr")
+                 if (rel := prim.GetRelationship(name)) for t in rel.GetTargets()]
+        if attr.GetPath() in reads:
+            for path in prim.GetRelationship("usdrig:constrained").GetTargets():
+                space = stage.GetPrimAtPath(path)
+                if space and space not in found:
+                    found.append(space)
+    return found
+
+
+def controls_in(space: Usd.Prim) -> list[Usd.Prim]:
+    """The controls nearest below an Xform: what moves with it directly (the controls
+    below those follow them)."""
+    out, stack = [], list(reversed(space.GetChildren()))
+    while stack:
+        prim = stack.pop()
+        if schema.has_api(prim, schema.CONTROL_API):
+            out.append(prim)
+        else:
+            stack.extend(reversed(prim.GetChildren()))
     return out
 
 

@@ -1,9 +1,11 @@
 """`usdrig switch`: change a space or follow attribute without the pose popping.
 
 A space switch is a UsdrigConstraint whose weights are driven by control attributes
-(followNeck, followBody, followChest, followSpine, ...: whatever the constraints'
-usdrig:weightAttrs name, so any rig's switches work). Changing the attribute moves the
-constrained space and every control that hangs in it. switch sets the attribute at the
+(followNeck, followBody, followChest, followSpine, poleFollow, followHead, ...: whatever
+the constraints' usdrig:weightAttrs name, so any rig's switches work), or whose influence
+is (autoClavicle); an IK/FK switch (ikFk) is match's. Changing the attribute moves the
+constrained space and every control that hangs in it (and, below a control that only
+translates, such as the eye aim, the controls under it). switch sets the attribute at the
 times asked for and re-keys those controls so each keeps its world transform (its
 rotation, for a control without a translate channel), which keeps every joint where it
 was; the evaluator then checks it. With --time T or --frames S:E the frame before (T - 1,
@@ -26,9 +28,11 @@ from .rekey import (
     PoseError,
     Variables,
     channels_for_local,
+    controls_in,
     meters_per_unit,
     refine,
     size_of,
+    spaces_weighted_by,
     times_to_key,
     transform_channels,
 )
@@ -44,34 +48,6 @@ class SwitchResult:
     controls: list[str]
     residuals: list[tuple[float, float]]  # (time, metres): the largest joint displacement
     turns: list[tuple[float, float]]  # (time, degrees): the largest joint rotation
-
-
-def spaces_weighted_by(stage: Usd.Stage, attr: Usd.Attribute) -> list[Usd.Prim]:
-    """The Xforms constrained by a UsdrigConstraint whose weights read the attribute."""
-    found = []
-    for prim in stage.Traverse():
-        if prim.GetTypeName() != "UsdrigConstraint":
-            continue
-        rel = prim.GetRelationship("usdrig:weightAttrs")
-        if rel and attr.GetPath() in rel.GetTargets():
-            for path in prim.GetRelationship("usdrig:constrained").GetTargets():
-                space = stage.GetPrimAtPath(path)
-                if space and space not in found:
-                    found.append(space)
-    return found
-
-
-def controls_in(space: Usd.Prim) -> list[Usd.Prim]:
-    """The controls nearest below an Xform: what moves with it directly (the controls
-    below those follow them)."""
-    out, stack = [], list(reversed(space.GetChildren()))
-    while stack:
-        prim = stack.pop()
-        if schema.has_api(prim, schema.CONTROL_API):
-            out.append(prim)
-        else:
-            stack.extend(reversed(prim.GetChildren()))
-    return out
 
 
 def _attribute(prim: Usd.Prim, name: str, where: str, value: float) -> Usd.Attribute:
@@ -100,10 +76,14 @@ def switch(shot_file: str | os.PathLike, control: str, attr: str, value: float, 
         raise UsdrigError(f"{shot_file}: no control '{control}'")
     where = f"{shot_file}:{prim.GetPath()}"
     attribute = _attribute(prim, attr, where, value)
+    if any(p.GetTypeName() in ("UsdrigTwoBoneIk", "UsdrigSplineIk") and p.GetRelationship("usdrig:influenceAttr")
+           and attribute.GetPath() in p.GetRelationship("usdrig:influenceAttr").GetTargets() for p in stage.Traverse()):
+        raise UsdrigError(f"{where}: {attribute.GetName()} is an IK/FK switch: `usdrig match` changes it "
+                          f"without a pop")
     spaces = spaces_weighted_by(stage, attribute)
     if not spaces:
         raise UsdrigError(f"{where}: {attribute.GetName()} is not a space or follow attribute (no "
-                          f"UsdrigConstraint's usdrig:weightAttrs reads it)")
+                          f"UsdrigConstraint's usdrig:weightAttrs or usdrig:influenceAttr reads it)")
     moved = list(dict.fromkeys(c for s in spaces for c in controls_in(s)))
     for c in moved:  # one that cannot turn back (translate only: the eye aim) carries the ones below it
         if rotate_op(c) is None:

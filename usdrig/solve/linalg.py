@@ -269,7 +269,10 @@ def slerp(q0, q1, t):
 @kernel
 def blend(current, target, weight, out):
     """out = current blended toward target: translation and scale linearly, rotation by
-    slerp. Weight 0 gives current and 1 gives target exactly. out may be current."""
+    slerp. Weight 0 gives current and 1 gives target exactly. out may be current. Two
+    mirrored frames (right-side control-rig frames are reflections) blend as minus the
+    blend of their negatives, which are rotations: a quaternion of a reflection is no
+    rotation at all, and the result would lose its handedness."""
     w = clip(weight, 0.0, 1.0)
     if w >= 1.0:
         copy4(target, out)
@@ -278,9 +281,17 @@ def blend(current, target, weight, out):
         copy4(current, out)
         return
     s0, s1 = scale_of(current), scale_of(target)
+    if handedness(current) < 0.0 and handedness(target) < 0.0:
+        s0, s1 = -s0, -s1  # -M: (-I) commutes with every rotation
     q = slerp(quat_from_rows(current, s0), quat_from_rows(target, s1), w)
     t0, t1 = translation(current), translation(target)
     set_quat(out, q, s0 + (s1 - s0) * w, add3(t0, scale3(sub3(t1, t0), w)))
+
+
+@kernel
+def handedness(m):
+    """The sign of the rotation block's determinant: -1 for a reflection (a mirrored frame)."""
+    return 1.0 if dot3(cross3(row3(m, 0), row3(m, 1)), row3(m, 2)) >= 0.0 else -1.0
 
 
 @kernel
