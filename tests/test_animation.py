@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
 
 from conftest import run_ok
 from rigtools import M, Posed
@@ -105,6 +105,40 @@ def test_bake_matches_evaluator_locals(shot, tmp_path):
     baked = np.array([np.array(m) for m in query.ComputeJointLocalTransforms(30.0)])
     assert np.abs(baked[:, 3, :3] - local[:, 3, :3]).max() < 1e-5
     assert np.abs(baked[:, :3, :3] - local[:, :3, :3]).max() < 1e-4  # quatf precision
+
+
+@pytest.mark.parametrize("ik", [0.25, 0.5, 0.8])
+def test_a_half_blended_stretched_limb_bakes_as_it_evaluates(default_rigs, tmp_path, cli, ik):
+    """ikFk between 0 and 1 with stretch 1 beyond reach blends an FK bone (scale 1) with a
+    stretched IK one (its girth): the blended scale is put back on the half-float grid a
+    SkelAnimation stores, so `usdrig bake`, played through UsdSkel, puts every joint where
+    `usdrig eval` does (it was 2.8e-4 m off at ikFk 0.5)."""
+    from rigtools import shot_over_copy
+
+    shot = shot_over_copy(default_rigs["biped"], tmp_path, start=1, end=2)
+    stage = Usd.Stage.Open(str(shot))
+    ctl = {p.GetName(): p for p in stage.Traverse() if "UsdrigControlAPI" in p.GetAppliedSchemas()}
+    for settings, goal, move in (("settings_arm_L", "ik_hand_L", (0.35, -0.25, 0.3)),
+                                 ("settings_leg_R", "ik_foot_R", (0.05, -0.3, 0.1))):
+        ctl[settings].GetAttribute("usdrig:attr:ikFk").Set(ik)
+        ctl[settings].GetAttribute("usdrig:attr:stretch").Set(1.0)
+        op = next(o for o in UsdGeom.Xformable(ctl[goal]).GetOrderedXformOps() if o.GetName() == "xformOp:translate")
+        op.Set(Gf.Vec3d(*move))
+    stage.GetRootLayer().Save()
+    run_ok(cli, "bake", shot, "-o", tmp_path / "anim.usda", "--quiet")
+    evaluated = json.loads(run_ok(cli, "eval", shot, "--time", "1").out)["joints"]
+    baked = Usd.Stage.Open(str(tmp_path / "anim.usda"))
+    skel = next(p for p in baked.Traverse() if p.GetTypeName() == "Skeleton")
+    query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(skel))
+    worlds = query.ComputeJointWorldTransforms(UsdGeom.XformCache(1.0), False)
+    positions = np.array([list(m.ExtractTranslation()) for m in worlds])
+    expected = np.array([evaluated[str(t)] for t in query.GetJointOrder()])
+    joints = [str(t).rsplit("/", 1)[-1] for t in query.GetJointOrder()]
+    bind = np.array([list(m.ExtractTranslation()) for m in query.ComputeJointWorldTransforms(
+        UsdGeom.XformCache(1.0), True)])
+    hand = joints.index("hand_L")
+    assert np.linalg.norm(expected[hand] - bind[hand]) > 0.1  # the arm moved
+    assert np.abs(positions - expected).max() < 1e-5
 
 
 def test_bake_is_deterministic_on_any_number_of_threads(shot, tmp_path, monkeypatch):

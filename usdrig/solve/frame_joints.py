@@ -95,8 +95,25 @@ def set_local_target(pose, j, wanted, influence, rotate_only):
         s, keep = scale_of(wanted), scale_of(local[j])
         set_rows(wanted, scale3(row3(wanted, 0), 1.0 / s), scale3(row3(wanted, 1), 1.0 / s),
                  scale3(row3(wanted, 2), 1.0 / s), keep, translation(local[j]))
-    blend(local[j], wanted, influence, local[j])
+    blend_local(local[j], wanted, influence)
     changed(jt, valid, j)
+
+
+@kernel(inline="always")
+def blend_local(local, wanted, influence):
+    """local blended toward wanted (blend), a partial blend's scale then rounded onto the
+    half-float grid: the solvers' girths live there, but a blend between two of them (an
+    FK bone at 1 and a stretched IK one at ikFk 0.5) does not, and a SkelAnimation stores
+    joint scales as half3, so the baked joint would differ from the evaluated one (by
+    2.8e-4 m at an arm's hand)."""
+    blend(local, wanted, influence, local)
+    if 0.0 < influence < 1.0:
+        s = scale_of(local)
+        k = to_half(s) / s
+        if k != 1.0:
+            for r in range(3):
+                for c in range(3):
+                    local[r, c] *= k
 
 
 @kernel
@@ -117,7 +134,7 @@ def set_chain(pose, joints, worlds, influence, scratch):
             parent_world(jt, local, world, valid, stack, j, wanted)
             similarity_inverse(wanted, inv)
         mul(worlds[i], inv, wanted)
-        blend(local[j], wanted, influence, local[j])
+        blend_local(local[j], wanted, influence)
         changed(jt, valid, j)
 
 
@@ -606,7 +623,7 @@ def twist_distribution(tw, i, pose, influence, scratch):
         j = tw.joints[n]
         axis_rotation(twist, 1, tw.fractions[n] * angle)
         mul(twist, jt.rest_local[j], wanted)
-        blend(local[j], wanted, influence, local[j])
+        blend_local(local[j], wanted, influence)
         changed(jt, valid, j)
 
 
