@@ -55,6 +55,20 @@ class Posed:
         self.evaluator = Evaluator(self.stage, "<test>")
 
 
+def assert_blended(blended: np.ndarray, current: np.ndarray, target: np.ndarray, weight: float, what: str) -> None:
+    """A joint local blended as the evaluator blends (mathx.blend_local): rotation and
+    translation to 1e-9, the scale on the half-float grid to one step of it (a blended
+    scale halfway between two grid values rounds either way with the last bit of the
+    arithmetic that made it)."""
+    from usdrig.solve import mathx
+
+    expected = mathx.blend_local(current[None], target[None], np.array([weight]))[0]
+    s, e = np.linalg.norm(blended[0, :3]), np.linalg.norm(expected[0, :3])
+    assert np.allclose(blended[:3, :3] / s, expected[:3, :3] / e, atol=1e-9), what
+    assert np.allclose(blended[3], expected[3], atol=1e-9), what
+    assert abs(s - e) <= 1.01 * 2.0 ** -11 * max(s, e) and abs(float(np.float16(s)) - s) < 1e-12, (what, s, e)
+
+
 def rest_positions(posed: Posed) -> dict[str, np.ndarray]:
     return {n: posed.evaluator.rig.bind_world[i, 3, :3] for i, n in enumerate(posed.names)}
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rigtools import M, Posed, rest_positions
+from rigtools import M, Posed, assert_blended, rest_positions
 from usdrig.parts.hand import hand_poses
 from usdrig.solve import mathx
 
@@ -138,8 +138,7 @@ def test_tail_fk_and_ik_blend(quadruped):
     half = quadruped.evaluator.evaluate([0.0]).local[0]
     for name in ("tail_02_C", "tail_04_C"):
         j = quadruped.names.index(name)
-        expected = mathx.blend_local(fk[None, j], ik[None, j], np.array([0.5]))[0]
-        assert np.allclose(half[j], expected, atol=1e-9), name
+        assert_blended(half[j], fk[j], ik[j], 0.5, name)
 
 
 def test_tail_curl_and_wave(quadruped):

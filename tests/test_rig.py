@@ -9,7 +9,7 @@ import pytest
 from pxr import Gf, Usd, UsdGeom
 
 import usdrig
-from rigtools import M, Posed, rest_positions
+from rigtools import M, Posed, assert_blended, rest_positions
 from usdrig.errors import UsdrigError
 from usdrig.solve import Evaluator, jit, mathx
 from usdrig.solve.evaluator import thread_count
@@ -166,8 +166,7 @@ def test_ikfk_blend(biped):
     biped.set("settings_arm_L", "ikFk", 0.5)
     half = biped.evaluator.evaluate([0.0]).local[0]
     j = biped.names.index("forearm_L")
-    expected = mathx.blend_local(fk[None, j], ik[None, j], np.array([0.5]))[0]
-    assert np.allclose(half[j], expected, atol=1e-9)
+    assert_blended(half[j], fk[j], ik[j], 0.5, "forearm_L")
     assert not np.allclose(half[j], fk[j], atol=1e-4) and not np.allclose(half[j], ik[j], atol=1e-4)
 
 

@@ -97,7 +97,9 @@ def decompose(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def blend_local(current: np.ndarray, target: np.ndarray, weight: np.ndarray) -> np.ndarray:
-    """Blend two transforms: translation and scale linearly, rotation by slerp."""
+    """Blend two joint locals as the evaluator's joint operators do (frame_joints.blend_local):
+    translation and scale linearly, rotation by slerp, and a partial blend's scale rounded
+    to the nearest half float (the grid a SkelAnimation stores)."""
     w = np.clip(np.asarray(weight, float), 0.0, 1.0)
     if np.all(w >= 1.0):
         return target
@@ -107,6 +109,7 @@ def blend_local(current: np.ndarray, target: np.ndarray, weight: np.ndarray) -> 
     s1, r1, t1 = decompose(target)
     q = slerp(quat_from_rows(r0), quat_from_rows(r1), w)
     s = s0 + (s1 - s0) * w
+    s = np.where((w > 0.0) & (w < 1.0), s.astype(np.float16).astype(float), s)
     t = t0 + (t1 - t0) * w[..., None]
     return to4(rows_from_quat(q) * s[..., None, None], t)
 
