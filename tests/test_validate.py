@@ -755,3 +755,31 @@ def test_partial_influence_on_mirrored_frames_stays_mirrored(default_rigs):
         world = posed.world()
         for joint in ("clavicle", "upperarm", "hand"):
             assert np.abs(D @ world[f"{joint}_L"] @ D - world[f"{joint}_R"]).max() < 1e-9, (rotation, joint)
+
+
+def test_a_shot_is_judged_over_the_rigs_rest_not_its_first_key(rig_folder):
+    """A shot whose first key is far from rest (USD holds that key before it, so time 0 is
+    the first pose) passes the rest rules: they judge the rig's rest under the shot's default
+    values, not the shot's samples. A layer that breaks the rest by a default value is still
+    caught, and the shot's own keys are still read (shot.ranges)."""
+    def animate(stage):
+        bend = prim(stage, "fk_forearm_L").GetAttribute(
+            next(a.GetName() for a in prim(stage, "fk_forearm_L").GetAttributes() if a.GetName().startswith("xformOp:rotate")))
+        for time, value in ((1, (40, 0, 0)), (12, (80, 10, 0)), (24, (20, 0, 0))):
+            bend.Set(Gf.Vec3f(*value), time)
+        prim(stage, "ik_hand_L").GetAttribute("xformOp:translate").Set(Gf.Vec3d(0.2, 0.3, 0.1), 1)
+        prim(stage, "settings_arm_L").GetAttribute("usdrig:attr:ikFk").Set(1.4, 5)
+
+    report = validate(broken(rig_folder, "shot_first_key_off_rest", animate))
+    assert [f.severity for f in report.findings if f.severity == "error"] == [], report.findings[:3]
+    assert [f.rule for f in report.findings] == ["shot.ranges"]
+    fk = Usd.Stage.Open(str(rig_folder / "shot_first_key_off_rest.usda"))  # the shot itself is untouched
+    assert prim(fk, "settings_arm_L").GetAttribute("usdrig:attr:ikFk").GetTimeSamples() == [5.0]
+
+    def moved_by_default(stage):  # the same keys, and a default that moves the head off rest
+        animate(stage)
+        prim(stage, "ctl_head_C").GetAttribute("xformOp:translate").Set(Gf.Vec3d(0, 0.1, 0))
+    rules, report = rules_fired(broken(rig_folder, "shot_default_off_rest", moved_by_default))
+    assert {"rig.rest", "control.zero"} <= rules
+    rest = [f.message for f in report.findings if f.rule == "rig.rest"]
+    assert rest and not [m for m in rest if "clavicle_L" in m]  # the default moves the neck and head, the keys nothing

@@ -18,6 +18,7 @@ from . import behaviour, layerstack, schema, shot_ranges
 from .downstream import JOINT_ATTRS, ReadGraph, disjoint_groups, joints_in, part_of
 from .errors import UsdrigError
 from .layers import open_stage
+from .rest_stage import rest_stage
 
 BLEND_PREFIXES = ("ikFk", "stretch", "lock", "follow", "neckStretch", "volume", "neckVolume", "autoClavicle",
                   "poleFollow", "springBlend")
@@ -105,6 +106,15 @@ def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
     evaluator = _evaluator(stage, report)
     if evaluator is None:
         return
+    shot = stage
+    stage = rest_stage(stage, rig_layer(stage))  # a shot's keys are not the rig's rest
+    if stage is not shot:
+        _release(evaluator)
+        evaluator = _evaluator(stage, report)
+        if evaluator is None:
+            return
+        skel = UsdSkel.Skeleton(stage.GetPrimAtPath(skel.GetPath()))
+        controls = [stage.GetPrimAtPath(p.GetPath()) for p in controls]
     rest_world = _rest(evaluator, report)
     _uniform_scale(evaluator, report)
     _positive(stage, evaluator, report)
