@@ -250,3 +250,43 @@ def test_match_at_keys_and_errors(default_rigs, tmp_path, cli):
         failed = cli("match", source, *args, "-o", tmp_path / "refused.usda")
         assert failed.code == 2 and message in failed.err and len(failed.err.strip().splitlines()) == 1, failed.err
         assert not (tmp_path / "refused.usda").exists()
+
+
+def test_keys_over_a_range_turn_the_short_way_between_frames(default_rigs, tmp_path, cli):
+    """A body spinning 300° over 24 frames, the head counter-turning: match and switch key one
+    frame at a time, and each key must take the angles nearest the key before it (an Euler
+    filter), or the limb spins a whole turn between two exact frames (before: the FK upper
+    arm's X went 174 -> -176 between frames 13 and 14, the arm 1.28 m off at 13.5)."""
+    shot = shot_over_copy(default_rigs["biped"], tmp_path, "spin.usda")
+    stage = Usd.Stage.Open(str(shot))
+    controls = {p.GetName(): p for p in stage.Traverse() if "UsdrigControlAPI" in p.GetAppliedSchemas()}
+
+    def key(name, values, op=None):
+        attr = rotate_op(controls[name]).GetAttr() if op is None else controls[name].GetAttribute(op)
+        for time, value in values.items():
+            attr.Set(type(attr.Get() if attr.Get() is not None else Gf.Vec3f())(*value), time)
+    key("ctl_cog_C", {1: (0, 0, 0), 24: (0, 300, 0)})
+    key("ctl_chest_C", {1: (0, 0, 0), 24: (40, 0, 0)})
+    key("ctl_head_C", {1: (0, 0, 0), 24: (0, 200, 0)})
+    key("ik_hand_L", {1: (0, 0, 0), 24: (80, 0, 0)})
+    key("ik_hand_L", {1: (0, 0, 0), 24: (0, 0.2, 0.2)}, "xformOp:translate")
+    controls["settings_arm_L"].GetAttribute("usdrig:attr:ikFk").Set(1.0)
+    controls["ctl_head_C"].GetAttribute("usdrig:attr:followNeck").Set(0.0)
+    stage.GetRootLayer().Save()
+    halves = FRAMES[:-1] + 0.5
+    before = positions(shot, halves)
+    runs = {"match": ("match", shot, "--part", "arm_L", "--to", "fk"),
+            "switch hand": ("switch", shot, "--control", "ik_hand_L", "--attr", "followChest", "--to", "1"),
+            "switch head": ("switch", shot, "--control", "ctl_head_C", "--attr", "followNeck", "--to", "1")}
+    for name, args in runs.items():
+        out = tmp_path / f"{name.replace(' ', '_')}.usda"
+        run_ok(cli, *args, "--frames", "1:24", "-o", out)
+        off = np.linalg.norm(positions(out, halves) - before, axis=-1).max()
+        assert off < 0.02, f"{name}: {off:.3g} m off between frames"
+        written = Usd.Stage.Open(str(out))
+        for prim in written.Traverse():
+            op = rotate_op(prim) if "UsdrigControlAPI" in prim.GetAppliedSchemas() else None
+            samples = op.GetAttr().GetTimeSamples() if op is not None else []
+            values = np.array([np.atleast_1d(op.GetAttr().Get(t)) for t in samples])
+            if len(values) > 2 and samples[-1] - samples[0] == len(samples) - 1:  # keyed at every frame
+                assert np.abs(np.diff(values, axis=0)).max() < 90, f"{name}: {prim.GetName()} jumps"

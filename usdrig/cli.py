@@ -274,7 +274,8 @@ def pose_mirror(pose_file, out, flip):
          arg("--to", required=True, help="fk or ik."),
          arg("--time", type=float, help="Time to match at (default 0; the frame before keeps the old values)."),
          arg("--frames", metavar="S:E", help="Match at every frame from S to E."),
-         arg("--keys", action="store_true", help="Match at every key of the part's controls and switch."),
+         arg("--keys", action="store_true", help="Match at every key of the part's controls and switch "
+             "(exact at those times only; --frames for every frame)."),
          _output("The matched shot to write."))
 def match(shot, part, to, time, frames, keys, out):
     """Match FK to IK (or IK to FK) so the part does not move when its switch flips."""
@@ -309,7 +310,8 @@ def controls_command(rig, format, part):
          arg("--to", type=float, required=True, metavar="VALUE", help="The new value (0..1)."),
          arg("--time", type=float, help="Switch at this time (the frame before keeps the old values)."),
          arg("--frames", metavar="S:E", help="Switch at every frame from S to E."),
-         arg("--keys", action="store_true", help="Switch at every key of the attribute and of the controls it moves."),
+         arg("--keys", action="store_true", help="Switch at every key of the attribute and of the controls it moves "
+             "(exact at those times only; --frames for every frame)."),
          _output("The switched shot to write."))
 def switch(shot, control, attr, to, time, frames, keys, out):
     """Set a space or follow attribute and re-key the controls it moves, so no joint pops."""
@@ -323,8 +325,9 @@ def switch(shot, control, attr, to, time, frames, keys, out):
     if warning:
         echo(f"usdrig: warning: {warning}", err=True)
     worst = max(r for _, r in result.residuals)
+    between = " (only the keys: between them the new keys interpolate; --frames keys every frame)" if keys else ""
     echo(f"wrote {out} ({', '.join(result.controls)} re-keyed at {len(result.residuals)} time(s); "
-         f"joints within {worst:.1e} m)")
+         f"joints within {worst:.1e} m at those times{between})")
 
 
 @command("validate",

@@ -407,8 +407,32 @@ class Keys:
                 attr.Set(v, Usd.TimeCode(t))
             if held is not None:
                 attr.Set(held, Usd.TimeCode(hold))
-            for t, v in sorted(samples.items()):
+            for t, v in euler_filtered(attr, sorted(samples.items()), hold):
                 attr.Set(typed_value(attr, v), Usd.TimeCode(t))
+
+
+def euler_filtered(attr: Usd.Attribute, samples: list[tuple[float, tuple]], hold: float | None):
+    """A rotate op's keys, each turned into the equivalent angles nearest the key before it
+    (the first: nearest the value the shot had just before, or at, its time), so a range of
+    keys interpolates along the short way: solved one time at a time, the angles of two
+    neighbouring frames may differ by whole turns or be the other of a three-axis order's two
+    solutions, and the limb would spin between the keys. Other channels pass unchanged."""
+    op = UsdGeom.XformOp(attr) if attr.GetName().startswith("xformOp:") else None
+    order = _order(op) if op is not None else ""
+    if not samples or (order not in ORDERS and order not in SINGLE_AXES):
+        return samples
+    start = hold if hold is not None else samples[0][0]
+    now = attr.Get(Usd.TimeCode(start))
+    reference = np.atleast_1d(np.asarray(now if now is not None else samples[0][1], float))
+    out = []
+    for t, value in samples:
+        if order in ORDERS:
+            near = euler_near(_op_matrix(op, value)[:3, :3], order, reference)
+        else:
+            near = np.asarray(value, float) + 360.0 * np.round((reference - np.asarray(value, float)) / 360.0)
+        out.append((t, tuple(float(a) for a in near)))
+        reference = near
+    return out
 
 
 def meters_per_unit(stage: Usd.Stage) -> float:
