@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
+from conftest import run_ok
 from usdrig.validate import RULES, validate
 
 
@@ -783,3 +784,16 @@ def test_a_shot_is_judged_over_the_rigs_rest_not_its_first_key(rig_folder):
     assert {"rig.rest", "control.zero"} <= rules
     rest = [f.message for f in report.findings if f.rule == "rig.rest"]
     assert rest and not [m for m in rest if "clavicle_L" in m]  # the default moves the neck and head, the keys nothing
+
+
+def test_the_readmes_shot_validates_and_bakes(rig_folder, tmp_path, cli):
+    """The shot the README shows, pasted beside a rig as written, is a clean shot."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    text = re.search(r"```usda\n(#usda 1.0\n.*?subLayers = \[@./rig.usda@\].*?)```", readme, re.S).group(1)
+    for f in rig_folder.glob("rig*.usda"):
+        shutil.copy(f, tmp_path / f.name)
+    (tmp_path / "shot.usda").write_text(text)
+    report = validate(tmp_path / "shot.usda")
+    assert [f for f in report.findings if f.severity == "error"] == [], report.findings[:3]
+    run_ok(cli, "bake", tmp_path / "shot.usda", "-o", tmp_path / "shot.anim.usda")
+    assert [f for f in validate(tmp_path / "shot.anim.usda").findings if f.severity == "error"] == []
