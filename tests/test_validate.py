@@ -758,14 +758,18 @@ def test_partial_influence_on_mirrored_frames_stays_mirrored(default_rigs):
             assert np.abs(D @ world[f"{joint}_L"] @ D - world[f"{joint}_R"]).max() < 1e-9, (rotation, joint)
 
 
+def rotate_name(stage, control):
+    return next(a.GetName() for a in prim(stage, control).GetAttributes() if a.GetName().startswith("xformOp:rotate"))
+
+
 def test_a_shot_is_judged_over_the_rigs_rest_not_its_first_key(rig_folder):
     """A shot whose first key is far from rest (USD holds that key before it, so time 0 is
-    the first pose) passes the rest rules: they judge the rig's rest under the shot's default
-    values, not the shot's samples. A layer that breaks the rest by a default value is still
-    caught, and the shot's own keys are still read (shot.ranges)."""
+    the first pose) passes the rest rules: they judge the rig's rest without the shot's
+    animation; an unkeyed pose (control defaults) is named once per control (control.zero)
+    instead of flooding rig.rest and rig.isolation; a layer that changes the rig (an offset)
+    is still judged, and the shot's own keys are still read (shot.ranges)."""
     def animate(stage):
-        bend = prim(stage, "fk_forearm_L").GetAttribute(
-            next(a.GetName() for a in prim(stage, "fk_forearm_L").GetAttributes() if a.GetName().startswith("xformOp:rotate")))
+        bend = prim(stage, "fk_forearm_L").GetAttribute(rotate_name(stage, "fk_forearm_L"))
         for time, value in ((1, (40, 0, 0)), (12, (80, 10, 0)), (24, (20, 0, 0))):
             bend.Set(Gf.Vec3f(*value), time)
         prim(stage, "ik_hand_L").GetAttribute("xformOp:translate").Set(Gf.Vec3d(0.2, 0.3, 0.1), 1)
@@ -777,13 +781,24 @@ def test_a_shot_is_judged_over_the_rigs_rest_not_its_first_key(rig_folder):
     fk = Usd.Stage.Open(str(rig_folder / "shot_first_key_off_rest.usda"))  # the shot itself is untouched
     assert prim(fk, "settings_arm_L").GetAttribute("usdrig:attr:ikFk").GetTimeSamples() == [5.0]
 
-    def moved_by_default(stage):  # the same keys, and a default that moves the head off rest
+    def posed_by_default(stage):  # the same keys, and an unkeyed pose (what a DCC writes as defaults)
         animate(stage)
+        prim(stage, "ctl_world_C").GetAttribute(rotate_name(stage, "ctl_world_C")).Set(Gf.Vec3f(0, 90, 0))
         prim(stage, "ctl_head_C").GetAttribute("xformOp:translate").Set(Gf.Vec3d(0, 0.1, 0))
-    rules, report = rules_fired(broken(rig_folder, "shot_default_off_rest", moved_by_default))
-    assert {"rig.rest", "control.zero"} <= rules
-    rest = [f.message for f in report.findings if f.rule == "rig.rest"]
-    assert rest and not [m for m in rest if "clavicle_L" in m]  # the default moves the neck and head, the keys nothing
+    rules, report = rules_fired(broken(rig_folder, "shot_posed_by_default", posed_by_default))
+    assert rules == {"control.zero"}, [f.message for f in report.findings][:4]  # before: 1,036 errors
+    assert {f.prim.rsplit("/", 1)[-1] for f in report.findings if f.rule == "control.zero"} == {"ctl_world_C", "ctl_head_C"}
+    assert all("a default value in shot_posed_by_default.usda" in f.message
+               for f in report.findings if f.rule == "control.zero" and "xformOp" in f.message)
+
+    def offset_moved(stage):  # a layer that changes the rig (an offset) is still judged at rest
+        animate(stage)
+        offset = UsdGeom.Xformable(prim(stage, "fk_forearm_L_offset")).GetOrderedXformOps()[0]
+        offset.Set(Gf.Matrix4d(offset.Get()).SetTranslateOnly(Gf.Matrix4d(offset.Get()).ExtractTranslation()
+                                                                + Gf.Vec3d(0, 0.05, 0)))
+    rules, report = rules_fired(broken(rig_folder, "shot_offset_moved", offset_moved))
+    assert {"behaviour.on-joint", "mirror.partners"} <= rules
+    assert any("fk_forearm_L" in f.prim for f in report.findings if f.rule == "behaviour.on-joint")
 
 
 def test_the_readmes_shot_validates_and_bakes(rig_folder, tmp_path, cli):

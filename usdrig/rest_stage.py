@@ -1,13 +1,16 @@
-"""The rig's rest pose under a shot: the stage without the shot's time samples.
+"""The rig's rest pose under a shot: the stage without the shot's animation.
 
 A shot layer keys controls; USD holds a first key before it, so evaluating a shot "at
-rest" (time 0) gives its first pose, not the rig's rest. Rules that judge the rig's rest
-(rig.rest, control.positive, rig.isolation, the behaviour poses) read this stage instead:
-every layer of the stack that is not part of the rig, copied into an anonymous layer with
-its time samples removed (its default values, new prims and op orders kept: a layer over a
-rig that changes it by defaults is still judged), over the rig's own layers. The stage the
-user gave is never edited. A stack whose outer layers hold no time samples is returned as
-it is.
+rest" (time 0) gives its first pose, not the rig's rest; and a DCC writes an unkeyed pose
+as default values of the control channels. Rules that judge the rig's rest (rig.rest,
+control.positive, rig.isolation, the behaviour poses) read this stage instead: every layer
+of the stack that is not part of the rig, copied into an anonymous layer without its time
+samples and without the default values of control channels (a control's xformOp:* and
+usdrig:attr:* values: a pose), over the rig's own layers. Everything else such a layer
+authors is kept (an offset, an operator, an op order, new prims: a layer over a rig that
+changes the rig is still judged). The stage the user gave is never edited; a stack with no
+layers outside the rig is returned as it is. control.zero reads the given stage, so a
+control posed by a default is reported once, on that control.
 """
 from __future__ import annotations
 
@@ -26,33 +29,43 @@ def _sublayer_tree(layer: Sdf.Layer, seen: set[str]) -> set[str]:
     return seen
 
 
-def _without_samples(layer: Sdf.Layer) -> Sdf.Layer:
-    """An anonymous copy of layer with no sublayers and no time samples."""
+def is_channel(name: str) -> bool:
+    """A control attribute that poses it (an op's value or a custom attribute)."""
+    return name.startswith(("xformOp:", "usdrig:attr:"))
+
+
+def _without_animation(layer: Sdf.Layer, controls: set[Sdf.Path]) -> Sdf.Layer:
+    """An anonymous copy of layer with no sublayers, no time samples and no default values
+    of the controls' channels."""
     copy = Sdf.Layer.CreateAnonymous(layer.GetDisplayName())
     copy.TransferContent(layer)
     copy.subLayerPaths.clear()
-    sampled = []
+    found = []
 
     def visit(path):
         if path.IsPropertyPath():
             spec = copy.GetAttributeAtPath(path)
-            if spec is not None and spec.HasInfo("timeSamples"):
-                sampled.append(spec)
+            if spec is not None:
+                found.append(spec)
 
     copy.Traverse(Sdf.Path.absoluteRootPath, visit)
-    for spec in sampled:
-        spec.ClearInfo("timeSamples")
+    for spec in found:
+        if spec.HasInfo("timeSamples"):
+            spec.ClearInfo("timeSamples")
+        if spec.HasInfo("default") and spec.path.GetPrimPath() in controls and is_channel(spec.name):
+            spec.ClearInfo("default")
     return copy
 
 
-def rest_stage(stage: Usd.Stage, rig: Sdf.Layer | None) -> Usd.Stage:
-    """The stage judged at rest: `stage` itself, or one without the time samples of the
-    layers above and beside the rig (rig: the rig's root layer, see validate.rig_layer)."""
+def rest_stage(stage: Usd.Stage, rig: Sdf.Layer | None, controls: set[Sdf.Path]) -> Usd.Stage:
+    """The stage judged at rest: `stage` itself, or one without the animation of the layers
+    above and beside the rig (rig: the rig's root layer, see validate.rig_layer; controls:
+    the control prims' paths)."""
     if rig is None:
         return stage
     own = _sublayer_tree(rig, set())
     outer = [layer for layer in stage.GetLayerStack(includeSessionLayers=False) if layer.identifier not in own]
-    if not any(layer.ListAllTimeSamples() for layer in outer):
+    if not outer:
         return stage
     root = Sdf.Layer.CreateAnonymous("rest")
     source = stage.GetRootLayer()
@@ -61,6 +74,6 @@ def rest_stage(stage: Usd.Stage, rig: Sdf.Layer | None) -> Usd.Stage:
             root.pseudoRoot.SetInfo(key, source.pseudoRoot.GetInfo(key))
         elif rig.pseudoRoot.HasInfo(key):
             root.pseudoRoot.SetInfo(key, rig.pseudoRoot.GetInfo(key))
-    copies = [_without_samples(layer) for layer in outer]  # strongest first, as the stack was
+    copies = [_without_animation(layer, controls) for layer in outer]  # strongest first, as the stack was
     root.subLayerPaths[:] = [c.identifier for c in copies] + [rig.identifier]
     return Usd.Stage.Open(root)  # its layer stack holds the anonymous layers from here on

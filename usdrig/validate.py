@@ -107,7 +107,7 @@ def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
     if evaluator is None:
         return
     shot = stage
-    stage = rest_stage(stage, rig_layer(stage))  # a shot's keys are not the rig's rest
+    stage = rest_stage(stage, rig_layer(stage), {p.GetPath() for p in controls})  # a shot's pose is not the rest
     if stage is not shot:
         _release(evaluator)
         evaluator = _evaluator(stage, report)
@@ -374,7 +374,7 @@ def _control_rules(stage, controls, report) -> None:
             value = np.array(op.Get(Usd.TimeCode.Default()) if op.Get() is not None else 0.0, float)
             expected = 1.0 if op.GetOpType() == UsdGeom.XformOp.TypeScale else 0.0
             if not np.allclose(value, expected, atol=1e-9):
-                report.add("control.zero", path, f"{op.GetName()} is {value.tolist()} at rest")
+                report.add("control.zero", path, f"{op.GetName()} is {value.tolist()} at rest{_authored_in(op.GetAttr())}")
             if op.GetOpType().name.startswith("TypeRotate"):
                 has_rotation = True
                 if op.GetOpType().name in ("TypeRotateX", "TypeRotateY", "TypeRotateZ"):
@@ -391,6 +391,17 @@ def _control_rules(stage, controls, report) -> None:
             expected = (0.0, 1.0) if short.startswith(BLEND_PREFIXES) else (-180.0, 180.0)
             if (lo, hi) != expected:
                 report.add("control.ranges", path, f"{short}: limits {lo}..{hi}, expected {expected[0]}..{expected[1]}")
+
+
+def _authored_in(attr: Usd.Attribute) -> str:
+    """Where a value off rest comes from, when that is a layer outside the rig (a shot's
+    unkeyed pose): the rest rules judge the rig without it, this finding names it once."""
+    stack = attr.GetPropertyStack(Usd.TimeCode.Default())
+    layer = stack[0].layer if stack else None
+    rig = rig_layer(attr.GetPrim().GetStage())
+    if layer is None or rig is None or layer.identifier in _sublayer_tree(rig):
+        return ""
+    return f" (a default value in {layer.GetDisplayName()}: key it, or the pose is the rig's rest)"
 
 
 def _redundant(stage, report) -> None:
