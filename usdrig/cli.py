@@ -547,6 +547,7 @@ def main(argv: Optional[list[str]] = None) -> None:
         sys.exit(2)
     try:
         code = run(**options)
+        sys.stdout.flush()  # a reader that left shows here, inside the handler, not at exit
     except UsdrigError as exc:
         echo(f"usdrig: error: {exc}", err=True)
         sys.exit(exc.exit_code)
