@@ -329,18 +329,26 @@ def render(file, out, view, time, size, mesh, labels, frames):
 
 @command("bind",
          arg("rig", type=Path, help="The rig to bind to."),
-         arg("--mesh", type=Path, required=True, metavar="FILE", help="The character mesh (never modified)."),
+         arg("--mesh", type=Path, required=True, nargs="+", metavar="FILE",
+             help="The character's mesh files: every Mesh prim in them is bound (never modified)."),
          _output("The character layer to write (.usda)."),
          arg("--max-influences", type=int, default=4, metavar="N", help="Influences per vertex (1..8)."),
          arg("--method", default="heat", help="heat (bone heat diffusion) or nearest."),
+         arg("--rigid", default="auto", metavar="auto|none|PATTERN",
+             help="Pieces bound to one joint: auto (small closed pieces on one joint: eyes, teeth, plates), "
+                  "none, or mesh name patterns (comma-separated, with 'auto' to add the rule)."),
+         arg("--strict", action="store_true", help="Warnings are failures: exit 1, nothing written."),
          arg("--quiet", action="store_true", help="No progress bar."))
-def bind(rig, mesh, out, max_influences, method, quiet):
-    """Compute automatic skin weights and bind a mesh to the rig's skeleton."""
+def bind(rig, mesh, out, max_influences, method, rigid, strict, quiet):
+    """Compute automatic skin weights and bind a character's meshes to the rig's skeleton."""
     from .bind import bind as run_bind
 
-    result = run_bind(rig, mesh, out, max_influences, method, quiet)
-    echo(f"wrote {', '.join(str(f) for f in result.files)} ({result.vertices} points, "
-         f"{result.influences} influences; solver {result.solver}; visibility {result.visibility}; "
+    result = run_bind(rig, mesh, out, max_influences, method, quiet, rigid=rigid, strict=strict,
+                      warn=lambda line: echo(f"usdrig: warning: {line}", err=True))
+    for bound, island, joint, why in result.rigid:
+        echo(f"rigid: {bound} island {island} -> {joint} ({why})")
+    echo(f"wrote {', '.join(str(f) for f in result.files)} ({len(result.meshes)} mesh(es), {result.vertices} "
+         f"points, {result.influences} influences; solver {result.solver}; visibility {result.visibility}; "
          f"{result.seconds:.2f} s)")
 
 

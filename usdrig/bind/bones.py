@@ -1,15 +1,27 @@
-"""Bone segments of the deforming joints, from the skeleton's bind pose.
+"""Bone segments of the deforming joints, from the skeleton's bind pose, and what the heat
+needs to know of them: whose they are, which side, and how to split a joint's corner.
 
 A joint with a child along its +Y owns the segment to the nearest such child; twist joints
 split their bone into consecutive pieces. A deforming joint with no child along its axis
-owns a short segment along +Y (a quarter of its parent's bone).
+owns a short segment along +Y (a quarter of its parent's bone). A joint also owns the
+segments to its other children (a fan): the pelvis reaches the hip sockets and the tail's
+root, the chest the clavicles, the hand the finger roots, so the body between a branching
+joint and its limbs is that joint's, as artists weight it, rather than the nearest limb's.
+
+Where a child's segment starts at the end of its parent's, a point beyond both ends is as
+far from either; the plane halving the corner between the two bones decides (a heel is
+the ankle's, the back of the calf the knee's), through a bias of CORNER of the distance.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from pxr import UsdSkel
 
 from ..skeleton import DEFORM_ATTR
+
+CORNER = 0.01  # the corner bias, as a fraction of the distance (only breaks ties)
 
 
 def deforming(skel: UsdSkel.Skeleton, count: int, parents: np.ndarray) -> np.ndarray:
@@ -21,45 +33,117 @@ def deforming(skel: UsdSkel.Skeleton, count: int, parents: np.ndarray) -> np.nda
     return (children > 0) & (parents >= 0)  # no flags: every joint with children, but the root
 
 
-def segments(bind: np.ndarray, parents: np.ndarray, deform: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(joint indices, (b, 2, 3) segments) for the deforming joints."""
+@dataclass
+class Bones:
+    joints: np.ndarray  # (b,) skeleton joint of each segment
+    segs: np.ndarray  # (b, 2, 3) start and end
+    corner: np.ndarray  # (b, 3) unit normal of the plane halving the corner at the start (0: none)
+    twist_of: np.ndarray  # (j,) the joint whose bone a twist joint splits (itself otherwise)
+    sides: np.ndarray  # (j,) +1 left (+X), -1 right, 0 centre, from the bind positions
+
+    def owners(self) -> np.ndarray:
+        """The deforming joints that own segments, in skeleton order."""
+        return np.unique(self.joints)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v)
+    return v / n if n > 0 else v * 0.0
+
+
+def _on_axis(pos, yaxis, parent: int, k: int) -> bool:
+    """Whether joint k lies on its parent's +Y axis, beyond it (a twist joint or the bone's end)."""
+    d = pos[k] - pos[parent]
+    return bool(np.dot(d, yaxis[parent]) > 0 and
+                np.linalg.norm(np.cross(d, yaxis[parent])) < 1e-9 * (1 + np.linalg.norm(pos[k])))
+
+
+def bones(bind: np.ndarray, parents: np.ndarray, deform: np.ndarray, mirror_x: float = 0.0,
+          tolerance: float = 1e-6) -> Bones:
+    """The segments of the deforming joints (bind: (j, 4, 4) world bind transforms)."""
+    count = len(parents)
     pos, yaxis = bind[:, 3, :3], bind[:, 1, :3] / np.linalg.norm(bind[:, 1, :3], axis=1, keepdims=True)
     kids: dict[int, list[int]] = {}
     for i, p in enumerate(parents):
         if p >= 0:
             kids.setdefault(int(p), []).append(i)
-    joints, segs = [], []
-    for j in np.nonzero(deform)[0]:
+    twist_of = np.arange(count)
+    main_end = {}  # joint -> the end of its main segment
+    for j in range(count):
+        parent = parents[j]
         along = []
-        for k in kids.get(int(j), []):
+        for k in kids.get(j, []):
             d = pos[k] - pos[j]
             length = np.linalg.norm(d)
             if length > 0 and np.dot(d / length, yaxis[j]) > 0.999:
                 along.append((length, k))
-        parent = parents[j]
         if along:
-            end = pos[min(along)[1]]
-        elif parent >= 0 and np.dot(pos[j] - pos[parent], yaxis[parent]) > 0 and \
-                np.linalg.norm(np.cross(pos[j] - pos[parent], yaxis[parent])) < 1e-9 * (1 + np.linalg.norm(pos[j])):
+            main_end[j] = pos[min(along)[1]]
+        elif parent >= 0 and _on_axis(pos, yaxis, parent, j):
             # a twist joint: its piece runs to the next twist joint or the bone's end
-            sibling_ends = [pos[k] for k in kids.get(int(parent), []) if k != j and
-                            np.dot(pos[k] - pos[j], yaxis[parent]) > 0 and
-                            np.linalg.norm(np.cross(pos[k] - pos[parent], yaxis[parent])) < 1e-9 * (1 + np.linalg.norm(pos[k]))]
-            end = min(sibling_ends, key=lambda e: np.linalg.norm(e - pos[j])) if sibling_ends else \
+            twist_of[j] = parent
+            ends = [pos[k] for k in kids.get(int(parent), []) if k != j and
+                    np.dot(pos[k] - pos[j], yaxis[parent]) > 0 and _on_axis(pos, yaxis, parent, k)]
+            main_end[j] = min(ends, key=lambda e: np.linalg.norm(e - pos[j])) if ends else \
                 pos[j] + yaxis[j] * 0.25 * np.linalg.norm(pos[j] - pos[parent])
         else:
             length = 0.25 * np.linalg.norm(pos[j] - pos[parent]) if parent >= 0 else 0.05
-            end = pos[j] + yaxis[j] * length
-        joints.append(int(j))
-        segs.append((pos[j], end))
-    return np.array(joints), np.array(segs)
+            main_end[j] = pos[j] + yaxis[j] * length
+    joints, segs = [], []
+    for j in np.nonzero(deform)[0]:
+        j = int(j)
+        joints.append(j)
+        segs.append((pos[j], main_end[j]))
+        for k in kids.get(j, []):  # the fan: segments to the children off the bone's axis
+            d = pos[k] - pos[j]
+            if np.linalg.norm(d) <= tolerance or np.dot(_unit(d), yaxis[j]) > 0.999 or twist_of[k] == j:
+                continue
+            joints.append(j)
+            segs.append((pos[j], pos[k]))
+    segs = np.array(segs, float).reshape(-1, 2, 3)
+    joints = np.array(joints, int)
+    corner = np.zeros((len(segs), 3))
+    for b, j in enumerate(joints):
+        parent = parents[j]
+        if parent < 0 or not deform[parent] or twist_of[j] != j:
+            continue
+        incoming = _unit(pos[j] - pos[parent])  # the parent's segment (main or fan) ending here
+        corner[b] = _unit(incoming + _unit(segs[b, 1] - segs[b, 0]))
+    lateral = pos[:, 0] - mirror_x
+    scale = max(float(np.ptp(pos, axis=0).max()), 1e-12)
+    sides = np.where(lateral > 1e-3 * scale, 1, np.where(lateral < -1e-3 * scale, -1, 0))
+    return Bones(joints, segs, corner, twist_of, sides)
 
 
-def closest_points(points: np.ndarray, segs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distances (n, b) from points to segments and the closest points (n, b, 3)."""
+def closest_points(points: np.ndarray, segs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distances (n, b) from points to segments, the closest points (n, b, 3) and where on
+    each segment they fall (n, b), 0 at the start."""
     a, b = segs[:, 0], segs[:, 1]
     ab = b - a
     denom = np.maximum(np.sum(ab * ab, axis=1), 1e-300)
     t = np.clip(np.einsum("nbk,bk->nb", points[:, None, :] - a[None], ab) / denom, 0.0, 1.0)
     closest = a[None] + t[..., None] * ab[None]
-    return np.linalg.norm(points[:, None, :] - closest, axis=-1), closest
+    return np.linalg.norm(points[:, None, :] - closest, axis=-1), closest, t
+
+
+def ranked(points: np.ndarray, bones_: Bones, distance: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The distances to rank segments by: the corner bias for points behind a segment's start."""
+    behind = (t <= 0.0) & np.any(bones_.corner != 0, axis=1)[None]
+    lean = np.einsum("nbk,bk->nb", points[:, None, :] - bones_.segs[None, :, 0], bones_.corner)
+    return np.where(behind, distance - CORNER * lean, distance)
+
+
+def tree_distances(parents: np.ndarray) -> np.ndarray:
+    """(j, j) the number of bones between two joints of a skeleton (parents before children)."""
+    count = len(parents)
+    depth = np.zeros(count, int)
+    ancestor = np.eye(count, dtype=bool)  # ancestor[j, a]: a is j or above it
+    for j in range(count):
+        p = int(parents[j])
+        if p >= 0:
+            depth[j] = depth[p] + 1
+            ancestor[j] |= ancestor[p]
+    # the deepest common ancestor's depth is the number of shared ancestors, less one
+    shared = ancestor.astype(np.int64) @ ancestor.T.astype(np.int64)
+    return np.where(shared > 0, depth[:, None] + depth[None, :] - 2 * (shared - 1),
+                    depth[:, None] + depth[None, :] + 2)

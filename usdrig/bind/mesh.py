@@ -1,7 +1,9 @@
-"""Mesh input for binding: world-space triangles in the rig's units, coincident points merged.
+"""Mesh input for binding: every Mesh prim of the files, as world-space triangles in the
+rig's units, coincident points merged.
 
 Seam-split meshes (a point per UV island) and triangle soups (a point per corner) are
 merged first, so the Laplacian sees one connected surface where the artist made one.
+Points are merged within a mesh only: two meshes that touch stay two pieces.
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ from ..layers import Conventions
 
 @dataclass
 class MeshData:
+    file: str  # the file the mesh was read from, as given
     prim_path: str  # the mesh prim inside its file
     points: np.ndarray  # (n, 3) original points, in rig space and units
     merged: np.ndarray  # (k, 3) unique positions
@@ -25,13 +28,12 @@ class MeshData:
     conversion: np.ndarray  # mesh stage -> rig stage (units and up axis), 4x4 row vectors
 
 
-def find_mesh(stage: Usd.Stage, file: str) -> Usd.Prim:
+def find_meshes(stage: Usd.Stage, file: str) -> list[Usd.Prim]:
+    """Every Mesh prim of the stage (active, defined), in namespace order."""
     meshes = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
     if not meshes:
         raise UsdrigError(f"{file}: no Mesh to bind")
-    if len(meshes) > 1:
-        raise UsdrigError(f"{file}: {len(meshes)} meshes; bind takes one (combine them or pick a file with one)")
-    return meshes[0]
+    return meshes
 
 
 def mesh_arrays(prim: Usd.Prim, file: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -69,8 +71,12 @@ def world_transform(prim: Usd.Prim, file: str) -> np.ndarray:
     return world
 
 
-def read_mesh(stage: Usd.Stage, file: str, rig_conv: Conventions) -> MeshData:
-    prim = find_mesh(stage, file)
+def read_meshes(stage: Usd.Stage, file: str, rig_conv: Conventions) -> list[MeshData]:
+    """Every mesh of a file, in namespace order."""
+    return [read_mesh(prim, stage, file, rig_conv) for prim in find_meshes(stage, file)]
+
+
+def read_mesh(prim: Usd.Prim, stage: Usd.Stage, file: str, rig_conv: Conventions) -> MeshData:
     points, counts, indices = mesh_arrays(prim, file)
     if len(points) == 0 or len(counts) == 0:
         raise UsdrigError(f"{file}:{prim.GetPath()}: mesh has no points or faces")
@@ -98,4 +104,4 @@ def read_mesh(stage: Usd.Stage, file: str, rig_conv: Conventions) -> MeshData:
     faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
     if len(faces) == 0:
         raise UsdrigError(f"{file}:{prim.GetPath()}: mesh has no non-degenerate triangles")
-    return MeshData(str(prim.GetPath()), rig_points, merged, inverse.reshape(-1), faces, bind_matrix, convert)
+    return MeshData(file, str(prim.GetPath()), rig_points, merged, inverse.reshape(-1), faces, bind_matrix, convert)
