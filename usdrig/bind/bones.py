@@ -89,23 +89,25 @@ def bones(bind: np.ndarray, parents: np.ndarray, deform: np.ndarray, mirror_x: f
         else:
             length = 0.25 * np.linalg.norm(pos[j] - pos[parent]) if parent >= 0 else 0.05
             main_end[j] = pos[j] + yaxis[j] * length
-    joints, segs = [], []
+    joints, segs, main = [], [], []
     for j in np.nonzero(deform)[0]:
         j = int(j)
         joints.append(j)
         segs.append((pos[j], main_end[j]))
+        main.append(True)
         for k in kids.get(j, []):  # the fan: segments to the children off the bone's axis
             d = pos[k] - pos[j]
             if np.linalg.norm(d) <= tolerance or np.dot(_unit(d), yaxis[j]) > 0.999 or twist_of[k] == j:
                 continue
             joints.append(j)
             segs.append((pos[j], pos[k]))
+            main.append(False)
     segs = np.array(segs, float).reshape(-1, 2, 3)
     joints = np.array(joints, int)
     corner = np.zeros((len(segs), 3))
     for b, j in enumerate(joints):
         parent = parents[j]
-        if parent < 0 or not deform[parent] or twist_of[j] != j:
+        if parent < 0 or not deform[parent] or twist_of[j] != j or not main[b]:
             continue
         incoming = _unit(pos[j] - pos[parent])  # the parent's segment (main or fan) ending here
         corner[b] = _unit(incoming + _unit(segs[b, 1] - segs[b, 0]))

@@ -24,6 +24,7 @@ from .pieces import unique_edges
 from .visibility import Caster
 
 CANDIDATES = 6  # nearest bones tried for visibility, per point
+FARTHEST = 1.25  # a visible bone heats a point only if it is no farther than this times the nearest
 MIDLINE = 0.005  # half-width of the band about the mirror plane where either side may heat, / height
 TOUCH = 0.5  # an island touches the body where the gap is under this part of the body's bone distance
 CHUNK = 8192
@@ -103,7 +104,7 @@ def heat_sources(pieces, bones: Bones, caster: Caster, mirror_x: float, height: 
     chosen = np.full(n, -1)
     pending = np.arange(n)
     for k in range(order.shape[1]):  # the nearest first; cast again only for the hidden
-        pending = pending[np.isfinite(dist[pending, k])]
+        pending = pending[dist[pending, k] <= FARTHEST * dist[pending, 0]]
         if not len(pending):
             break
         hidden = caster.blocked(points[pending], target[pending, k])
