@@ -8,9 +8,9 @@ segments to its other children (a fan): the pelvis reaches the hip sockets and t
 root, the chest the clavicles, the hand the finger roots, so the body between a branching
 joint and its limbs is that joint's, as artists weight it, rather than the nearest limb's.
 
-Where a child's segment starts at the end of its parent's, a point beyond both ends is as
-far from either; the plane halving the corner between the two bones decides (a heel is
-the ankle's, the back of the calf the knee's), through a bias of CORNER of the distance.
+Where a child's segment starts at the end of its parent's, a point beyond both ends (in
+the outer corner of the joint: a heel, a paw's pad) is as far from either; it is the
+child's, through a bias of CORNER of the distance to segments seen from behind their start.
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from pxr import UsdSkel
 
 from ..skeleton import DEFORM_ATTR
 
-CORNER = 0.01  # the corner bias, as a fraction of the distance (only breaks ties)
+CORNER = 0.01  # the corner bias, as a fraction of the distance (it only breaks ties)
 
 
 def deforming(skel: UsdSkel.Skeleton, count: int, parents: np.ndarray) -> np.ndarray:
@@ -37,7 +37,7 @@ def deforming(skel: UsdSkel.Skeleton, count: int, parents: np.ndarray) -> np.nda
 class Bones:
     joints: np.ndarray  # (b,) skeleton joint of each segment
     segs: np.ndarray  # (b, 2, 3) start and end
-    corner: np.ndarray  # (b, 3) unit normal of the plane halving the corner at the start (0: none)
+    child: np.ndarray  # (b,) whether the segment starts where its parent's ends (a main segment)
     twist_of: np.ndarray  # (j,) the joint whose bone a twist joint splits (itself otherwise)
     sides: np.ndarray  # (j,) +1 left (+X), -1 right, 0 centre, from the bind positions
 
@@ -104,17 +104,12 @@ def bones(bind: np.ndarray, parents: np.ndarray, deform: np.ndarray, mirror_x: f
             main.append(False)
     segs = np.array(segs, float).reshape(-1, 2, 3)
     joints = np.array(joints, int)
-    corner = np.zeros((len(segs), 3))
-    for b, j in enumerate(joints):
-        parent = parents[j]
-        if parent < 0 or not deform[parent] or twist_of[j] != j or not main[b]:
-            continue
-        incoming = _unit(pos[j] - pos[parent])  # the parent's segment (main or fan) ending here
-        corner[b] = _unit(incoming + _unit(segs[b, 1] - segs[b, 0]))
+    child = np.array([main[b] and parents[j] >= 0 and deform[parents[j]] and twist_of[j] == j
+                      for b, j in enumerate(joints)], bool)
     lateral = pos[:, 0] - mirror_x
     scale = max(float(np.ptp(pos, axis=0).max()), 1e-12)
     sides = np.where(lateral > 1e-3 * scale, 1, np.where(lateral < -1e-3 * scale, -1, 0))
-    return Bones(joints, segs, corner, twist_of, sides)
+    return Bones(joints, segs, child, twist_of, sides)
 
 
 def closest_points(points: np.ndarray, segs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -128,11 +123,9 @@ def closest_points(points: np.ndarray, segs: np.ndarray) -> tuple[np.ndarray, np
     return np.linalg.norm(points[:, None, :] - closest, axis=-1), closest, t
 
 
-def ranked(points: np.ndarray, bones_: Bones, distance: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """The distances to rank segments by: the corner bias for points behind a segment's start."""
-    behind = (t <= 0.0) & np.any(bones_.corner != 0, axis=1)[None]
-    lean = np.einsum("nbk,bk->nb", points[:, None, :] - bones_.segs[None, :, 0], bones_.corner)
-    return np.where(behind, distance - CORNER * lean, distance)
+def ranked(bones_: Bones, distance: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The distances to rank segments by: the corner bias for points behind a child's start."""
+    return np.where((t <= 0.0) & bones_.child[None], distance * (1.0 - CORNER), distance)
 
 
 def tree_distances(parents: np.ndarray) -> np.ndarray:

@@ -56,7 +56,7 @@ def _candidates(points: np.ndarray, bones: Bones, sides: np.ndarray):
     for s in range(0, n, CHUNK):
         chunk = points[s:s + CHUNK]
         d, closest, t = closest_points(chunk, bones.segs)
-        key = ranked(chunk, bones, d, t)
+        key = ranked(bones, d, t)
         wrong = (seg_side[None, :] * sides[s:s + CHUNK, None]) < 0
         wrong &= ~wrong.all(axis=1, keepdims=True)  # a skeleton all on one side: sides ignored
         key = np.where(wrong, np.inf, key)
