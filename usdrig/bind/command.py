@@ -26,7 +26,7 @@ from ..layerstack import write_stack
 from ..progress import Progress
 from .bones import bones as bone_segments, deforming, tree_distances
 from .mesh import MeshData, read_meshes
-from .pieces import gather, parse_rigid, rigid_islands
+from .pieces import floating, gather, parse_rigid, rigid_islands
 from .sources import FLOAT, MIDLINE, NEAREST, heat_sources
 from .visibility import Caster
 from .weights import REACH, heat_weights, keep_sides, limit
@@ -141,6 +141,9 @@ def bind(rig_file: str | os.PathLike, mesh_files, out: str | os.PathLike, max_in
     bar.advance(1)
     mesh_paths = [m.prim_path for m in meshes]
     rigid_of = rigid_islands(pieces, mesh_paths, sources.joint, bones.twist_of, auto, patterns)
+    floats = [i for i in floating(pieces, bones.segs, height) if i not in rigid_of]
+    for i in floats:  # nothing to deform it: it follows the joint its sources favour
+        rigid_of[i] = (int(np.bincount(bones.twist_of[sources.joint[pieces.island == i]]).argmax()), "floats")
     column = np.searchsorted(columns, sources.joint)
     rigid_points = np.isin(pieces.island, list(rigid_of))
     if method == "heat":
@@ -179,7 +182,8 @@ def bind(rig_file: str | os.PathLike, mesh_files, out: str | os.PathLike, max_in
                                     sources.joint[span][mesh.inverse]))
     rigid_list = [(placed[pieces.island_mesh[i]][1], int(np.sum(pieces.island_mesh[:i] == pieces.island_mesh[i])),
                    names[j], why) for i, (j, why) in sorted(rigid_of.items())]
-    warnings = _warnings(names, deform, columns, order, values, caster, bind_world, pieces, sources, placed)
+    warnings = _warnings(names, deform, columns, order, values, caster, bind_world, pieces, sources, placed,
+                         rigid_of)
     for line in warnings:
         if warn is not None:
             warn(line)
@@ -190,7 +194,7 @@ def bind(rig_file: str | os.PathLike, mesh_files, out: str | os.PathLike, max_in
                       clock.perf_counter() - start, bindings, rigid_list, warnings)
 
 
-def _warnings(names, deform, columns, order, values, caster, bind_world, pieces, sources, placed) -> list[str]:
+def _warnings(names, deform, columns, order, values, caster, bind_world, pieces, sources, placed, rigid_of) -> list[str]:
     """One line per kind of trouble: joints outside every mesh, deforming joints with no
     weight, islands bound to one joint because they touch nothing."""
     out = []
@@ -207,12 +211,13 @@ def _warnings(names, deform, columns, order, values, caster, bind_world, pieces,
     fallback = []
     for i in range(pieces.islands):
         how = sources.how[pieces.island == i]
-        if np.all((how == FLOAT) | (how == NEAREST)):
-            mine = pieces.island == i
-            joint = names[np.bincount(sources.joint[mine]).argmax()]
-            mesh = placed[pieces.island_mesh[i]][1]
-            fallback.append(f"{mesh} ({'touches no other piece' if np.any(how == FLOAT) else 'sees no bone'}) "
-                            f"-> {joint}")
+        mesh = placed[pieces.island_mesh[i]][1]
+        if rigid_of.get(i, (0, ""))[1] == "floats":
+            fallback.append(f"{mesh} (floats free of the body) -> {names[rigid_of[i][0]]}")
+        elif np.all((how == FLOAT) | (how == NEAREST)):
+            joint = names[np.bincount(sources.joint[pieces.island == i]).argmax()]
+            fallback.append(f"{mesh} ({'touches nothing that sees a bone' if np.any(how == FLOAT) else 'sees no bone'})"
+                            f" -> {joint}")
     if fallback:
         out.append(f"{len(fallback)} island(s) fall back to a rigid joint: {_listed(fallback)}")
     return out

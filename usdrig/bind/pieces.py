@@ -18,6 +18,7 @@ import numpy as np
 from ..errors import UsdrigError
 
 RIGID_SHARE = 0.8
+APART = 0.01  # an island farther than this part of the height from every other, with no bone in it, floats
 
 
 @dataclass
@@ -114,4 +115,27 @@ def rigid_islands(pieces: Pieces, mesh_paths: list[str], source: np.ndarray, twi
             out[i] = (joint, "named")
         elif shares[joint] >= RIGID_SHARE:
             out[i] = (joint, f"closed, {shares[joint]:.0%} on one joint")
+    return out
+
+
+def floating(pieces: Pieces, segs: np.ndarray, height: float) -> list[int]:
+    """Islands that float: no bone passes through their bounds and every other island is
+    farther than APART of the height (a prop beside the hand). They are bound to one joint."""
+    if pieces.islands < 2:
+        return []
+    samples = (segs[:, :1] + np.linspace(0, 1, 9)[None, :, None] * (segs[:, 1:] - segs[:, :1])).reshape(-1, 3)
+    out = []
+    tree = None
+    for i in range(pieces.islands):
+        mine = pieces.island == i
+        lo, hi = pieces.points[mine].min(axis=0), pieces.points[mine].max(axis=0)
+        if np.any(np.all((samples >= lo) & (samples <= hi), axis=1)):
+            continue
+        if tree is None:
+            from scipy.spatial import cKDTree
+
+            tree = cKDTree(pieces.points)
+        near = tree.query_ball_point(pieces.points[mine], APART * height)
+        if not any(np.any(~mine[np.asarray(n, int)]) for n in near if len(n)):
+            out.append(i)
     return out

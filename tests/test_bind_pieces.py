@@ -1,0 +1,347 @@
+"""usdrig bind on whole characters: several meshes, rigid pieces, overhangs, sides, warnings,
+and the weights against the artists' (tests/data/*_truth.json), with loose bounds."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pxr import Gf, Usd, UsdGeom, UsdShade, UsdSkel
+
+from conftest import data_file
+from usdrig.bind import bind
+from usdrig.bind.artist import Artist, compare
+
+FITS = Path(__file__).resolve().parent / "fits"
+HERE = Path(__file__).resolve().parent
+BPY = os.environ.get("USDRIG_BPY_PYTHON", "/work/bpyenv/bin/python")
+# usdrig's region agreement before whole-character binding (the rule: no region drops)
+BEFORE = {"cesiumman": {"arm": 0.491, "foot": 0.432, "hand": 1.0, "head": 0.980, "leg": 0.746, "torso": 0.308},
+          "fox": {"arm": 0.697, "foot": 0.680, "hand": 0.937, "head": 0.979, "leg": 0.730, "tail": 0.678,
+                  "torso": 0.503}}
+ARM = ("clavicle", "upperarm", "forearm", "hand", "thumb", "index", "middle", "ring", "pinky")
+
+
+def fitted_rig(folder: Path, name: str) -> Path:
+    from usdrig.cli import main
+
+    init = {"cesiumman": ["init", "--biped", "--height", "1.507"],
+            "fox": ["init", "--quadruped", "--meters-per-unit", "0.01", "--height", "0.6"]}[name]
+    for args in (init + ["-o", folder / "w.usda"],
+                 ["widgets", "set", folder / "w.usda", "--from-json", FITS / f"{name}.json"],
+                 ["build", folder / "w.usda", "-o", folder / "rig.usda"]):
+        try:
+            main([str(a) for a in args])
+        except SystemExit as exc:
+            assert exc.code in (0, None)
+    return folder / "rig.usda"
+
+
+@pytest.fixture(scope="module")
+def cesiumman_rig(tmp_path_factory):
+    return fitted_rig(tmp_path_factory.mktemp("cesiumman"), "cesiumman")
+
+
+def joint_names(rig: Path) -> list[str]:
+    stage = Usd.Stage.Open(str(rig))
+    skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
+    return [str(t).rsplit("/", 1)[-1] for t in skel.GetJointsAttr().Get()]
+
+
+def add_mesh(stage, path: str, points: np.ndarray, faces: np.ndarray):
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.CreatePointsAttr([Gf.Vec3f(*map(float, p)) for p in points])
+    mesh.CreateFaceVertexCountsAttr([3] * len(faces))
+    mesh.CreateFaceVertexIndicesAttr([int(i) for i in np.asarray(faces).reshape(-1)])
+    return mesh
+
+
+def body_arrays(name: str) -> tuple[np.ndarray, np.ndarray]:
+    stage = Usd.Stage.Open(str(data_file(name)))
+    mesh = UsdGeom.Mesh(next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)))
+    return (np.array(mesh.GetPointsAttr().Get(), float),
+            np.array(mesh.GetFaceVertexIndicesAttr().Get()).reshape(-1, 3))
+
+
+def character_file(path: Path) -> dict[str, str]:
+    """CesiumMan's body, two eye spheres half in the head, a closed helmet shell over the
+    skull, and a prop (the fox, shrunk) floating beside the hand; the body has a material."""
+    import trimesh
+
+    points, faces = body_arrays("cesiumman_body.usda")
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, "Y")
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    root = UsdGeom.Xform.Define(stage, "/Hero")
+    stage.SetDefaultPrim(root.GetPrim())
+    for group in ("Geo", "Props"):  # UsdSkel skins meshes under imageable prims only
+        UsdGeom.Xform.Define(stage, f"/Hero/{group}")
+    body = add_mesh(stage, "/Hero/Geo/body", points, faces)
+    material = UsdShade.Material.Define(stage, "/Hero/Looks/Skin")
+    UsdShade.MaterialBindingAPI.Apply(body.GetPrim()).Bind(material)
+    head = points[points[:, 1] > 1.2]
+    front = head[:, 2].max()
+    for side, name in ((1, "eye_L"), (-1, "eye_R")):
+        eye = trimesh.creation.icosphere(subdivisions=2, radius=0.018)
+        eye.apply_translation((side * 0.033, 1.395, front - 0.03))
+        add_mesh(stage, f"/Hero/Geo/{name}", eye.vertices, eye.faces)
+    top = head[:, 1].max()
+    # a cap 13 cm in radius, 1.3 cm thick, down to 10 degrees above its centre: a closed
+    # profile from the top of the outer surface round the rim to the top of the inner one
+    angles = np.radians(np.linspace(90, 10, 12))
+    profile = np.concatenate([np.stack([np.cos(angles), np.sin(angles)], 1) * 0.13,
+                              np.stack([np.cos(angles[::-1]), np.sin(angles[::-1])], 1) * 0.117])
+    profile[0, 0] = profile[-1, 0] = 0.0
+    shell = trimesh.creation.revolve(profile, sections=32)
+    shell.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, (1, 0, 0)))  # z up -> y up
+    shell.merge_vertices()
+    shell.apply_translation((0, top - 0.115, 0.01))
+    add_mesh(stage, "/Hero/Geo/helmet", shell.vertices, shell.faces)
+    fox, fox_faces = body_arrays("fox_body.usda")
+    fox = fox * 0.0012 + (0.75, 0.8, 0.1)  # 9 cm long, 20 cm beyond the hand
+    add_mesh(stage, "/Hero/Props/toy", fox, fox_faces)
+    stage.GetRootLayer().Save()
+    return {"helmet_closed": bool(shell.is_watertight)}
+
+
+PLAIN_PXR = r'''
+import json, sys
+import numpy as np
+from pxr import Gf, Usd, UsdGeom, UsdShade, UsdSkel, UsdValidation
+stage = Usd.Stage.Open(sys.argv[1])
+registry = UsdValidation.ValidationRegistry()
+validators = [registry.GetOrLoadValidatorByName(m.name) for m in registry.GetAllValidatorMetadata()]
+errors = [str(e.GetMessage()) for e in UsdValidation.ValidationContext(validators).Validate(stage)
+          if e.GetType() == UsdValidation.ValidationErrorType.Error]
+meshes = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
+materials = {str(p.GetPath()): str(UsdShade.MaterialBindingAPI(p).ComputeBoundMaterial()[0].GetPath())
+             for p in meshes}
+flat = stage.Flatten()
+flat.Export(sys.argv[2])
+copy = Usd.Stage.Open(sys.argv[2])
+ok = UsdSkel.BakeSkinning(copy.Traverse(), Gf.Interval(1, 2))
+moved = {}
+for p in copy.Traverse():
+    if p.IsA(UsdGeom.Mesh):
+        points = UsdGeom.Mesh(p).GetPointsAttr()
+        moved[str(p.GetPath())] = float(np.abs(np.array(points.Get(2.0)) - np.array(points.Get(1.0))).max())
+print(json.dumps({"errors": errors, "materials": materials, "baked": bool(ok), "moved": moved}))
+'''
+
+
+def test_character_file_with_several_meshes(cesiumman_rig, tmp_path, cli):
+    """Body, eyes, helmet and a floating prop bind in one command: every point weighted,
+    eyes and helmet rigid on the head, the body skinned; plain pxr validates and bakes it."""
+    made = character_file(tmp_path / "hero.usda")
+    assert made["helmet_closed"]
+    result = cli("bind", cesiumman_rig, "--mesh", tmp_path / "hero.usda", "-o", tmp_path / "character.usda",
+                 "--quiet")
+    assert result.code == 0, result.err
+    stage = Usd.Stage.Open(str(tmp_path / "character.usda"))
+    names = joint_names(cesiumman_rig)
+    by_name = {}
+    for prim in stage.Traverse():
+        if prim.IsA(UsdGeom.Mesh):
+            api = UsdSkel.BindingAPI(prim)
+            k = api.GetJointIndicesPrimvar().GetElementSize()
+            indices = np.array(api.GetJointIndicesPrimvar().Get()).reshape(-1, k)
+            weights = np.array(api.GetJointWeightsPrimvar().Get()).reshape(-1, k)
+            assert len(weights) == len(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+            assert np.abs(weights.sum(axis=1) - 1).max() < 1e-6 and np.all(weights.max(axis=1) > 0)
+            by_name[prim.GetName()] = (indices, weights)
+    assert sorted(by_name) == ["body", "eye_L", "eye_R", "helmet", "toy"]
+    for piece in ("eye_L", "eye_R", "helmet"):
+        indices, weights = by_name[piece]
+        strongest = indices[np.arange(len(indices)), weights.argmax(axis=1)]
+        assert np.all(weights.max(axis=1) > 1 - 1e-6) and {names[j] for j in strongest} == {"head_C"}, piece
+        assert f"{piece}" in result.out and "-> head_C" in result.out
+    indices, weights = by_name["body"]
+    assert np.mean((weights > 0.05).sum(axis=1) > 1) > 0.3  # skinned: blended across joints
+    assert "rigid: /Biped/Hero/Geo/body" not in result.out
+    # the prop touches nothing: bound to one joint, and the warning says so
+    assert "fall back to a rigid joint" in result.err and "toy" in result.err
+    # plain pxr (no usdrig plugin): validation, the material binding, skinning a bent head
+    from pxr import Sdf
+
+    from usdrig.bake import bake
+
+    shot = Sdf.Layer.CreateNew(str(tmp_path / "nod.usda"))
+    shot.subLayerPaths.append("./character.usda")
+    shot.startTimeCode, shot.endTimeCode = 1, 2
+    shot.Save()
+    posed = Usd.Stage.Open(str(tmp_path / "nod.usda"))
+    head = next(p for p in posed.Traverse() if p.GetName() == "ctl_head_C")
+    rotate = next(o for o in UsdGeom.Xformable(head).GetOrderedXformOps() if "rotate" in o.GetName())
+    rotate.Set(Gf.Vec3f(0, 0, 0), 1)
+    rotate.Set(Gf.Vec3f(40, 0, 0), 2)
+    posed.GetRootLayer().Save()
+    bake(tmp_path / "nod.usda", tmp_path / "nod.anim.usda")
+    assert run_plain(tmp_path / "character.usda", tmp_path / "flat0.usda")["errors"] == []
+    plain = run_plain(tmp_path / "nod.anim.usda", tmp_path / "flat.usda")
+    assert plain["materials"]["/Biped/Hero/Geo/body"] == "/Biped/Hero/Looks/Skin"
+    assert plain["baked"]
+    moved = {k.rsplit("/", 1)[-1]: v for k, v in plain["moved"].items()}
+    assert moved["eye_L"] > 0.02 and moved["helmet"] > 0.02 and moved["body"] > 0.02 and moved["toy"] < 1e-6
+    # the source file is referenced, not copied: editing it reaches the character
+    text = (tmp_path / "character.usda").read_text()
+    assert "references = @./hero.usda@" in text
+
+
+def run_plain(file: Path, flat: Path) -> dict:
+    """check a file with pxr alone (a process that never imports usdrig)."""
+    run = subprocess.run([sys.executable, "-c", PLAIN_PXR, str(file), str(flat)], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": ""})
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.skipif(not Path(BPY).exists(), reason=f"no bpy venv at {BPY} (USDRIG_BPY_PYTHON)")
+def test_blender_imports_every_mesh_with_its_armature(cesiumman_rig, tmp_path):
+    character_file(tmp_path / "hero.usda")
+    bind(cesiumman_rig, tmp_path / "hero.usda", tmp_path / "character.usda")
+    run = subprocess.run([BPY, str(HERE / "blender_script.py"), "import", str(tmp_path / "character.usda"),
+                          str(tmp_path / "blender.json")], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    report = json.loads((tmp_path / "blender.json").read_text())
+    meshes = {m["name"]: m for m in report["meshes"]}
+    assert sorted(meshes) == ["body", "eye_L", "eye_R", "helmet", "toy"]
+    assert all(m["armature_modifiers"] == report["armatures"] for m in meshes.values())
+
+
+def brim_character(path: Path, rig: Path) -> np.ndarray:
+    """A revolved torso, neck and head with a wide brim over the shoulders (one closed
+    piece), and closed arms along the default biped's arm bones; returns the brim's points."""
+    import trimesh
+
+    stage = Usd.Stage.Open(str(rig))
+    skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
+    names = [str(t).rsplit("/", 1)[-1] for t in skel.GetJointsAttr().Get()]
+    at = {n: np.array(m)[3, :3] for n, m in zip(names, skel.GetBindTransformsAttr().Get())}
+    hips, shoulder, neck, head, top = (at["hips_C"][1] - 0.1, at["upperarm_L"][1], at["neck_01_C"][1],
+                                       at["head_C"][1], at["head_end_C"][1])
+    reach = at["upperarm_L"][0] + 0.15
+    brim = head - 0.02
+    profile = [(0, hips), (0.15, hips), (0.16, shoulder), (0.06, neck), (0.06, brim), (reach, brim),
+               (reach, brim + 0.015), (0.07, brim + 0.015), (0.1, (head + top) / 2), (0.05, top), (0, top + 0.01)]
+    column = trimesh.creation.revolve(np.array(profile), sections=48)
+    column.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, (1, 0, 0)))  # z up -> y up
+    column.merge_vertices()
+    out = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(out, "Y")
+    UsdGeom.SetStageMetersPerUnit(out, 1.0)
+    out.SetDefaultPrim(UsdGeom.Xform.Define(out, "/Figure").GetPrim())
+    add_mesh(out, "/Figure/column", column.vertices, column.faces)
+    for side in "LR":  # a tube per bone, each a closed piece, overlapping at the joints
+        chain = [at[f"{j}_{side}"] for j in ("upperarm", "forearm", "hand")]
+        chain.append(chain[-1] + (chain[-1] - chain[-2]) * 0.5)
+        tubes = []
+        for a, b in zip(chain[:-1], chain[1:]):
+            grow = (b - a) * 0.06
+            tubes.append(trimesh.creation.cylinder(radius=0.045, segment=[a - grow, b + grow], sections=16))
+        arm = trimesh.util.concatenate(tubes)
+        add_mesh(out, f"/Figure/arm_{side}", arm.vertices, arm.faces)
+    out.GetRootLayer().Save()
+    radial = np.linalg.norm(column.vertices[:, [0, 2]], axis=1)
+    return column.vertices[(radial > 0.2) & (np.abs(column.vertices[:, 1] - brim - 0.0075) < 0.01)]
+
+
+@pytest.mark.parametrize("rigid", ["none", "auto"])
+def test_brim_over_the_shoulders_takes_no_arm_weight(default_rigs, tmp_path, rigid):
+    """The brim sees none of its nearest bones (the shoulders', hidden by the arms): it is
+    heated through the head, not by the hidden arm bones."""
+    rig = default_rigs["biped"] / "rig.usda"
+    brim = brim_character(tmp_path / "figure.usda", rig)
+    assert len(brim) > 50
+    result = bind(rig, tmp_path / "figure.usda", tmp_path / "character.usda", rigid=rigid)
+    names = joint_names(rig)
+    column = next(m for m in result.meshes if m.prim_path.endswith("column"))
+    stage = Usd.Stage.Open(str(tmp_path / "figure.usda"))
+    points = np.array(UsdGeom.Mesh(stage.GetPrimAtPath("/Figure/column")).GetPointsAttr().Get())
+    on_brim = (np.linalg.norm(points[:, None] - brim[None], axis=2) < 1e-6).any(axis=1)
+    assert on_brim.sum() >= len(brim)
+    arm = np.array([names[j].startswith(ARM) for j in range(len(names))])
+    weight = (column.joint_weights * arm[column.joint_indices])[on_brim].sum(axis=1)
+    assert weight.max() < 1e-6, weight.max()
+    # the arms themselves are skinned to the arm, not to the brim's joints
+    left = next(m for m in result.meshes if m.prim_path.endswith("arm_L"))
+    strongest = left.joint_indices[np.arange(len(left.joint_indices)), left.joint_weights.argmax(axis=1)]
+    assert np.mean(arm[strongest]) > 0.8
+
+
+@pytest.fixture(scope="module")
+def measured(tmp_path_factory):
+    out = {}
+    for name, body in (("cesiumman", "cesiumman_body.usda"), ("fox", "fox_body.usda")):
+        folder = tmp_path_factory.mktemp(f"q_{name}")
+        rig = fitted_rig(folder, name)
+        result = bind(rig, data_file(body), folder / "character.usda")
+        stage = Usd.Stage.Open(str(rig))
+        skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
+        tokens = [str(t) for t in skel.GetJointsAttr().Get()]
+        topology = UsdSkel.Topology(tokens)
+        parents = np.array([topology.GetParent(i) for i in range(len(tokens))])
+        points, _ = body_arrays(body)
+        artist = Artist.load(data_file(f"{name}_truth.json"), data_file(f"{name}_roles.json"))
+        out[name] = compare(points, result.joint_indices, result.joint_weights,
+                            [t.rsplit("/", 1)[-1] for t in tokens], parents, artist)
+    return out
+
+
+@pytest.mark.parametrize("name", ["cesiumman", "fox"])
+def test_weights_stay_on_their_side_and_near_the_artists(measured, name):
+    m = measured[name]
+    print(json.dumps({name: m}))
+    assert m["wrong_side"] <= m["artist_wrong_side"] + 0.005
+    assert m["far"] <= 0.001  # no point takes > 1 % from a joint 3 or more from the artist's influences
+    assert m["unweighted"] == 0.0
+
+
+@pytest.mark.parametrize("name", ["cesiumman", "fox"])
+def test_region_agreement_does_not_drop_and_rises_on_the_torso(measured, name):
+    regions = measured[name]["regions"]
+    for region, before in BEFORE[name].items():
+        assert regions[region] >= before - 0.01, (region, regions[region], before)
+    assert regions["torso"] >= BEFORE[name]["torso"] + 0.02
+
+
+def test_warnings_and_strict(default_rigs, tmp_path, cli):
+    """An unfitted rig on the fox: joints outside the mesh and joints with no weight, one line
+    each; --strict fails with exit 1 and writes nothing."""
+    rig = default_rigs["quadruped"] / "rig.usda"
+    result = cli("bind", rig, "--mesh", data_file("cesiumman_body.usda"), "-o", tmp_path / "c.usda", "--quiet")
+    assert result.code == 0
+    lines = [l for l in result.err.splitlines() if l.startswith("usdrig: warning:")]
+    assert any("lie outside every mesh" in l for l in lines) and any("get no weight" in l for l in lines)
+    assert len(lines) == len(set(l.split(":")[2].split(" of ")[0] + l.split("deforming joints ")[-1][:10]
+                                 for l in lines))  # one line per kind
+    strict = cli("bind", rig, "--mesh", data_file("cesiumman_body.usda"), "-o", tmp_path / "s.usda", "--strict")
+    assert strict.code == 1 and "--strict" in strict.err
+    assert not (tmp_path / "s.usda").exists()
+
+
+def test_rigid_option(cesiumman_rig, tmp_path, cli):
+    character_file(tmp_path / "hero.usda")
+    named = cli("bind", cesiumman_rig, "--mesh", tmp_path / "hero.usda", "-o", tmp_path / "a.usda", "--quiet",
+                "--rigid", "toy")
+    assert named.code == 0 and "toy island 0 -> " in named.out and "eye_L" not in named.out
+    none = cli("bind", cesiumman_rig, "--mesh", tmp_path / "hero.usda", "-o", tmp_path / "b.usda", "--quiet",
+               "--rigid", "none")
+    assert none.code == 0 and [l for l in none.out.splitlines() if l.startswith("rigid:")] == [
+        "rigid: /Biped/Hero/Props/toy island 0 -> " + named.out.split("toy island 0 -> ")[1].split(" ")[0] + " (floats)"]
+    bad = cli("bind", cesiumman_rig, "--mesh", tmp_path / "hero.usda", "-o", tmp_path / "c.usda", "--rigid",
+              "none,auto")
+    assert bad.code == 2 and "--rigid" in bad.err
+
+
+def test_bind_is_deterministic_across_meshes(cesiumman_rig, tmp_path):
+    character_file(tmp_path / "hero.usda")
+    texts = []
+    for run in range(2):
+        result = bind(cesiumman_rig, tmp_path / "hero.usda", tmp_path / f"c{run}" / "character.usda") \
+            if (tmp_path / f"c{run}").mkdir() is None else None
+        texts.append([f.read_bytes() for f in result.files])
+    assert texts[0] == texts[1]
