@@ -2,13 +2,17 @@
 
     python benchmarks/bench_bind.py
 
-Each case runs in a fresh process (so its peak memory is its own) and prints the bind time
-and, measured in the same process, the time of building the robust mesh Laplacian alone
-(the baseline ratio). Targets: 10k points under 1 s, 100k under 10 s; peak memory reported.
+Each case runs `usdrig bind` as a whole command in a fresh process (start, imports and all:
+its wall time and peak memory are its own), and, in another process on the same machine,
+the baseline: building the robust mesh Laplacian of the same mesh alone (the ratio), and
+Blender's automatic weights on the same skeleton when a bpy venv is there
+(USDRIG_BPY_PYTHON, else /work/bpyenv/bin/python; the operator's own time). Targets: about
+3k points under 0.6 s, 10k under 1 s, 100k under 5 s with a peak under 1 GB.
 """
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -17,26 +21,25 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 DATA = HERE.parent / "tests" / "data"  # the repository's copies of the shared meshes
 
-CASE = r'''
-import json, resource, sys, time
-from pathlib import Path
+BASELINE = r'''
+import json, sys, time
 import numpy as np
 import usdrig
-from pxr import Usd, UsdGeom
-from usdrig.bind import bind
-from usdrig.bind.mesh import read_mesh
+from usdrig.bind.mesh import read_meshes
 from usdrig.bind.weights import laplacian
 from usdrig.layers import Conventions, open_stage
 
-rig, mesh, out = sys.argv[1:4]
-stage = open_stage(rig)
-data = read_mesh(open_stage(mesh), mesh, Conventions.of_stage(stage))
+rig, mesh = sys.argv[1:3]
+data = read_meshes(open_stage(mesh), mesh, Conventions.of_stage(open_stage(rig)))[0]
+laplacian(np.eye(3), np.array([[0, 1, 2]]))  # the library's first call
 t = time.perf_counter(); laplacian(data.merged, data.faces); lap = time.perf_counter() - t
-t = time.perf_counter(); result = bind(rig, mesh, out); total = time.perf_counter() - t
-print(json.dumps({"points": result.vertices, "merged": len(data.merged), "bind_s": total, "laplacian_s": lap,
-                  "solver": result.solver, "visibility": result.visibility,
-                  "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+print(json.dumps({"points": len(data.points), "merged": len(data.merged), "laplacian_s": lap}))
 '''
+TIMED = "import resource, runpy, sys, time; t = time.perf_counter(); sys.argv = ['usdrig'] + sys.argv[1:]\n" \
+        "try:\n    runpy.run_module('usdrig', run_name='__main__')\nexcept SystemExit:\n    pass\n" \
+        "print('TIMED', time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
+BPY = os.environ.get("USDRIG_BPY_PYTHON", "/work/bpyenv/bin/python")
+TARGETS = ((5000, 0.6), (20000, 1.0), (200000, 5.0))  # (up to this many points, seconds)
 
 
 def subdivided(source: Path, levels: int, target: Path) -> Path:
@@ -66,6 +69,27 @@ def subdivided(source: Path, levels: int, target: Path) -> Path:
     return target
 
 
+def whole_command(rig: Path, mesh: Path, out: Path) -> tuple[float, float, str]:
+    """(wall seconds from the interpreter's start, peak MiB, the command's last line)."""
+    import time
+
+    start = time.perf_counter()
+    run = subprocess.run([sys.executable, "-c", TIMED, "bind", str(rig), "--mesh", str(mesh), "-o", str(out),
+                          "--quiet"], capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - start
+    timed = next(l for l in run.stdout.splitlines() if l.startswith("TIMED")).split()
+    return wall, float(timed[2]), run.stdout.splitlines()[-2]
+
+
+def blender_seconds(character: Path, folder: Path) -> float | None:
+    if not Path(BPY).exists():
+        return None
+    script = HERE.parent / "tests" / "blender_script.py"
+    run = subprocess.run([BPY, str(script), "auto", str(character), str(folder / "blender.json"), "--no-weights"],
+                         capture_output=True, text=True)
+    return json.loads((folder / "blender.json").read_text())["seconds"] if run.returncode == 0 else None
+
+
 def main() -> None:
     from usdrig.build import build
     from usdrig.widgets import init, set_positions
@@ -85,14 +109,20 @@ def main() -> None:
                  ("cesiumman x4 (~10k)", rigs["cesiumman"], subdivided(DATA / "cesiumman_body.usda", 1, folder / "c10k.usda")),
                  ("cesiumman x16 (~40k)", rigs["cesiumman"], subdivided(DATA / "cesiumman_body.usda", 2, folder / "c40k.usda")),
                  ("cesiumman x64 (~150k)", rigs["cesiumman"], subdivided(DATA / "cesiumman_body.usda", 3, folder / "c150k.usda"))]
-        print(f"{'mesh':24} {'points':>8} {'bind s':>8} {'laplacian s':>12} {'ratio':>7} {'peak MiB':>9}  solver / visibility")
+        print(f"{'mesh':24} {'points':>7} {'bind s':>7} {'target':>7} {'laplacian s':>11} {'ratio':>6} "
+              f"{'blender s':>9} {'peak MiB':>8}  solver / visibility")
         for name, rig, mesh in cases:
-            run = subprocess.run([sys.executable, "-c", CASE, str(rig), str(mesh), str(folder / "out.usda")],
-                                 capture_output=True, text=True, check=True)
-            r = json.loads(run.stdout.strip().splitlines()[-1])
-            print(f"{name:24} {r['points']:8d} {r['bind_s']:8.2f} {r['laplacian_s']:12.3f} "
-                  f"{r['bind_s'] / max(r['laplacian_s'], 1e-9):7.1f} {r['peak_mib']:9.0f}  {r['solver']} / {r['visibility']}")
-    print("targets: ~10k points under 1 s, ~100k under 10 s (the ~150k case is above that size)")
+            base = json.loads(subprocess.run([sys.executable, "-c", BASELINE, str(rig), str(mesh)],
+                                             capture_output=True, text=True, check=True).stdout.splitlines()[-1])
+            wall, peak, line = whole_command(rig, mesh, folder / "out.usda")
+            blender = blender_seconds(folder / "out.usda", folder)
+            target = next(t for limit, t in TARGETS if base["points"] <= limit)
+            how = line.split("solver ")[-1].rsplit(";", 1)[0] if "solver " in line else "?"
+            print(f"{name:24} {base['points']:7d} {wall:7.2f} {target:7.1f} {base['laplacian_s']:11.3f} "
+                  f"{wall / max(base['laplacian_s'], 1e-9):6.1f} {blender if blender is not None else float('nan'):9.3f} "
+                  f"{peak:8.0f}  {how}{'' if wall <= target and (base['points'] < 50000 or peak < 1024) else '  OVER'}")
+    print("bind s: the whole command (interpreter start, imports, reading, solving, writing); ratio: over the "
+          "Laplacian alone; blender s: bpy's ARMATURE_AUTO operator alone on the bound character")
 
 
 if __name__ == "__main__":
