@@ -165,3 +165,12 @@ def compare(points: np.ndarray, indices: np.ndarray, weights: np.ndarray, names:
             "artist_wrong_side": float(wrong_side(points[:, 0], artist_sides, truth, artist.height).mean()),
             "far": float(far_points(ours, truth, tree_distances(artist.parents)).mean()),
             "unweighted": float((weights.sum(axis=1) <= 1e-6).mean())}
+
+
+def strongest(dense: np.ndarray, count: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """(n, count) joint indices and normalised weights of the strongest influences of dense
+    (n, j) weights (another tool's, which keeps them all), as bind and the artists' files keep them."""
+    order = np.argsort(-dense, axis=1, kind="stable")[:, :count]
+    values = np.take_along_axis(dense, order, axis=1)
+    total = values.sum(axis=1, keepdims=True)
+    return order, np.divide(values, total, out=np.zeros_like(values), where=total > 0)
