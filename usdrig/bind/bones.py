@@ -112,15 +112,21 @@ def bones(bind: np.ndarray, parents: np.ndarray, deform: np.ndarray, mirror_x: f
     return Bones(joints, segs, child, twist_of, sides)
 
 
-def closest_points(points: np.ndarray, segs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Distances (n, b) from points to segments, the closest points (n, b, 3) and where on
-    each segment they fall (n, b), 0 at the start."""
-    a, b = segs[:, 0], segs[:, 1]
-    ab = b - a
-    denom = np.maximum(np.sum(ab * ab, axis=1), 1e-300)
-    t = np.clip(np.einsum("nbk,bk->nb", points[:, None, :] - a[None], ab) / denom, 0.0, 1.0)
-    closest = a[None] + t[..., None] * ab[None]
-    return np.linalg.norm(points[:, None, :] - closest, axis=-1), closest, t
+def closest_points(points: np.ndarray, segs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distances (n, b) from points to segments and where on each segment the closest point
+    falls (n, b), 0 at the start; (n, b) arrays only, through matrix products."""
+    a, ab = segs[:, 0], segs[:, 1] - segs[:, 0]
+    length2 = np.maximum(np.einsum("bk,bk->b", ab, ab), 1e-300)
+    pa_ab = points @ ab.T - np.einsum("bk,bk->b", a, ab)[None]  # (p - a) . ab
+    t = np.clip(pa_ab / length2[None], 0.0, 1.0)
+    pa2 = np.einsum("nk,nk->n", points, points)[:, None] - 2.0 * (points @ a.T) + np.einsum("bk,bk->b", a, a)[None]
+    d2 = pa2 - 2.0 * t * pa_ab + t * t * length2[None]
+    return np.sqrt(np.maximum(d2, 0.0)), t
+
+
+def segment_points(segs: np.ndarray, which: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The points at t along the segments `which` (any shape; t the same)."""
+    return segs[which, 0] + t[..., None] * (segs[which, 1] - segs[which, 0])
 
 
 def ranked(bones_: Bones, distance: np.ndarray, t: np.ndarray) -> np.ndarray:

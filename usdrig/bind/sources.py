@@ -1,9 +1,10 @@
 """Heat sources: the bone each point is heated by, and how far it is.
 
 A point is heated by its nearest bone that it can see (the segment from the point to the
-bone's closest point crosses no mesh) among its CANDIDATES nearest, never by a bone of the
-other side when the point lies clearly on one side of the mirror plane (beyond MIDLINE of
-the height). A point that sees none of them (under a brim, behind a shoulder, an eye in its
+bone's closest point crosses no mesh) among its CANDIDATES nearest and no farther than
+FARTHEST times the nearest (as Blender counts only the visible bones about as near as the
+nearest), never by a bone of the other side when the point lies clearly on one side of the
+mirror plane (beyond MIDLINE of the height). A point that sees none of them (under a brim, behind a shoulder, an eye in its
 socket) is not heated by the nearest hidden bone: it takes the source of the nearest point
 that sees one, along its own surface (a geodesic, Dijkstra over the mesh edges), at the
 distance of that point's bone plus the path. An island with no seeing point at all (an
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bones import Bones, closest_points, ranked
+from .bones import Bones, closest_points, ranked, segment_points
 from .pieces import unique_edges
 from .visibility import Caster
 
@@ -53,9 +54,10 @@ def _candidates(points: np.ndarray, bones: Bones, sides: np.ndarray):
     dist = np.empty((n, c))
     target = np.empty((n, c, 3))
     seg_side = bones.sides[bones.joints]
+    centre = points.mean(axis=0)  # the products below lose less precision about the centre
     for s in range(0, n, CHUNK):
         chunk = points[s:s + CHUNK]
-        d, closest, t = closest_points(chunk, bones.segs)
+        d, t = closest_points(chunk - centre, bones.segs - centre)
         key = ranked(bones, d, t)
         wrong = (seg_side[None, :] * sides[s:s + CHUNK, None]) < 0
         wrong &= ~wrong.all(axis=1, keepdims=True)  # a skeleton all on one side: sides ignored
@@ -66,7 +68,7 @@ def _candidates(points: np.ndarray, bones: Bones, sides: np.ndarray):
         order[s:s + CHUNK] = o
         dist[s:s + CHUNK] = np.where(np.isfinite(np.take_along_axis(key, o, axis=1)),
                                      np.take_along_axis(d, o, axis=1), np.inf)
-        target[s:s + CHUNK] = np.take_along_axis(closest, o[..., None], axis=1)
+        target[s:s + CHUNK] = segment_points(bones.segs, o, np.take_along_axis(t, o, axis=1))
     return order, dist, target
 
 

@@ -5,22 +5,29 @@ weights of all joints solve (L + M H) W = M H P, with L and M the robust cotange
 and mass matrix of `robust_laplacian` (intrinsic Delaunay over a tufted cover:
 non-manifold and multi-piece meshes work) and P each point's source indicator.
 
-Solved where it matters: away from where two sources meet, a joint's weight is its
-indicator to within exp(-sqrt(c) g / d) (g the distance along the surface to the nearest
-point of another source, d the distance to the bone: the heat's screening length is
-d / sqrt(c)). So the points farther than BAND d from every such border keep their
-source's indicator (exp(-6) = 0.25 % for BAND = 3), and the rest, the bands about the
-borders (a ring at each joint, more where bones crowd: the hands), are solved as
-separate pieces with the fixed points as their boundary, each for the few joints that
-meet there. One sparse factorisation per piece (CHOLMOD when scikit-sparse is installed,
-scipy's SuperLU otherwise, symmetric mode and a minimum degree ordering) serves its joints.
+A point takes weight only from joints within REACH of its own source along the skeleton
+(twist pieces counted as their bone): heat that crosses a long belly or a neck from a far
+bone is a trace of diffusion, not an influence. So each joint is solved only on the points
+whose source is that near it, with weight 0 beyond (a Dirichlet boundary, so the weight
+fades to 0 there rather than being cut), and a bone's twist pieces share its domain: one
+sparse factorisation per domain (CHOLMOD when scikit-sparse is installed, else scipy's
+SuperLU in symmetric mode with a minimum degree ordering), a domain almost inside a larger
+one solved in that one, the factorisations side by side in threads (SuperLU releases the
+GIL; USDRIG_THREADS=1 keeps it to one). The many small domains (a finger's, a toe's) cost
+little; solving every joint on the whole mesh cost 75 solves of the largest factorisation.
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
+
+from ..errors import UsdrigError
 
 HEAT = 4.0  # c in H = c / d^2: Baran & Popovic use 1; larger keeps weights nearer their bone
 REACH = 2  # the farthest joint (in joints along the skeleton) a point takes weight from
+SHARE = 0.9  # a domain this much inside a factored one, and as large, is solved in it
+MAX_THREADS = 4  # factorisations at once (memory: each holds its factors)
 
 
 def laplacian(points: np.ndarray, faces: np.ndarray):
@@ -43,12 +50,24 @@ def factorize(matrix):
         return lu.solve, "SuperLU (scipy)"
 
 
+def _threads() -> int:
+    """USDRIG_THREADS (as the evaluator reads it), else the cores, at most MAX_THREADS: each
+    factorisation in flight holds its own factors in memory."""
+    value = os.environ.get("USDRIG_THREADS", "").strip()
+    if value:
+        if not value.isdigit() or int(value) < 1:
+            raise UsdrigError(f"USDRIG_THREADS: '{value}' is not a positive whole number")
+        return int(value)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(cores, MAX_THREADS))
+
+
 def heat_weights(points: np.ndarray, faces: np.ndarray, column: np.ndarray, distance: np.ndarray,
                  groups: np.ndarray, near: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, str]:
     """(n, columns) weights of the `free` points (the others stay 0) heated by source
     `column` at `distance`. Column k is solved on the free points whose source is `near`
     (a (columns, columns) bool matrix) its group `groups[k]` (the column of the bone a twist
-    piece splits, itself otherwise), and is 0 beyond: one factorisation per group."""
+    piece splits, itself otherwise), and is 0 beyond (see the module's docstring)."""
     import scipy.sparse as sp
 
     n, count = len(points), len(groups)
@@ -59,16 +78,44 @@ def heat_weights(points: np.ndarray, faces: np.ndarray, column: np.ndarray, dist
     A = (L + sp.diags(heat)).tocsr()
     weights = np.zeros((n, count))
     solver = "none"
+    domains = {}
     for g in np.unique(groups):
-        members = np.nonzero(groups == g)[0]
-        if not np.any(np.isin(column, members) & free):
-            continue
-        domain = np.nonzero(free & near[g][column])[0]
-        solve, solver = factorize(A[domain][:, domain])
-        for k in members:
-            rhs = np.where(column[domain] == k, heat[domain], 0.0)
-            if rhs.any():
-                weights[domain, k] = solve(rhs)
+        if np.any(np.isin(column, np.nonzero(groups == g)[0]) & free):
+            domains[int(g)] = free & near[g][column]
+    # a domain almost all inside a larger one (the jaw's in the head's) is solved in that one
+    # and cut back to its own points: one factorisation for both
+    hosts: list[np.ndarray] = []
+    guests: list[list[int]] = []
+    for g in sorted(domains, key=lambda g: (-int(domains[g].sum()), g)):
+        size = int(domains[g].sum())
+        at = next((h for h, mask in enumerate(hosts) if SHARE * mask.sum() <= size and
+                   np.count_nonzero(mask & domains[g]) >= SHARE * size), None)
+        if at is None:
+            hosts.append(domains[g])
+            guests.append([])
+            at = len(hosts) - 1
+        guests[at].append(g)
+
+    def run(h: int) -> str:  # one factorisation and its groups' columns (no two hosts share a column)
+        rows = np.nonzero(hosts[h])[0]
+        solve, name = factorize(A[rows][:, rows])
+        for g in guests[h]:
+            keep = domains[g][rows]
+            for k in np.nonzero(groups == g)[0]:
+                rhs = np.where(column[rows] == k, heat[rows], 0.0)
+                if rhs.any():
+                    weights[rows, k] = np.where(keep, solve(rhs), 0.0)
+        return name
+
+    threads = min(len(hosts), _threads())
+    if threads > 1:  # SuperLU lets go of the GIL: the factorisations run side by side
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(threads) as pool:
+            names = list(pool.map(run, range(len(hosts))))
+    else:
+        names = [run(h) for h in range(len(hosts))]
+    solver = names[0] if names else solver
     np.maximum(weights, 0.0, out=weights)
     return weights, solver
 
