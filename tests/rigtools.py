@@ -59,3 +59,25 @@ def rest_positions(posed: Posed) -> dict[str, np.ndarray]:
     return {n: posed.evaluator.rig.bind_world[i, 3, :3] for i, n in enumerate(posed.names)}
 
 
+
+
+FIT_INIT = {"cesiumman": ["init", "--biped", "--height", "1.507"],
+            "fox": ["init", "--quadruped", "--meters-per-unit", "0.01", "--height", "0.6"]}
+
+
+def fitted_rig(folder, name: str):
+    """The rig of a shared mesh fitted with tests/fits (init, widgets set --from-json, build)."""
+    from pathlib import Path
+
+    from usdrig.cli import main
+
+    folder = Path(folder)
+    fits = Path(__file__).resolve().parent / "fits"
+    for args in (FIT_INIT[name] + ["-o", folder / "w.usda"],
+                 ["widgets", "set", folder / "w.usda", "--from-json", fits / f"{name}.json"],
+                 ["build", folder / "w.usda", "-o", folder / "rig.usda"]):
+        try:
+            main([str(a) for a in args])
+        except SystemExit as exc:
+            assert exc.code in (0, None)
+    return folder / "rig.usda"

@@ -2,18 +2,16 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 from pxr import Usd, UsdGeom, UsdSkel, UsdValidation
 
 from conftest import data_file
-from rigtools import Posed
+from rigtools import Posed, fitted_rig
 from usdrig.bind import bind
 from usdrig.bind.quality import dominant_is_nearest, edge_jump, edges, skin, vertex_jump
 
-FITS = Path(__file__).resolve().parent / "fits"
 CASES = {
     "cesiumman": ("cesiumman_body.usda", ["init", "--biped", "--height", "1.507"],
                   [("fk_knee_L", "knee_L", "ankle_L", "settings_leg_L"),
@@ -26,19 +24,11 @@ CASES = {
 
 @pytest.fixture(scope="module")
 def characters(tmp_path_factory):
-    from usdrig.cli import main
-
     out = {}
-    for name, (mesh, init, _) in CASES.items():
+    for name, (mesh, _, _) in CASES.items():
         folder = tmp_path_factory.mktemp(name)
-        for args in (init + ["-o", folder / "w.usda"],
-                     ["widgets", "set", folder / "w.usda", "--from-json", FITS / f"{name}.json"],
-                     ["build", folder / "w.usda", "-o", folder / "rig.usda"]):
-            try:
-                main([str(a) for a in args])
-            except SystemExit as exc:
-                assert exc.code in (0, None)
-        result = bind(folder / "rig.usda", data_file(mesh), folder / "character.usda")
+        rig = fitted_rig(folder, name)
+        result = bind(rig, data_file(mesh), folder / "character.usda")
         out[name] = (folder, result)
     return out
 

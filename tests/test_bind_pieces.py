@@ -13,10 +13,10 @@ import pytest
 from pxr import Gf, Usd, UsdGeom, UsdShade, UsdSkel
 
 from conftest import data_file
+from rigtools import fitted_rig
 from usdrig.bind import bind
 from usdrig.bind.artist import Artist, compare
 
-FITS = Path(__file__).resolve().parent / "fits"
 HERE = Path(__file__).resolve().parent
 BPY = os.environ.get("USDRIG_BPY_PYTHON", "/work/bpyenv/bin/python")
 # usdrig's region agreement before whole-character binding (the rule: no region drops)
@@ -24,21 +24,6 @@ BEFORE = {"cesiumman": {"arm": 0.491, "foot": 0.432, "hand": 1.0, "head": 0.980,
           "fox": {"arm": 0.697, "foot": 0.680, "hand": 0.937, "head": 0.979, "leg": 0.730, "tail": 0.678,
                   "torso": 0.503}}
 ARM = ("clavicle", "upperarm", "forearm", "hand", "thumb", "index", "middle", "ring", "pinky")
-
-
-def fitted_rig(folder: Path, name: str) -> Path:
-    from usdrig.cli import main
-
-    init = {"cesiumman": ["init", "--biped", "--height", "1.507"],
-            "fox": ["init", "--quadruped", "--meters-per-unit", "0.01", "--height", "0.6"]}[name]
-    for args in (init + ["-o", folder / "w.usda"],
-                 ["widgets", "set", folder / "w.usda", "--from-json", FITS / f"{name}.json"],
-                 ["build", folder / "w.usda", "-o", folder / "rig.usda"]):
-        try:
-            main([str(a) for a in args])
-        except SystemExit as exc:
-            assert exc.code in (0, None)
-    return folder / "rig.usda"
 
 
 @pytest.fixture(scope="module")
