@@ -218,15 +218,23 @@ def bake(shot, out, start, end, step, quiet, no_sublayer):
              f"write {result.write_seconds:.3f} s)")
 
 
+def _selection(only_changed: str):
+    """The options that choose which controls a pose holds (save) or writes (apply)."""
+    return (arg("--parts", metavar="LIST", help="Only the controls of these part instances (arm_L,hand_L)."),
+            arg("--controls", metavar="LIST", help="Only these controls (ik_hand_L,ctl_head_C); with --parts: both."),
+            arg("--only-changed", action="store_true", help=only_changed))
+
+
 @command("save",
          arg("shot", type=Path, help="A shot (or rig)."),
          arg("--time", type=float, default=0.0, help="Time to read the controls at."),
-         _output("The pose layer to write."), group="pose")
-def pose_save(shot, time, out):
-    """Save the control values at a time (only those off rest) as a pose layer."""
+         _output("The pose layer to write."),
+         *_selection("Only the channels off rest: a sparse pose, which leaves the rest to the target."), group="pose")
+def pose_save(shot, time, out, parts, controls, only_changed):
+    """Save the controls' values at a time (every channel, rest ones too) as a pose layer."""
     from . import pose
 
-    count = pose.save(shot, time, out)
+    count = pose.save(shot, time, out, _parts_list(parts), _parts_list(controls), only_changed)
     echo(f"wrote {out} ({count} channels)")
 
 
@@ -234,12 +242,13 @@ def pose_save(shot, time, out):
          arg("pose_file", type=Path, help="The pose layer."),
          arg("--to", type=Path, required=True, metavar="FILE", help="The shot (or rig) to pose."),
          arg("--time", type=float, default=0.0, help="Time to write the pose at."),
-         _output("The posed shot to write."), group="pose")
-def pose_apply(pose_file, to, time, out):
+         _output("The posed shot to write."),
+         *_selection("Skip the pose's channels at rest: the target keeps its own values there."), group="pose")
+def pose_apply(pose_file, to, time, out, parts, controls, only_changed):
     """Write a pose onto a rig's controls at a time (another character: translations scale)."""
     from . import pose
 
-    missing = pose.apply(pose_file, to, time, out)
+    missing = pose.apply(pose_file, to, time, out, _parts_list(parts), _parts_list(controls), only_changed)
     for name in missing:
         echo(f"usdrig: warning: {to}: no control channel {name}; skipped", err=True)
     echo(f"wrote {out}")
@@ -261,16 +270,61 @@ def pose_mirror(pose_file, out, flip):
 
 @command("match",
          arg("shot", type=Path, help="A shot (or rig)."),
-         arg("--part", required=True, help="Body part instance, e.g. arm_L, leg_R, hind_leg_L."),
+         arg("--part", required=True, help="Body part instance, e.g. arm_L, leg_R, hind_leg_L, spine_C, tail_C."),
          arg("--to", required=True, help="fk or ik."),
-         arg("--time", type=float, default=0.0, help="Time to match at."),
+         arg("--time", type=float, help="Time to match at (default 0; the frame before keeps the old values)."),
+         arg("--frames", metavar="S:E", help="Match at every frame from S to E."),
+         arg("--keys", action="store_true", help="Match at every key of the part's controls and switch."),
          _output("The matched shot to write."))
-def match(shot, part, to, time, out):
-    """Match FK to IK (or IK to FK) so the limb does not move when the switch flips."""
+def match(shot, part, to, time, frames, keys, out):
+    """Match FK to IK (or IK to FK) so the part does not move when its switch flips."""
     from .match import match as run_match
+    from .rekey import parse_frames, residual_warning
 
-    run_match(shot, part, to, time, out)
+    result = run_match(shot, part, to, out, time, parse_frames(frames) if frames else None, keys)
+    warning = residual_warning(f"{shot}:{part}", f"match to {to}", result.residuals)
+    if warning:
+        echo(f"usdrig: warning: {warning}", err=True)
     echo(f"wrote {out}")
+
+
+@command("controls",
+         arg("rig", type=Path, help="A rig (or a shot over one)."),
+         arg("--format", default="text", help="text or json."),
+         arg("--part", metavar="PART", help="Only this part instance (arm_L, hand_R, spine_C)."))
+def controls_command(rig, format, part):
+    """List every control: part, side, purpose, channels, rotation order, attributes with docs."""
+    from .control_list import listing, text_lines
+
+    if format not in ("text", "json"):
+        raise UsdrigError(f"--format must be text or json, not '{format}'")
+    rows = listing(rig, part)
+    echo(json.dumps({"controls": rows}, indent=1) if format == "json" else "\n".join(text_lines(rows)))
+
+
+@command("switch",
+         arg("shot", type=Path, help="A shot (or rig)."),
+         arg("--control", required=True, help="The control holding the attribute, e.g. ctl_head_C."),
+         arg("--attr", required=True, help="A space or follow attribute, e.g. followNeck."),
+         arg("--to", type=float, required=True, metavar="VALUE", help="The new value (0..1)."),
+         arg("--time", type=float, help="Switch at this time (the frame before keeps the old values)."),
+         arg("--frames", metavar="S:E", help="Switch at every frame from S to E."),
+         arg("--keys", action="store_true", help="Switch at every key of the attribute and of the controls it moves."),
+         _output("The switched shot to write."))
+def switch(shot, control, attr, to, time, frames, keys, out):
+    """Set a space or follow attribute and re-key the controls it moves, so no joint pops."""
+    from .rekey import parse_frames, residual_warning
+    from .switch import switch as run_switch
+
+    if time is None and frames is None and not keys:
+        raise UsdrigError("give --time T, --frames S:E or --keys")
+    result = run_switch(shot, control, attr, to, out, time, parse_frames(frames) if frames else None, keys)
+    warning = residual_warning(f"{shot}:{control}", f"switching {attr}", result.residuals)
+    if warning:
+        echo(f"usdrig: warning: {warning}", err=True)
+    worst = max(r for _, r in result.residuals)
+    echo(f"wrote {out} ({', '.join(result.controls)} re-keyed at {len(result.residuals)} time(s); "
+         f"joints within {worst:.1e} m)")
 
 
 @command("validate",
@@ -350,6 +404,41 @@ def bind(rig, mesh, out, max_influences, method, rigid, strict, quiet):
     echo(f"wrote {', '.join(str(f) for f in result.files)} ({len(result.meshes)} mesh(es), {result.vertices} "
          f"points, {result.influences} influences; solver {result.solver}; visibility {result.visibility}; "
          f"{result.seconds:.2f} s)")
+
+
+@command("export",
+         arg("character", type=Path, nargs="?", help="The bound character (usdrig bind's output)."),
+         arg("--anim", type=Path, action="append", metavar="FILE",
+             help="A baked shot (usdrig bake's output), one clip; repeat for more."),
+         _output("The .glb (or .gltf, its .bin beside it) to write.", required=False),
+         arg("--naming", metavar="PROFILE", help="Engine joint names: unreal, unity or mixamo."),
+         arg("--merge-twist", action="store_true", help="Fold twist joints' weights into their parents; drop them."),
+         arg("--root-motion", action="store_true", help="Add a root joint carrying the hips' ground-plane motion."),
+         arg("--no-scale", nargs="?", const="refuse", metavar="refuse|strip",
+             help="No scale channels: refuse a scaled joint (the default) or strip scales, keeping positions."),
+         arg("--max-influences", type=int, default=4, metavar="N", help="Influences per vertex: 4, or 8 (JOINTS_1)."),
+         arg("--check", type=Path, metavar="FILE", help="Run the Khronos glTF Validator on FILE and print its "
+             "summary instead (exit 1 on errors)."))
+def export_command(character, anim, out, naming, merge_twist, root_motion, no_scale, max_influences, check):
+    """Write a glTF for game engines (deform skeleton, skins, baked shots), or --check one."""
+    if check is not None:
+        if character is not None or out is not None or anim:
+            raise UsdrigError("--check FILE takes no character, --anim or -o")
+        from .export.validator import check as run_check
+
+        report = run_check(check)
+        for line in report.lines():
+            echo(line)
+        return 1 if report.counts["error"] else 0
+    if character is None or out is None:
+        raise UsdrigError("give the character and -o OUTPUT (or --check FILE)")
+    from .export import export
+
+    result = export(character, out, anim or [], naming, merge_twist, root_motion, no_scale, max_influences)
+    clips = "".join(f", {name} ({frames} frames)" for name, frames in result.clips)
+    meshes = f"{result.meshes} mesh{'' if result.meshes == 1 else 'es'}"
+    echo(f"wrote {', '.join(str(f) for f in result.files)} ({result.joints} joints, {meshes} of {result.vertices} "
+         f"vertices{clips}; {result.size} bytes)")
 
 
 @command("schema-path")
@@ -454,5 +543,9 @@ def main(argv: Optional[list[str]] = None) -> None:
     except KeyboardInterrupt:  # Ctrl-C (outputs already cleaned up): one line, the shell's code
         echo("usdrig: interrupted", err=True)
         sys.exit(128 + signal.SIGINT)
+    except BrokenPipeError:  # `usdrig controls rig.usda | head`: the reader left, so do we, quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes stdout at exit
+        sys.exit(128 + signal.SIGPIPE)
     if code:
         sys.exit(code)
