@@ -5,21 +5,21 @@
 Each case runs `usdrig bind` as a whole command in a fresh process (start, imports and all:
 its wall time and peak memory are its own), and, in another process on the same machine,
 the baseline: building the robust mesh Laplacian of the same mesh alone (the ratio), and
-Blender's automatic weights on the same skeleton when a bpy venv is there
-(USDRIG_BPY_PYTHON, else /work/bpyenv/bin/python; the operator's own time). Targets: about
+Blender's automatic weights on the same skeleton where bpy can be had (tests/externals.py
+installs it into the test cache; USDRIG_BPY_PYTHON names another; the operator's own time). Targets: about
 3k points under 0.6 s, 10k under 1 s, 100k under 5 s with a peak under 1 GB.
 """
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
+from _characters import DATA, blender_python, fitted_rig
+
 HERE = Path(__file__).resolve().parent
-DATA = HERE.parent / "tests" / "data"  # the repository's copies of the shared meshes
 
 BASELINE = r'''
 import json, sys, time
@@ -38,7 +38,6 @@ print(json.dumps({"points": len(data.points), "merged": len(data.merged), "lapla
 TIMED = "import resource, runpy, sys, time; t = time.perf_counter(); sys.argv = ['usdrig'] + sys.argv[1:]\n" \
         "try:\n    runpy.run_module('usdrig', run_name='__main__')\nexcept SystemExit:\n    pass\n" \
         "print('TIMED', time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
-BPY = os.environ.get("USDRIG_BPY_PYTHON", "/work/bpyenv/bin/python")
 TARGETS = ((5000, 0.6), (20000, 1.0), (200000, 5.0))  # (up to this many points, seconds)
 
 
@@ -81,29 +80,20 @@ def whole_command(rig: Path, mesh: Path, out: Path) -> tuple[float, float, str]:
     return wall, float(timed[2]), run.stdout.splitlines()[-2]
 
 
-def blender_seconds(character: Path, folder: Path) -> float | None:
-    if not Path(BPY).exists():
+def blender_seconds(bpy: str | None, character: Path, folder: Path) -> float | None:
+    if bpy is None:
         return None
     script = HERE.parent / "tests" / "blender_script.py"
-    run = subprocess.run([BPY, str(script), "auto", str(character), str(folder / "blender.json"), "--no-weights"],
+    run = subprocess.run([bpy, str(script), "auto", str(character), str(folder / "blender.json"), "--no-weights"],
                          capture_output=True, text=True)
     return json.loads((folder / "blender.json").read_text())["seconds"] if run.returncode == 0 else None
 
 
 def main() -> None:
-    from usdrig.build import build
-    from usdrig.widgets import init, set_positions
-
-    fits = HERE.parent / "tests" / "fits"
+    bpy = blender_python()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        rigs = {}
-        for name, plan, options in (("cesiumman", "biped", {"height": 1.507}),
-                                    ("fox", "quadruped", {"height": 0.6, "meters_per_unit": 0.01})):
-            init(folder / f"{name}.usda", plan, **options)
-            set_positions(folder / f"{name}.usda", json.loads((fits / f"{name}.json").read_text()))
-            build(folder / f"{name}.usda", folder / f"{name}.rig.usda")
-            rigs[name] = folder / f"{name}.rig.usda"
+        rigs = {name: fitted_rig(folder, name) for name in ("cesiumman", "fox")}
         cases = [("cesiumman", rigs["cesiumman"], DATA / "cesiumman_body.usda"),
                  ("fox", rigs["fox"], DATA / "fox_body.usda"),
                  ("cesiumman x4 (~10k)", rigs["cesiumman"], subdivided(DATA / "cesiumman_body.usda", 1, folder / "c10k.usda")),
@@ -115,7 +105,7 @@ def main() -> None:
             base = json.loads(subprocess.run([sys.executable, "-c", BASELINE, str(rig), str(mesh)],
                                              capture_output=True, text=True, check=True).stdout.splitlines()[-1])
             wall, peak, line = whole_command(rig, mesh, folder / "out.usda")
-            blender = blender_seconds(folder / "out.usda", folder)
+            blender = blender_seconds(bpy, folder / "out.usda", folder)
             target = next(t for limit, t in TARGETS if base["points"] <= limit)
             how = line.split("solver ")[-1].rsplit(";", 1)[0] if "solver " in line else "?"
             print(f"{name:24} {base['points']:7d} {wall:7.2f} {target:7.1f} {base['laplacian_s']:11.3f} "

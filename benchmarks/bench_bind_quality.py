@@ -4,7 +4,7 @@ baseline in the same run (docs/bind.md, "Quality").
     python benchmarks/bench_bind_quality.py
 
 Per character in tests/data (fitted with tests/fits through `usdrig widgets set --from-json`):
-usdrig binds it; Blender (bpy in its own venv: USDRIG_BPY_PYTHON, else /work/bpyenv/bin/python;
+usdrig binds it; Blender (bpy in its own venv from tests/externals.py, or USDRIG_BPY_PYTHON;
 never in this process) imports the bound character and binds the same meshes again with
 `parent_set(type='ARMATURE_AUTO')` on the same skeleton, its weights cut to the strongest 4
 as usdrig's and the artists' are. Both are measured by usdrig.bind.artist.compare: the
@@ -17,7 +17,6 @@ without the rule that keeps weight on its side of the mirror plane.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -26,26 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
+from _characters import CHARACTERS, DATA, blender_python, fitted_rig
+
 HERE = Path(__file__).resolve().parent
-DATA = HERE.parent / "tests" / "data"
-FITS = HERE.parent / "tests" / "fits"
-BPY = os.environ.get("USDRIG_BPY_PYTHON", "/work/bpyenv/bin/python")
-CHARACTERS = {"cesiumman": ("cesiumman_body.usda", ["init", "--biped", "--height", "1.507"]),
-              "fox": ("fox_body.usda", ["init", "--quadruped", "--meters-per-unit", "0.01", "--height", "0.6"])}
-
-
-def fitted(folder: Path, name: str) -> Path:
-    from usdrig.cli import main
-
-    for args in (CHARACTERS[name][1] + ["-o", folder / "w.usda"],
-                 ["widgets", "set", folder / "w.usda", "--from-json", FITS / f"{name}.json"],
-                 ["build", folder / "w.usda", "-o", folder / "rig.usda"]):
-        try:
-            main([str(a) for a in args])
-        except SystemExit as exc:
-            if exc.code not in (0, None):
-                raise
-    return folder / "rig.usda"
 
 
 def skeleton(rig: Path):
@@ -67,10 +49,10 @@ def mesh_points(file: Path) -> np.ndarray:
     return np.array(UsdGeom.Mesh(next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh))).GetPointsAttr().Get())
 
 
-def blender(character: Path, names, deform, folder: Path):
-    if not Path(BPY).exists():
+def blender(bpy: str | None, character: Path, names, deform, folder: Path):
+    if bpy is None:
         return None, None
-    run = subprocess.run([BPY, str(HERE.parent / "tests" / "blender_script.py"), "auto", str(character),
+    run = subprocess.run([bpy, str(HERE.parent / "tests" / "blender_script.py"), "auto", str(character),
                           str(folder / "blender.json"), "--no-deform",
                           ",".join(n for n, d in zip(names, deform) if not d)], capture_output=True, text=True)
     if run.returncode != 0:
@@ -103,10 +85,11 @@ def main() -> None:
     print(f"{'character':10} {'method':22} {'all %':>6} " + " ".join(f"{r:>6}" for r in regions) +
           "    L1 wrong (artist)  far % unw %  time s")
     with tempfile.TemporaryDirectory() as tmp:
-        for name, (body, _) in CHARACTERS.items():
+        bpy = blender_python()
+        for name, (body, _, _) in CHARACTERS.items():
             folder = Path(tmp) / name
             folder.mkdir()
-            rig = fitted(folder, name)
+            rig = fitted_rig(folder, name)
             names, parents, deform = skeleton(rig)
             points = mesh_points(DATA / body)
             artist = Artist.load(DATA / f"{name}_truth.json", DATA / f"{name}_roles.json")
@@ -123,7 +106,7 @@ def main() -> None:
                 command.keep_sides = keep
             print(row(name, "usdrig, no side rule",
                       compare(points, plain.joint_indices, plain.joint_weights, names, parents, artist), None, regions))
-            dense, blender_seconds = blender(folder / "character.usda", names, deform, folder)
+            dense, blender_seconds = blender(bpy, folder / "character.usda", names, deform, folder)
             if dense is not None:
                 indices, weights = strongest(dense)
                 print(row(name, "Blender ARMATURE_AUTO", compare(points, indices, weights, names, parents, artist),

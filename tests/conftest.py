@@ -90,6 +90,21 @@ def quadruped(default_rigs):
 DATA = Path(__file__).resolve().parent / "data"
 
 
+def outside_tool(get):
+    """An outside tool from tests/externals.py (get: externals.bpy_python, gltf_validator):
+    skipped (one line) only where it cannot be had, never in CI."""
+    import os
+
+    import externals
+
+    try:
+        return get()
+    except externals.Unavailable as exc:
+        if os.environ.get("CI"):
+            pytest.fail(f"CI must have it: {exc}")
+        pytest.skip(str(exc))
+
+
 def data_file(name: str) -> Path:
     """A file of the repository's test data (tests/data: the character meshes and the
     artists' rigs, with their licences); a missing file is an error, never a skip."""

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 from pxr import Gf, Usd, UsdGeom, UsdShade, UsdSkel
 
-from conftest import data_file
+import externals
+from conftest import data_file, outside_tool
 from rigtools import fitted_rig
 from usdrig.bind import bind
 from usdrig.bind.artist import Artist, compare
 
 HERE = Path(__file__).resolve().parent
-BPY = os.environ.get("USDRIG_BPY_PYTHON", "/work/bpyenv/bin/python")
 # usdrig's region agreement before whole-character binding (the rule: no region drops)
 BEFORE = {"cesiumman": {"arm": 0.491, "foot": 0.432, "hand": 1.0, "head": 0.980, "leg": 0.746, "torso": 0.308},
           "fox": {"arm": 0.697, "foot": 0.680, "hand": 0.937, "head": 0.979, "leg": 0.730, "tail": 0.678,
@@ -26,9 +26,19 @@ BEFORE = {"cesiumman": {"arm": 0.491, "foot": 0.432, "hand": 1.0, "head": 0.980,
 ARM = ("clavicle", "upperarm", "forearm", "hand", "thumb", "index", "middle", "ring", "pinky")
 
 
+BODIES = {"cesiumman": "cesiumman_body.usda", "fox": "fox_body.usda"}
+MISFIT = "the meshes do not fit the skeleton"
+
+
 @pytest.fixture(scope="module")
-def cesiumman_rig(tmp_path_factory):
-    return fitted_rig(tmp_path_factory.mktemp("cesiumman"), "cesiumman")
+def fitted(tmp_path_factory) -> dict[str, Path]:
+    """The two shared meshes' rigs, fitted with tests/fits."""
+    return {name: fitted_rig(tmp_path_factory.mktemp(name), name) for name in BODIES}
+
+
+@pytest.fixture(scope="module")
+def cesiumman_rig(fitted):
+    return fitted["cesiumman"]
 
 
 def joint_names(rig: Path) -> list[str]:
@@ -149,6 +159,7 @@ def test_character_file_with_several_meshes(cesiumman_rig, tmp_path, cli):
     assert "rigid: /Biped/Hero/Geo/body" not in result.out
     # the prop touches nothing: bound to one joint, and the warning says so
     assert "fall back to a rigid joint" in result.err and "toy" in result.err
+    assert MISFIT not in result.err  # a prop 20 cm beyond the hand is within reach
     # plain pxr (no usdrig plugin): validation, the material binding, skinning a bent head
     from pxr import Sdf
 
@@ -184,11 +195,11 @@ def run_plain(file: Path, flat: Path) -> dict:
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.skipif(not Path(BPY).exists(), reason=f"no bpy venv at {BPY} (USDRIG_BPY_PYTHON)")
 def test_blender_imports_every_mesh_with_its_armature(cesiumman_rig, tmp_path):
+    python = outside_tool(externals.bpy_python)
     character_file(tmp_path / "hero.usda")
     bind(cesiumman_rig, tmp_path / "hero.usda", tmp_path / "character.usda")
-    run = subprocess.run([BPY, str(HERE / "blender_script.py"), "import", str(tmp_path / "character.usda"),
+    run = subprocess.run([str(python), str(HERE / "blender_script.py"), "import", str(tmp_path / "character.usda"),
                           str(tmp_path / "blender.json")], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
     report = json.loads((tmp_path / "blender.json").read_text())
@@ -258,11 +269,11 @@ def test_brim_over_the_shoulders_takes_no_arm_weight(default_rigs, tmp_path, rig
 
 
 @pytest.fixture(scope="module")
-def measured(tmp_path_factory):
+def measured(fitted, tmp_path_factory):
     out = {}
-    for name, body in (("cesiumman", "cesiumman_body.usda"), ("fox", "fox_body.usda")):
+    for name, body in BODIES.items():
         folder = tmp_path_factory.mktemp(f"q_{name}")
-        rig = fitted_rig(folder, name)
+        rig = fitted[name]
         result = bind(rig, data_file(body), folder / "character.usda")
         stage = Usd.Stage.Open(str(rig))
         skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
@@ -273,6 +284,7 @@ def measured(tmp_path_factory):
         artist = Artist.load(data_file(f"{name}_truth.json"), data_file(f"{name}_roles.json"))
         out[name] = compare(points, result.joint_indices, result.joint_weights,
                             [t.rsplit("/", 1)[-1] for t in tokens], parents, artist)
+        out[name]["warnings"] = result.warnings
     return out
 
 
@@ -281,8 +293,9 @@ def test_weights_stay_on_their_side_and_near_the_artists(measured, name):
     m = measured[name]
     print(json.dumps({name: m}))
     assert m["wrong_side"] <= m["artist_wrong_side"] + 0.005
-    assert m["far"] <= 0.001  # no point takes > 1 % from a joint 3 or more from the artist's influences
+    assert m["far"] == 0.0  # no point takes > 1 % from a joint 3 or more from the artist's influences
     assert m["unweighted"] == 0.0
+    assert not any(line.startswith(MISFIT) for line in m["warnings"])  # each mesh fits its own rig
 
 
 @pytest.mark.parametrize("name", ["cesiumman", "fox"])
@@ -293,19 +306,65 @@ def test_region_agreement_does_not_drop_and_rises_on_the_torso(measured, name):
     assert regions["torso"] >= BEFORE[name]["torso"] + 0.02
 
 
+KINDS = (MISFIT, "lie outside every mesh", "get no weight", "fall back to a rigid joint")
+
+
+def warning_kinds(err: str) -> list[str]:
+    """The kind of each warning line on stderr (every line must be of a known kind)."""
+    lines = [line[len("usdrig: warning: "):] for line in err.splitlines() if line.startswith("usdrig: warning:")]
+    return [next(k for k in KINDS if k in line) for line in lines]
+
+
 def test_warnings_and_strict(default_rigs, tmp_path, cli):
-    """An unfitted rig on the fox: joints outside the mesh and joints with no weight, one line
-    each; --strict fails with exit 1 and writes nothing."""
+    """CesiumMan on the unfitted quadruped: a mesh that does not fit, joints outside the
+    mesh and joints with no weight, one line each; --strict fails with exit 1 and writes nothing."""
     rig = default_rigs["quadruped"] / "rig.usda"
     result = cli("bind", rig, "--mesh", data_file("cesiumman_body.usda"), "-o", tmp_path / "c.usda", "--quiet")
     assert result.code == 0
-    lines = [l for l in result.err.splitlines() if l.startswith("usdrig: warning:")]
-    assert any("lie outside every mesh" in l for l in lines) and any("get no weight" in l for l in lines)
-    assert len(lines) == len(set(l.split(":")[2].split(" of ")[0] + l.split("deforming joints ")[-1][:10]
-                                 for l in lines))  # one line per kind
+    kinds = warning_kinds(result.err)
+    assert sorted(kinds) == sorted(KINDS[:3])  # one line per kind
     strict = cli("bind", rig, "--mesh", data_file("cesiumman_body.usda"), "-o", tmp_path / "s.usda", "--strict")
     assert strict.code == 1 and "--strict" in strict.err
     assert not (tmp_path / "s.usda").exists()
+
+
+@pytest.mark.parametrize("rig_of, body", [("cesiumman", "fox"), ("fox", "cesiumman")])
+def test_another_characters_mesh_is_warned_of(fitted, tmp_path, cli, rig_of, body):
+    """The fox's mesh on CesiumMan's fitted rig (and CesiumMan's on the fox's): most of its
+    area is beyond every bone's reach; a warning, and under --strict exit 1, nothing written."""
+    args = ("bind", fitted[rig_of], "--mesh", data_file(BODIES[body]), "--quiet")
+    result = cli(*args, "-o", tmp_path / "c.usda")
+    assert result.code == 0
+    line = next(l for l in result.err.splitlines() if MISFIT in l)
+    share = int(line.split("% of their area")[0].rsplit(" ", 1)[-1])
+    assert share > 20, line  # measured: 39 % (fox on CesiumMan), 58 % (CesiumMan on the fox)
+    strict = cli(*args, "-o", tmp_path / "s.usda", "--strict")
+    assert strict.code == 1 and MISFIT in strict.err
+    assert not [p.name for p in tmp_path.iterdir() if p.name.startswith("s.")]
+
+
+def test_an_output_over_an_input_fails_before_any_warning(fitted, tmp_path, cli):
+    """The mesh that would be warned of, written over itself: one error line, nothing else."""
+    (tmp_path / "fox.usda").write_bytes(data_file("fox_body.usda").read_bytes())
+    result = cli("bind", fitted["cesiumman"], "--mesh", tmp_path / "fox.usda", "-o", tmp_path / "fox.usda", "--quiet")
+    assert result.code == 2 and result.err.strip().splitlines() == [
+        f"usdrig: error: {tmp_path / 'fox.usda'}: output would overwrite an input file"]
+    assert (tmp_path / "fox.usda").read_bytes() == data_file("fox_body.usda").read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fox.usda"]
+
+
+@pytest.mark.parametrize("meters_per_unit, factor", [("1", 100.0), ("0.0001", 0.01)])
+def test_a_mesh_in_the_wrong_units_is_warned_of(fitted, tmp_path, cli, meters_per_unit, factor):
+    """The fox's mesh whose file claims metres (or tenths of a millimetre) instead of
+    centimetres: about 100 times (a hundredth of) the skeleton's size."""
+    text = data_file("fox_body.usda").read_text()
+    assert "metersPerUnit = 0.01" in text
+    (tmp_path / "fox.usda").write_text(text.replace("metersPerUnit = 0.01", f"metersPerUnit = {meters_per_unit}"))
+    result = cli("bind", fitted["fox"], "--mesh", tmp_path / "fox.usda", "-o", tmp_path / "c.usda", "--quiet")
+    assert result.code == 0
+    line = next(l for l in result.err.splitlines() if MISFIT in l)
+    ratio = float(line.split("they are ")[1].split(" times")[0])
+    assert factor / 2 < ratio < factor * 2, line  # the fox fits its rig at 1.02 times
 
 
 def test_rigid_option(cesiumman_rig, tmp_path, cli):

@@ -18,7 +18,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
 
 import externals
-from conftest import data_file, run_ok
+from conftest import data_file, outside_tool as tool, run_ok
 from gltftools import Gltf
 from usdrig.export import export
 from usdrig.export.profiles import PROFILES, TABLES
@@ -94,16 +94,6 @@ def built(tmp_path_factory) -> dict[str, Path]:
         export(folder / "character.usda", folder / "character.glb", [folder / "shot.anim.usda"])
         out[name] = folder
     return out
-
-
-def tool(get):
-    """An outside tool from externals: skipped (one line) only where it cannot be had, never in CI."""
-    try:
-        return get()
-    except externals.Unavailable as exc:
-        if os.environ.get("CI"):
-            pytest.fail(f"CI must have it: {exc}")
-        pytest.skip(str(exc))
 
 
 @pytest.fixture(scope="module")

@@ -21,11 +21,13 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from ..bounds import extent as extent_of
 from ..errors import UsdrigError
-from ..layers import AtomicWriter, Conventions, apply_metadata, new_layer, open_stage, stage_metadata
+from ..layers import (AtomicWriter, Conventions, apply_metadata, new_layer, open_stage, refuse_overwrite,
+                      stage_metadata)
 from ..layerstack import write_stack
 from ..progress import Progress
 from .bones import bones as bone_segments, deforming, tree_distances
 from .mesh import MeshData, read_meshes
+from .misfit import misfit
 from .pieces import floating, gather, parse_rigid, rigid_islands
 from .sources import FLOAT, MIDLINE, NEAREST, heat_sources
 from .visibility import Caster
@@ -126,6 +128,8 @@ def bind(rig_file: str | os.PathLike, mesh_files, out: str | os.PathLike, max_in
         found = read_meshes(stages[-1], str(file), conv)
         meshes += found
         file_of += [f] * len(found)
+    inputs = [layer.realPath for stage in [rig] + stages for layer in stage.GetLayerStack(False) if layer.realPath]
+    refuse_overwrite(out, inputs)  # before any work or warning, not after them
     deform = deforming(skel, len(tokens), parents)
     roots = np.nonzero(parents < 0)[0]
     mirror_x = float(bind_world[roots[0], 3, 0]) if len(roots) else 0.0
@@ -183,21 +187,26 @@ def bind(rig_file: str | os.PathLike, mesh_files, out: str | os.PathLike, max_in
     rigid_list = [(placed[pieces.island_mesh[i]][1], int(np.sum(pieces.island_mesh[:i] == pieces.island_mesh[i])),
                    names[j], why) for i, (j, why) in sorted(rigid_of.items())]
     warnings = _warnings(names, deform, columns, order, values, caster, bind_world, pieces, sources, placed,
-                         rigid_of)
+                         rigid_of, bones.segs)
     for line in warnings:
         if warn is not None:
             warn(line)
     if strict and warnings:
         raise UsdrigError(f"--strict: {len(warnings)} warning(s), nothing written", exit_code=1)
-    files = _write(rig, rig_file, mesh_files, character, containers, meshes, bindings, skel, out)
+    files = _write(rig, rig_file, mesh_files, character, containers, meshes, bindings, skel, out, inputs)
     return BindResult(files, sum(len(m.points) for m in meshes), order.shape[1], solver, caster.how,
                       clock.perf_counter() - start, bindings, rigid_list, warnings)
 
 
-def _warnings(names, deform, columns, order, values, caster, bind_world, pieces, sources, placed, rigid_of) -> list[str]:
-    """One line per kind of trouble: joints outside every mesh, deforming joints with no
-    weight, islands bound to one joint because they touch nothing."""
+def _warnings(names, deform, columns, order, values, caster, bind_world, pieces, sources, placed, rigid_of,
+              segs) -> list[str]:
+    """One line per kind of trouble: meshes that do not fit the skeleton, joints outside
+    every mesh, deforming joints with no weight, islands bound to one joint because they
+    touch nothing."""
     out = []
+    line = misfit(pieces.points, pieces.area, sources.nearest, segs)
+    if line:
+        out.append(line)
     joints = np.nonzero(deform)[0]
     outside = joints[caster.outside(bind_world[joints, 3, :3])]
     if len(outside):
@@ -262,7 +271,7 @@ def place(character: str, taken: set[str], stages, meshes: list[MeshData], file_
 
 
 def _write(rig: Usd.Stage, rig_file, mesh_files, character: str, containers: list[Container], meshes,
-           bindings, skel, out: Path) -> list[Path]:
+           bindings, skel, out: Path, inputs: list[str]) -> list[Path]:
     # The character layer: metadata, the referenced meshes under the SkelRoot, unit conversion.
     root = new_layer(out)
     apply_metadata(root, stage_metadata(rig))
@@ -302,8 +311,6 @@ def _write(rig: Usd.Stage, rig_file, mesh_files, character: str, containers: lis
     # skel:skeleton on the meshes only: bound on the SkelRoot it would reach the control shapes too.
     del bstage
 
-    inputs = [l.realPath for l in rig.GetLayerStack(False) if l.realPath] + \
-        [str(Path(f).resolve()) for f in mesh_files]
     with AtomicWriter(protected=inputs) as writer:
         _, files = write_stack(writer, out, root, [("binding", binding)],
                                after=[relative_asset(str(Path(rig_file).resolve()), out)])

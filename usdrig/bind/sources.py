@@ -38,6 +38,7 @@ class Sources:
     joint: np.ndarray  # (k,) skeleton joint heating each point
     distance: np.ndarray  # (k,) distance to it (through the surface for points that see none)
     how: np.ndarray  # (k,) SEES, PATH, CONTACT, FLOAT or NEAREST
+    nearest: np.ndarray  # (k,) distance to the nearest bone of its side (seen or not)
 
 
 def point_sides(points: np.ndarray, mirror_x: float, height: float) -> np.ndarray:
@@ -119,9 +120,9 @@ def heat_sources(pieces, bones: Bones, caster: Caster, mirror_x: float, height: 
     distance = np.where(sees, dist[rows, np.maximum(chosen, 0)], dist[:, 0])
     how = np.where(sees, SEES, NEAREST)
     if sees.all():
-        return Sources(joint, distance, how)
+        return Sources(joint, distance, how, dist[:, 0])
     if not sees.any():  # nothing sees a bone: the nearest, hidden or not
-        return Sources(joint, distance, how)
+        return Sources(joint, distance, how, dist[:, 0])
     seeds = np.nonzero(sees)[0]
     seeing_islands = np.zeros(pieces.islands, bool)
     seeing_islands[pieces.island[seeds]] = True
@@ -150,4 +151,4 @@ def heat_sources(pieces, bones: Bones, caster: Caster, mirror_x: float, height: 
     how[blind[reached]] = np.where(how[from_seed] == FLOAT, FLOAT, PATH)
     joint[blind[reached]] = joint[from_seed]
     distance[blind[reached]] = distance[from_seed] + path[reached]
-    return Sources(joint, distance, how)
+    return Sources(joint, distance, how, dist[:, 0])
