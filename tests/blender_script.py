@@ -5,8 +5,8 @@ package in its own virtual environment), never imported next to pxr.
     python blender_script.py auto CHARACTER.usda OUT.json [--no-deform J1,J2,...] [--no-weights]
 
 `import` imports a bound character with Blender's USD importer and writes, per mesh object,
-its vertex count and the armatures its Armature modifiers target (what a user of the file
-gets). `auto` imports it, drops the imported skinning (vertex groups, Armature modifiers)
+its vertex count, how many vertices carry weight and the armatures its Armature modifiers
+target (what a user of the file gets). `auto` imports it, drops the imported skinning (vertex groups, Armature modifiers)
 and binds every mesh again with Blender's automatic weights (`parent_set(type=
 'ARMATURE_AUTO')`, bone heat) on the same skeleton, bones named by `--no-deform` marked
 non-deforming as usdrig's ends and tips are; it writes the operator's time and, unless
@@ -103,6 +103,7 @@ def main(argv=None) -> None:
         report["seconds"] = auto(meshes, armatures[0], set(filter(None, args.no_deform.split(","))))
     for obj in meshes:
         entry = {"name": obj.name, "vertices": len(obj.data.vertices),
+                 "weighted": sum(1 for v in obj.data.vertices if any(g.weight > 0 for g in v.groups)),
                  "armature_modifiers": [m.object.name if m.object else None for m in obj.modifiers
                                         if m.type == "ARMATURE"]}
         if args.mode == "auto" and not args.no_weights:

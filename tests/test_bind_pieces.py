@@ -205,7 +205,12 @@ def test_blender_imports_every_mesh_with_its_armature(cesiumman_rig, tmp_path):
     report = json.loads((tmp_path / "blender.json").read_text())
     meshes = {m["name"]: m for m in report["meshes"]}
     assert sorted(meshes) == ["body", "eye_L", "eye_R", "helmet", "toy"]
-    assert all(m["armature_modifiers"] == report["armatures"] for m in meshes.values())
+    assert len(report["armatures"]) == 1
+    source = Usd.Stage.Open(str(tmp_path / "hero.usda"))
+    for name, m in meshes.items():
+        points = len(UsdGeom.Mesh(next(p for p in source.Traverse() if p.GetName() == name)).GetPointsAttr().Get())
+        assert m["armature_modifiers"] == report["armatures"], name
+        assert m["vertices"] == m["weighted"] == points, (name, m, points)
 
 
 def brim_character(path: Path, rig: Path) -> np.ndarray:
