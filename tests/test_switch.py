@@ -42,13 +42,14 @@ def random_shot(rig_folder: Path, folder: Path, seed: int) -> Path:
 
 def space_attributes(stage: Usd.Stage) -> list[tuple[str, str]]:
     """(control name, attribute) of every space or follow attribute: whatever a
-    UsdrigConstraint's usdrig:weightAttrs names."""
+    UsdrigConstraint's usdrig:weightAttrs names, but ikFk (it weights the auto-clavicle's IK
+    hand target, yet it is match's switch, not a space's)."""
     found = []
     for prim in stage.Traverse():
         if prim.GetTypeName() == "UsdrigConstraint" and prim.GetRelationship("usdrig:weightAttrs"):
             for path in prim.GetRelationship("usdrig:weightAttrs").GetTargets():
                 entry = (path.GetPrimPath().name, path.name.removeprefix("usdrig:attr:"))
-                if entry not in found:
+                if entry not in found and entry[1] != "ikFk":
                     found.append(entry)
     return found
 
@@ -57,12 +58,12 @@ def worlds(path: Path, times) -> np.ndarray:
     return Evaluator(Usd.Stage.Open(str(path))).evaluate(list(times)).world
 
 
-@pytest.mark.parametrize("plan,count", [("biped", 13), ("quadruped", 7)])
+@pytest.mark.parametrize("plan,count", [("biped", 16), ("quadruped", 7)])
 def test_every_space_switch_keeps_every_joint(default_rigs, tmp_path, plan, count):
     shot = random_shot(default_rigs[plan], tmp_path, seed=11)
     stage = Usd.Stage.Open(str(shot))
     attributes = space_attributes(stage)
-    assert len(attributes) == count  # neck, head, clavicles, IK hands, feet and paws
+    assert len(attributes) == count  # neck, head, clavicles, IK hands, feet, knee poles, eyes and paws
     frames = np.arange(1.0, 25.0)
     before = worlds(shot, frames)
     every = np.arange(before.shape[1])
