@@ -65,21 +65,26 @@ FIT_INIT = {"cesiumman": ["init", "--biped", "--height", "1.507"],
             "fox": ["init", "--quadruped", "--meters-per-unit", "0.01", "--height", "0.6"]}
 
 
+def usdrig_steps(*steps) -> None:
+    """Run usdrig commands in-process, one after another (each a list of arguments); each must succeed."""
+    from usdrig.cli import main
+
+    for args in steps:
+        try:
+            main([str(a) for a in args])
+        except SystemExit as exc:
+            assert exc.code in (0, None), args
+
+
 def fitted_rig(folder, name: str):
     """The rig of a shared mesh fitted with tests/fits (init, widgets set --from-json, build)."""
     from pathlib import Path
 
-    from usdrig.cli import main
-
     folder = Path(folder)
     fits = Path(__file__).resolve().parent / "fits"
-    for args in (FIT_INIT[name] + ["-o", folder / "w.usda"],
+    usdrig_steps(FIT_INIT[name] + ["-o", folder / "w.usda"],
                  ["widgets", "set", folder / "w.usda", "--from-json", fits / f"{name}.json"],
-                 ["build", folder / "w.usda", "-o", folder / "rig.usda"]):
-        try:
-            main([str(a) for a in args])
-        except SystemExit as exc:
-            assert exc.code in (0, None)
+                 ["build", folder / "w.usda", "-o", folder / "rig.usda"])
     return folder / "rig.usda"
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -14,7 +15,7 @@ from pxr import Gf, Usd, UsdGeom, UsdShade, UsdSkel
 
 import externals
 from conftest import data_file, outside_tool
-from rigtools import fitted_rig
+from rigtools import fitted_rig, usdrig_steps
 from usdrig.bind import bind
 from usdrig.bind.artist import Artist, compare
 
@@ -39,6 +40,25 @@ def fitted(tmp_path_factory) -> dict[str, Path]:
 @pytest.fixture(scope="module")
 def cesiumman_rig(fitted):
     return fitted["cesiumman"]
+
+
+def eye_centre() -> np.ndarray:
+    """Where the test character's left eye sphere sits: half inside CesiumMan's face."""
+    points, _ = body_arrays("cesiumman_body.usda")
+    return np.array([0.033, 1.395, points[points[:, 1] > 1.2][:, 2].max() - 0.03])
+
+
+@pytest.fixture(scope="module")
+def hero_rig(fitted, tmp_path_factory):
+    """CesiumMan's fit with its eye widgets moved into the eye spheres (the eyes fitted)."""
+    folder = tmp_path_factory.mktemp("hero_rig")
+    shutil.copy(fitted["cesiumman"].with_name("w.usda"), folder / "w.usda")
+    shutil.copy(fitted["cesiumman"].with_name("w.template.usda"), folder / "w.template.usda")
+    centre = eye_centre()
+    usdrig_steps(["widgets", "set", folder / "w.usda", "eye_L", *centre],
+                 ["widgets", "set", folder / "w.usda", "eye_end_L", *(centre + (0, 0, 0.025))],
+                 ["build", folder / "w.usda", "-o", folder / "rig.usda"])
+    return folder / "rig.usda"
 
 
 def joint_names(rig: Path) -> list[str]:
@@ -79,10 +99,10 @@ def character_file(path: Path) -> dict[str, str]:
     material = UsdShade.Material.Define(stage, "/Hero/Looks/Skin")
     UsdShade.MaterialBindingAPI.Apply(body.GetPrim()).Bind(material)
     head = points[points[:, 1] > 1.2]
-    front = head[:, 2].max()
+    centre = eye_centre()
     for side, name in ((1, "eye_L"), (-1, "eye_R")):
         eye = trimesh.creation.icosphere(subdivisions=2, radius=0.018)
-        eye.apply_translation((side * 0.033, 1.395, front - 0.03))
+        eye.apply_translation(centre * (side, 1, 1))
         add_mesh(stage, f"/Hero/Geo/{name}", eye.vertices, eye.faces)
     top = head[:, 1].max()
     # a cap 13 cm in radius, 1.3 cm thick, down to 10 degrees above its centre: a closed
@@ -128,9 +148,11 @@ print(json.dumps({"errors": errors, "materials": materials, "baked": bool(ok), "
 '''
 
 
-def test_character_file_with_several_meshes(cesiumman_rig, tmp_path, cli):
+def test_character_file_with_several_meshes(hero_rig, tmp_path, cli):
     """Body, eyes, helmet and a floating prop bind in one command: every point weighted,
-    eyes and helmet rigid on the head, the body skinned; plain pxr validates and bakes it."""
+    each eye rigid on its eye joint, the helmet on the head, the body skinned and never by
+    the eyes; plain pxr validates and bakes it."""
+    cesiumman_rig = hero_rig
     made = character_file(tmp_path / "hero.usda")
     assert made["helmet_closed"]
     result = cli("bind", cesiumman_rig, "--mesh", tmp_path / "hero.usda", "-o", tmp_path / "character.usda",
@@ -149,13 +171,15 @@ def test_character_file_with_several_meshes(cesiumman_rig, tmp_path, cli):
             assert np.abs(weights.sum(axis=1) - 1).max() < 1e-6 and np.all(weights.max(axis=1) > 0)
             by_name[prim.GetName()] = (indices, weights)
     assert sorted(by_name) == ["body", "eye_L", "eye_R", "helmet", "toy"]
-    for piece in ("eye_L", "eye_R", "helmet"):
+    for piece, joint in (("eye_L", "eye_L"), ("eye_R", "eye_R"), ("helmet", "head_C")):
         indices, weights = by_name[piece]
         strongest = indices[np.arange(len(indices)), weights.argmax(axis=1)]
-        assert np.all(weights.max(axis=1) > 1 - 1e-6) and {names[j] for j in strongest} == {"head_C"}, piece
-        assert f"{piece}" in result.out and "-> head_C" in result.out
+        assert np.all(weights.max(axis=1) > 1 - 1e-6) and {names[j] for j in strongest} == {joint}, piece
+        assert f"Geo/{piece} island 0 -> {joint} (" in result.out
     indices, weights = by_name["body"]
     assert np.mean((weights > 0.05).sum(axis=1) > 1) > 0.3  # skinned: blended across joints
+    eyes = np.isin(indices, [names.index("eye_L"), names.index("eye_R")])
+    assert (weights * eyes).max() == 0.0  # the face does not turn with the gaze
     assert "rigid: /Biped/Hero/Geo/body" not in result.out
     # the prop touches nothing: bound to one joint, and the warning says so
     assert "fall back to a rigid joint" in result.err and "toy" in result.err
@@ -290,6 +314,9 @@ def measured(fitted, tmp_path_factory):
         out[name] = compare(points, result.joint_indices, result.joint_weights,
                             [t.rsplit("/", 1)[-1] for t in tokens], parents, artist)
         out[name]["warnings"] = result.warnings
+        eyes = np.isin(result.joint_indices, [i for i, t in enumerate(tokens) if t.rsplit("/", 1)[-1] in
+                                              ("eye_L", "eye_R")])
+        out[name]["eye_weight"] = float((result.joint_weights * eyes).max())
     return out
 
 
@@ -301,6 +328,8 @@ def test_weights_stay_on_their_side_and_near_the_artists(measured, name):
     assert m["far"] == 0.0  # no point takes > 1 % from a joint 3 or more from the artist's influences
     assert m["unweighted"] == 0.0
     assert not any(line.startswith(MISFIT) for line in m["warnings"])  # each mesh fits its own rig
+    # the eye joints deform eyeballs only: none here, so no skin follows the gaze, unwarned
+    assert m["eye_weight"] == 0.0 and not any("eye_L" in line for line in m["warnings"])
 
 
 @pytest.mark.parametrize("name", ["cesiumman", "fox"])

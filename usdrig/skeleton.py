@@ -24,6 +24,7 @@ from .frames import cross3
 from .resolved import ResolvedWidgets
 
 DEFORM_ATTR = "usdrig:deform"
+PIECES_ATTR = "usdrig:deformPieces"  # joints that deform only the rigid pieces they dominate
 COLINEAR_SINE = 1e-3  # limbs straighter than ~0.06 degrees have no bend plane
 ZERO_LENGTH = 1e-6  # relative to the character's size
 
@@ -37,7 +38,7 @@ class Joint:
     part: str = ""
     role: str = ""
     side: str = "C"
-    deform: bool = True
+    deform: bool | str = True  # or "pieces" (parts.base.PIECES): only rigid pieces, never skin
     widget: str | None = None  # the widget it came from (None for generated twist joints)
     token: str = ""
 
@@ -218,5 +219,9 @@ def author_skeleton(stage: Usd.Stage, plan: JointPlan, character: str) -> UsdSke
     deform = skel.GetPrim().CreateAttribute(DEFORM_ATTR, Sdf.ValueTypeNames.BoolArray, custom=True,
                                             variability=Sdf.VariabilityUniform)
     deform.Set(Vt.BoolArray([bool(j.deform and j.parent is not None) for j in plan.joints]))
+    if any(j.deform == "pieces" for j in plan.joints):  # the eyes: eyeballs, never skin
+        pieces = skel.GetPrim().CreateAttribute(PIECES_ATTR, Sdf.ValueTypeNames.BoolArray, custom=True,
+                                                variability=Sdf.VariabilityUniform)
+        pieces.Set(Vt.BoolArray([j.deform == "pieces" for j in plan.joints]))
     skel.CreateExtentAttr(extent_of(np.array([j.position for j in plan.joints])))
     return skel

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import UsdSkel
 
-from ..skeleton import DEFORM_ATTR
+from ..skeleton import DEFORM_ATTR, PIECES_ATTR
 
 CORNER = 0.01  # the corner bias, as a fraction of the distance (it only breaks ties)
 
@@ -33,6 +33,14 @@ def deforming(skel: UsdSkel.Skeleton, count: int, parents: np.ndarray) -> np.nda
     return (children > 0) & (parents >= 0)  # no flags: every joint with children, but the root
 
 
+def pieces_only(skel: UsdSkel.Skeleton, count: int) -> np.ndarray:
+    """(j,) the joints that deform only the rigid pieces they dominate (the eyes: eyeballs),
+    never skin (`usdrig:deformPieces`; none without it)."""
+    attr = skel.GetPrim().GetAttribute(PIECES_ATTR)
+    flags = attr.Get() if attr else None
+    return np.array(flags, bool) if flags is not None and len(flags) == count else np.zeros(count, bool)
+
+
 @dataclass
 class Bones:
     joints: np.ndarray  # (b,) skeleton joint of each segment
@@ -44,6 +52,11 @@ class Bones:
     def owners(self) -> np.ndarray:
         """The deforming joints that own segments, in skeleton order."""
         return np.unique(self.joints)
+
+    def without(self, joints: np.ndarray) -> "Bones":
+        """The same bones less the segments of `joints` ((j,) bool)."""
+        keep = ~joints[self.joints]
+        return Bones(self.joints[keep], self.segs[keep], self.child[keep], self.twist_of, self.sides)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -25,10 +25,10 @@ from ..layers import (AtomicWriter, Conventions, apply_metadata, new_layer, open
                       stage_metadata)
 from ..layerstack import write_stack
 from ..progress import Progress
-from .bones import bones as bone_segments, deforming, tree_distances
+from .bones import bones as bone_segments, deforming, pieces_only, tree_distances
 from .mesh import MeshData, read_meshes
 from .misfit import misfit
-from .pieces import floating, gather, parse_rigid, rigid_islands
+from .pieces import floating, gather, holding, parse_rigid, rigid_islands
 from .sources import FLOAT, MIDLINE, NEAREST, heat_sources
 from .visibility import Caster
 from .weights import REACH, heat_weights, keep_sides, limit
@@ -141,10 +141,11 @@ def bind(rig_file: str | os.PathLike, mesh_files, out: str | os.PathLike, max_in
     pieces = gather(meshes)
     height = float(np.ptp(np.concatenate([pieces.points, bind_world[:, 3, :3]]) @ conv.up)) or 1.0
     caster = Caster(pieces.points, pieces.faces)
-    sources = heat_sources(pieces, bones, caster, mirror_x, height)
-    bar.advance(1)
     mesh_paths = [m.prim_path for m in meshes]
-    rigid_of = rigid_islands(pieces, mesh_paths, sources.joint, bones.twist_of, auto, patterns)
+    piece_joints = pieces_only(skel, len(tokens)) & deform
+    sources, rigid_of = _sources_and_rigid(pieces, bones, caster, mirror_x, height, mesh_paths, auto, patterns,
+                                           piece_joints, bind_world[:, 3, :3], deform)
+    bar.advance(1)
     floats = [i for i in floating(pieces, bones.segs, height) if i not in rigid_of]
     for i in floats:  # nothing to deform it: it follows the joint its sources favour
         rigid_of[i] = (int(np.bincount(bones.twist_of[sources.joint[pieces.island == i]]).argmax()), "floats")
@@ -186,8 +187,8 @@ def bind(rig_file: str | os.PathLike, mesh_files, out: str | os.PathLike, max_in
                                     sources.joint[span][mesh.inverse]))
     rigid_list = [(placed[pieces.island_mesh[i]][1], int(np.sum(pieces.island_mesh[:i] == pieces.island_mesh[i])),
                    names[j], why) for i, (j, why) in sorted(rigid_of.items())]
-    warnings = _warnings(names, deform, columns, order, values, caster, bind_world, pieces, sources, placed,
-                         rigid_of, bones.segs)
+    warnings = _warnings(names, deform & ~piece_joints, columns, order, values, caster, bind_world, pieces, sources,
+                         placed, rigid_of, bones.segs)
     for line in warnings:
         if warn is not None:
             warn(line)
@@ -196,6 +197,23 @@ def bind(rig_file: str | os.PathLike, mesh_files, out: str | os.PathLike, max_in
     files = _write(rig, rig_file, mesh_files, character, containers, meshes, bindings, skel, out, inputs)
     return BindResult(files, sum(len(m.points) for m in meshes), order.shape[1], solver, caster.how,
                       clock.perf_counter() - start, bindings, rigid_list, warnings)
+
+
+def _sources_and_rigid(pieces, bones, caster, mirror_x, height, mesh_paths, auto, patterns, piece_joints,
+                       joint_points, deform):
+    """Heat sources and rigid islands. A joint that deforms only pieces (an eye) takes the
+    closed islands that enclose it (its eyeball: whatever --rigid says) and heats nothing:
+    every other point is heated, and every other island judged, as if it were not there
+    (the face does not follow the gaze; a helmet over the eyes stays the head's)."""
+    skin = bones.without(piece_joints) if piece_joints.any() else bones
+    if not len(skin.joints):  # nothing but piece joints: they heat everything
+        skin = bones
+    sources = heat_sources(pieces, skin, caster, mirror_x, height)
+    held = holding(pieces, joint_points, piece_joints, deform) if skin is not bones else {}
+    for i, (joint, _) in held.items():  # an eyeball's source is its eye
+        sources.joint[pieces.island == i] = joint
+    rest = rigid_islands(pieces, mesh_paths, sources.joint, bones.twist_of, auto, patterns)
+    return sources, {**{i: r for i, r in rest.items() if i not in held}, **held}
 
 
 def _warnings(names, deform, columns, order, values, caster, bind_world, pieces, sources, placed, rigid_of,

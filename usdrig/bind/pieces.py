@@ -139,3 +139,36 @@ def floating(pieces: Pieces, segs: np.ndarray, height: float) -> list[int]:
         if not any(np.any(~mine[np.asarray(n, int)]) for n in near if len(n)):
             out.append(i)
     return out
+
+
+def winding(points: np.ndarray, faces: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """(q,) the winding number of a closed surface about each query point (1 inside a
+    consistently wound surface, 0 outside): the triangles' solid angles over 4 pi."""
+    out = np.empty(len(query))
+    for k, q in enumerate(query):
+        a, b, c = (points[faces[:, i]] - q for i in range(3))
+        la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
+        det = np.einsum("ij,ij->i", a, np.cross(b, c))
+        div = la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", b, c) * la + \
+            np.einsum("ij,ij->i", c, a) * lb
+        out[k] = 2.0 * np.arctan2(det, div).sum() / (4.0 * np.pi)
+    return out
+
+
+def holding(pieces: Pieces, joint_points: np.ndarray, piece_joints: np.ndarray, deform: np.ndarray) -> dict:
+    """{island: (joint, why)}: each closed island that encloses a joint that deforms only
+    pieces (an eyeball round its eye) and no other deforming joint within its bounds."""
+    out = {}
+    for i in np.nonzero(pieces.closed)[0]:
+        mine = pieces.island == i
+        lo, hi = pieces.points[mine].min(axis=0), pieces.points[mine].max(axis=0)
+        within = np.nonzero(deform & np.all((joint_points >= lo) & (joint_points <= hi), axis=1))[0]
+        if not len(within) or not piece_joints[within].all():
+            continue
+        faces = pieces.faces[mine[pieces.faces[:, 0]]]
+        inside = within[np.abs(winding(pieces.points, faces, joint_points[within])) > 0.5]
+        if len(inside):
+            centre = pieces.points[mine].mean(axis=0)
+            joint = int(inside[np.argmin(np.linalg.norm(joint_points[inside] - centre, axis=1))])
+            out[int(i)] = (joint, "holds its joint")
+    return out

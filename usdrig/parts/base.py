@@ -21,6 +21,8 @@ LEFT = (1.0, 0.0, 0.0)
 RIGHT = (-1.0, 0.0, 0.0)
 
 
+PIECES = "pieces"  # WidgetSpec.deform: the joint binds only the rigid pieces it dominates
+
 @dataclass(frozen=True)
 class WidgetSpec:
     """One widget of a part.
@@ -31,7 +33,8 @@ class WidgetSpec:
     kind: 'joint' makes a skeleton joint, 'pivot' only places a control-rig pivot.
     bend: canonical direction a positive bend moves the bone toward (its rest +Z).
     twist: number of twist joints generated along the bone that starts here.
-    deform: False for end joints that carry no skin weight (tips, ends).
+    deform: False for end joints that carry no skin weight (tips, ends); PIECES for a joint
+        that carries only the rigid pieces it dominates (an eye's eyeball), never skin.
     side: for one of a left/right pair inside a centre part (the eyes), its own side, 'L'
         or 'R'; its role then ends in that side ('eye_L') and is its name, and an 'R'
         widget's position and bend are written as the left one's (mirrored when authored).
@@ -43,7 +46,7 @@ class WidgetSpec:
     kind: str = "joint"
     bend: tuple[float, float, float] = FORWARD
     twist: int = 0
-    deform: bool = True
+    deform: bool | str = True
     side: str | None = None
 
     def widget_side(self, part_side: str) -> str:

@@ -6,22 +6,24 @@ Xform that turns toward its target with an 'aim' constraint (the smallest turn f
 rest gaze, no up vector: the eye keeps its roll, as Listing's law has it), so the eyes
 are plain FK joints any application can bake or drive; the targets hang under one aim
 control in front of the face, which follows the head (followHead 1) or the world (0).
+The eye joints deform only the eyeballs (`usdrig bind` binds to them the closed pieces they
+dominate and no skin: the face does not turn with the gaze).
 """
-from .base import DOWN, PartType, WidgetSpec
+from .base import DOWN, PIECES, PartType, WidgetSpec
 
 AIM_DISTANCE = 0.35  # metres in front of the eyes, for the default character
 
 _BIPED = (
-    WidgetSpec("eye_L", (0.032, 1.70, 0.085), bend=DOWN, side="L"),
+    WidgetSpec("eye_L", (0.032, 1.70, 0.085), bend=DOWN, deform=PIECES, side="L"),
     WidgetSpec("eye_end_L", (0.032, 1.70, 0.11), parent="eye_L", bend=DOWN, deform=False, side="L"),
-    WidgetSpec("eye_R", (0.032, 1.70, 0.085), bend=DOWN, side="R"),
+    WidgetSpec("eye_R", (0.032, 1.70, 0.085), bend=DOWN, deform=PIECES, side="R"),
     WidgetSpec("eye_end_R", (0.032, 1.70, 0.11), parent="eye_R", bend=DOWN, deform=False, side="R"),
 )
 
 _QUADRUPED = (
-    WidgetSpec("eye_L", (0.035, 0.75, 0.42), bend=DOWN, side="L"),
+    WidgetSpec("eye_L", (0.035, 0.75, 0.42), bend=DOWN, deform=PIECES, side="L"),
     WidgetSpec("eye_end_L", (0.04, 0.75, 0.445), parent="eye_L", bend=DOWN, deform=False, side="L"),
-    WidgetSpec("eye_R", (0.035, 0.75, 0.42), bend=DOWN, side="R"),
+    WidgetSpec("eye_R", (0.035, 0.75, 0.42), bend=DOWN, deform=PIECES, side="R"),
     WidgetSpec("eye_end_R", (0.04, 0.75, 0.445), parent="eye_R", bend=DOWN, deform=False, side="R"),
 )
 
