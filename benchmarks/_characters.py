@@ -1,4 +1,5 @@
-"""The shared meshes' characters for the bind benchmarks: their rigs fitted with tests/fits,
+"""The shared meshes' characters for the bind benchmarks: their rigs fitted with tests/fits
+or by `usdrig fit`,
 and Blender's Python (bpy in its own venv, from tests/externals.py: installed into the test
 cache on first use, or $USDRIG_BPY_PYTHON) for the baseline."""
 from __future__ import annotations
@@ -21,6 +22,19 @@ def fitted_rig(folder: Path, name: str) -> Path:
     _, plan, options = CHARACTERS[name]
     init(folder / f"{name}.usda", plan, **options)
     set_positions(folder / f"{name}.usda", read_positions(FITS / f"{name}.json"))
+    build(folder / f"{name}.usda", folder / f"{name}.rig.usda")
+    return folder / f"{name}.rig.usda"
+
+
+def auto_fitted_rig(folder: Path, name: str) -> Path:
+    """Init, place the widgets with `usdrig fit` from the mesh alone, build: the rig's path."""
+    from usdrig.build import build
+    from usdrig.fit import fit
+    from usdrig.widgets import init
+
+    body, plan, options = CHARACTERS[name]
+    init(folder / f"{name}.usda", plan, **options)
+    fit(folder / f"{name}.usda", DATA / body)
     build(folder / f"{name}.usda", folder / f"{name}.rig.usda")
     return folder / f"{name}.rig.usda"
 

@@ -3,8 +3,8 @@ baseline in the same run (docs/bind.md, "Quality").
 
     python benchmarks/bench_bind_quality.py
 
-Per character in tests/data (fitted with tests/fits through `usdrig widgets set --from-json`):
-usdrig binds it; Blender (bpy in its own venv from tests/externals.py, or USDRIG_BPY_PYTHON;
+Per character in tests/data, twice: fitted with tests/fits (`usdrig widgets set --from-json`)
+and by `usdrig fit` from the mesh alone. usdrig binds it; Blender (bpy in its own venv from tests/externals.py, or USDRIG_BPY_PYTHON;
 never in this process) imports the bound character and binds the same meshes again with
 `parent_set(type='ARMATURE_AUTO')` on the same skeleton, its weights cut to the strongest 4
 as usdrig's and the artists' are. Both are measured by usdrig.bind.artist.compare: the
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _characters import CHARACTERS, DATA, blender_python, fitted_rig
+from _characters import CHARACTERS, DATA, auto_fitted_rig, blender_python, fitted_rig
 
 HERE = Path(__file__).resolve().parent
 
@@ -71,48 +71,54 @@ def blender(bpy: str | None, character: Path, names, deform, folder: Path):
 def row(character: str, method: str, m: dict, seconds: float | None, regions: list[str]) -> str:
     cells = " ".join(f"{100 * m['regions'].get(r, float('nan')):6.1f}" for r in regions)
     time_cell = f"{seconds:7.3f}" if seconds is not None else "      -"
-    return (f"{character:10} {method:22} {100 * m['agreement']:6.1f} {cells} {m['l1']:5.3f} "
+    return (f"{character:24} {method:22} {100 * m['agreement']:6.1f} {cells} {m['l1']:5.3f} "
             f"{100 * m['wrong_side']:5.1f} ({100 * m['artist_wrong_side']:3.1f}) {100 * m['far']:5.2f} "
             f"{100 * m['unweighted']:5.1f} {time_cell}")
 
 
-def main() -> None:
+def measure(name: str, body: str, fit_name: str, rig: Path, folder: Path, bpy, regions: list[str]) -> None:
+    """The rows of one character on one fit: usdrig, usdrig without the side rule, Blender."""
     import usdrig.bind.command as command
     from usdrig.bind import bind
     from usdrig.bind.artist import Artist, compare, strongest
 
+    names, parents, deform = skeleton(rig)
+    points = mesh_points(DATA / body)
+    artist = Artist.load(DATA / f"{name}_truth.json", DATA / f"{name}_roles.json")
+    start = time.perf_counter()
+    result = bind(rig, DATA / body, folder / "character.usda")
+    seconds = time.perf_counter() - start
+    ours = compare(points, result.joint_indices, result.joint_weights, names, parents, artist)
+    label = f"{name} ({fit_name})"
+    print(row(label, "usdrig", ours, seconds, regions))
+    keep = command.keep_sides
+    command.keep_sides = lambda weights, *args: weights
+    try:
+        plain = bind(rig, DATA / body, folder / "plain.usda")
+    finally:
+        command.keep_sides = keep
+    print(row(label, "usdrig, no side rule",
+              compare(points, plain.joint_indices, plain.joint_weights, names, parents, artist), None, regions))
+    dense, blender_seconds = blender(bpy, folder / "character.usda", names, deform, folder)
+    if dense is not None:
+        indices, weights = strongest(dense)
+        print(row(label, "Blender ARMATURE_AUTO", compare(points, indices, weights, names, parents, artist),
+                  blender_seconds, regions))
+    rigid = ", ".join(f"{m} #{i} -> {j} ({why})" for m, i, j, why in result.rigid) or "none"
+    print(f"{'':24} rigid pieces: {rigid}; warnings: {len(result.warnings)}")
+
+
+def main() -> None:
     regions = ["torso", "head", "arm", "hand", "leg", "foot", "tail"]
-    print(f"{'character':10} {'method':22} {'all %':>6} " + " ".join(f"{r:>6}" for r in regions) +
+    print(f"{'character (fit)':24} {'method':22} {'all %':>6} " + " ".join(f"{r:>6}" for r in regions) +
           "    L1 wrong (artist)  far % unw %  time s")
     with tempfile.TemporaryDirectory() as tmp:
         bpy = blender_python()
         for name, (body, _, _) in CHARACTERS.items():
-            folder = Path(tmp) / name
-            folder.mkdir()
-            rig = fitted_rig(folder, name)
-            names, parents, deform = skeleton(rig)
-            points = mesh_points(DATA / body)
-            artist = Artist.load(DATA / f"{name}_truth.json", DATA / f"{name}_roles.json")
-            start = time.perf_counter()
-            result = bind(rig, DATA / body, folder / "character.usda")
-            seconds = time.perf_counter() - start
-            ours = compare(points, result.joint_indices, result.joint_weights, names, parents, artist)
-            print(row(name, "usdrig", ours, seconds, regions))
-            keep = command.keep_sides
-            command.keep_sides = lambda weights, *args: weights
-            try:
-                plain = bind(rig, DATA / body, folder / "plain.usda")
-            finally:
-                command.keep_sides = keep
-            print(row(name, "usdrig, no side rule",
-                      compare(points, plain.joint_indices, plain.joint_weights, names, parents, artist), None, regions))
-            dense, blender_seconds = blender(bpy, folder / "character.usda", names, deform, folder)
-            if dense is not None:
-                indices, weights = strongest(dense)
-                print(row(name, "Blender ARMATURE_AUTO", compare(points, indices, weights, names, parents, artist),
-                          blender_seconds, regions))
-            rigid = ", ".join(f"{m} #{i} -> {j} ({why})" for m, i, j, why in result.rigid) or "none"
-            print(f"{'':10} rigid pieces: {rigid}; warnings: {len(result.warnings)}")
+            for fit_name, fitted in (("tests/fits", fitted_rig), ("usdrig fit", auto_fitted_rig)):
+                folder = Path(tmp) / name / fit_name.replace("/", "_").replace(" ", "_")
+                folder.mkdir(parents=True)
+                measure(name, body, fit_name, fitted(folder, name), folder, bpy, regions)
     print("%: strongest joint agrees with the artist's (by region of the artist's strongest joint); L1: mean "
           "sum of |weight differences| on the artist's joints; wrong: points beyond the mid-line band with > 1 % "
           "from the other side (the artist's own share); far: > 1 % from a joint >= 3 from the artist's "

@@ -111,7 +111,7 @@ def test_fit_binds_about_as_well_as_the_artists_joints(shared_fits, tmp_path, na
 
 
 @pytest.mark.xfail(strict=True, reason="CesiumMan's artist put the 'ball' 40 % along the foot (doubtful in the "
-                   "roles file), the fit at the ball of the foot: 88.9 % against 93.5 % with every joint moved")
+                   "roles file), the fit at the ball of the foot: 90.7 % against 94.1 % with every joint moved")
 def test_fit_binds_as_well_as_every_artist_joint(shared_fits, tmp_path):
     """The issue's measure read strictly on CesiumMan (the doubtful ball moved to the artist's
     joint too): not met; the fox meets it either way (test above). Strict xfail: passing fails."""

@@ -22,6 +22,9 @@ from pxr import UsdSkel
 from ..skeleton import DEFORM_ATTR, PIECES_ATTR
 
 CORNER = 0.01  # the corner bias, as a fraction of the distance (it only breaks ties)
+# the mid-line band's half-width, a part of the size: joints nearer the mirror plane are centre
+# joints, points nearer it may take weight from either side (sources.py, weights.keep_sides)
+MIDLINE = 0.005
 
 
 def deforming(skel: UsdSkel.Skeleton, count: int, parents: np.ndarray) -> np.ndarray:
@@ -120,8 +123,10 @@ def bones(bind: np.ndarray, parents: np.ndarray, deform: np.ndarray, mirror_x: f
     child = np.array([main[b] and parents[j] >= 0 and deform[parents[j]] and twist_of[j] == j
                       for b, j in enumerate(joints)], bool)
     lateral = pos[:, 0] - mirror_x
+    # a joint within MIDLINE of the skeleton's size of the mirror plane is a centre joint: a
+    # spine a few millimetres off the plane (an artist's, placed by hand) is not a side's
     scale = max(float(np.ptp(pos, axis=0).max()), 1e-12)
-    sides = np.where(lateral > 1e-3 * scale, 1, np.where(lateral < -1e-3 * scale, -1, 0))
+    sides = np.where(lateral > MIDLINE * scale, 1, np.where(lateral < -MIDLINE * scale, -1, 0))
     return Bones(joints, segs, child, twist_of, sides)
 
 

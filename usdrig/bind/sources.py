@@ -20,13 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bones import Bones, closest_points, ranked, segment_points
+from .bones import MIDLINE, Bones, closest_points, ranked, segment_points  # MIDLINE: the mid-line band
 from .pieces import unique_edges
 from .visibility import Caster
 
 CANDIDATES = 6  # nearest bones tried for visibility, per point
 FARTHEST = 1.25  # a visible bone heats a point only if it is no farther than this times the nearest
-MIDLINE = 0.005  # half-width of the band about the mirror plane where either side may heat, / height
 TOUCH = 0.5  # an island touches the body where the gap is under this part of the body's bone distance
 CHUNK = 8192
 
