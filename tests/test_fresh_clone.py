@@ -20,6 +20,14 @@ REPO = Path(__file__).resolve().parents[1]
 INNER = "USDRIG_FRESH_CLONE"  # set in the inner run
 
 
+def _what_failed(text: str) -> str:
+    """pytest's failure lines first, then the output's tail without pip's index chatter (its
+    'Location ... is ignored' warnings filled the whole tail and hid which test failed)."""
+    lines = [line for line in text.splitlines() if "is ignored: it is neither a file nor a directory" not in line]
+    failed = [line for line in lines if line.startswith(("FAILED ", "ERROR "))]
+    return "\n".join(failed[:40] + ["..."] + lines[-60:])[-6000:]
+
+
 def readme_commands() -> list[str]:
     """The README's opening ```bash blocks: install + main job, install test extras + tests."""
     blocks = re.findall(r"^```bash\n(.*?)^```", (REPO / "README.md").read_text(), re.S | re.M)
@@ -51,7 +59,7 @@ def test_readme_commands_work_on_a_fresh_clone(tmp_path):
         run = subprocess.run(["bash", "-c", command], cwd=clone, env=env, capture_output=True, text=True,
                              timeout=1500)
         outputs.append(run.stdout)
-        assert run.returncode == 0, f"`{command}` failed ({run.returncode}):\n{(run.stdout + run.stderr)[-4000:]}"
+        assert run.returncode == 0, f"`{command}` failed ({run.returncode}):\n{_what_failed(run.stdout + run.stderr)}"
     assert (clone / "rig.usda").is_file()
     summary = outputs[1].strip().splitlines()[-1]  # pytest's last line: "N passed, 1 skipped in ..."
     assert re.search(r"\d+ passed", summary), summary

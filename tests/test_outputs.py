@@ -22,9 +22,12 @@ RIG_KEYS = ("upAxis", "metersPerUnit", "timeCodesPerSecond")
 
 
 def readme_shot(folder: Path, rig: str = "rig.usda") -> Path:
-    """The README's shot example, as written there (it authors no stage metadata)."""
+    """The README's shot example without its stage metadata (as a DCC or a hand-written shot
+    may leave it: the README's own carries them)."""
     block = re.search(r"```usda\n(.*?)```", README.read_text(), re.S).group(1)
-    assert "upAxis" not in block and "metersPerUnit" not in block
+    assert "upAxis" in block and "metersPerUnit" in block
+    block = "\n".join(line for line in block.splitlines()
+                      if not re.match(r"\s*(upAxis|metersPerUnit|timeCodesPerSecond|defaultPrim) =", line)) + "\n"
     (folder / "shot.usda").write_text(block.replace("./rig.usda", f"./{rig}"))
     return folder / "shot.usda"
 

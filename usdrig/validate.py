@@ -106,6 +106,7 @@ def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
     evaluator = _evaluator(stage, report)
     if evaluator is None:
         return
+    _uniform_scale(evaluator, report)  # what eval and bake of this very stage refuse
     shot = stage
     stage = rest_stage(stage, rig_layer(stage), {p.GetPath() for p in controls})  # a shot's pose is not the rest
     if stage is not shot:
@@ -116,7 +117,6 @@ def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
         skel = UsdSkel.Skeleton(stage.GetPrimAtPath(skel.GetPath()))
         controls = [stage.GetPrimAtPath(p.GetPath()) for p in controls]
     rest_world = _rest(evaluator, report)
-    _uniform_scale(evaluator, report)
     _positive(stage, evaluator, report)
     asymmetric = _kept_asymmetry(stage)  # built to keep the right side as placed: no mirror rules
     _mirror(controls, evaluator, report, asymmetric)
