@@ -160,16 +160,46 @@ def init(out, biped, quadruped, template, parts, height, up_axis, meters_per_uni
     echo(f"wrote {', '.join(str(f) for f in files)}")
 
 
+def _into_folder(help_text: str):
+    """-o as typed: a trailing '/' (or an existing folder) asks for one output per input there."""
+    return arg("-o", "--output", dest="out", required=True, metavar="FILE|FOLDER/", help=help_text)
+
+
+def _folder(out: str) -> bool:
+    return out.endswith(("/", os.sep)) or Path(out).is_dir()
+
+
+def _printed(result, quiet: bool = False) -> int:
+    """A batch's failures on stderr, its summary on stdout; its exit code."""
+    for line in result.err:
+        echo(line, err=True)
+    for line in [] if quiet else result.out:
+        echo(line)
+    return result.code
+
+
+def _many(kind: str, inputs: list[Path], out: str, quiet: bool, **options) -> int:
+    """Several inputs (or a folder output): one job each on the batch's local pool."""
+    from .batch.command import many
+
+    if not _folder(out):
+        raise UsdrigError(f"{kind}: several inputs are written into a folder: give -o FOLDER/, not '{out}'")
+    return _printed(many(kind, inputs, Path(out), {k: v for k, v in options.items() if v is not None}, quiet), quiet)
+
+
 @command("build",
-         arg("widget_file", type=Path, help="The widget layer."),
-         _output("The rig's root layer to write."),
+         arg("widget_file", type=Path, nargs="+", help="The widget layer (several: -o FOLDER/, one rig each)."),
+         _into_folder("The rig's root layer to write, or a folder for several (hero.widgets.usda -> "
+                      "FOLDER/hero.usda)."),
          arg("--keep-asymmetry", action="store_true",
              help="Keep right widgets that have their own authored positions."))
 def build(widget_file, out, keep_asymmetry):
     """Build the skeleton and rig layers from a widget layer."""
+    if len(widget_file) > 1 or _folder(out):
+        return _many("build", widget_file, out, False, keep_asymmetry=keep_asymmetry)
     from .build import build as run_build
 
-    result = run_build(widget_file, out, keep_asymmetry)
+    result = run_build(widget_file[0], out, keep_asymmetry)
     echo(f"wrote {', '.join(str(f) for f in result.files)} ({len(result.plan.joints)} joints, "
          f"{result.counts['controls']} controls, {result.counts['operators']} operators)")
 
@@ -201,8 +231,8 @@ def eval_command(shot, time, format, matrices, space, controls):
 
 
 @command("bake",
-         arg("shot", type=Path, help="A shot layer over a rig (or the rig)."),
-         _output("The animation layer to write."),
+         arg("shot", type=Path, nargs="+", help="A shot layer over a rig (several: -o FOLDER/, one layer each)."),
+         _into_folder("The animation layer to write, or a folder for several (s01.usda -> FOLDER/s01.anim.usda)."),
          arg("--start", type=float, help="First frame (default: the stage's start)."),
          arg("--end", type=float, help="Last frame (default: the stage's end)."),
          arg("--step", type=float, default=1.0, help="Frame step."),
@@ -210,9 +240,11 @@ def eval_command(shot, time, format, matrices, space, controls):
          arg("--no-sublayer", action="store_true", help="Write only the animation (no sublayer to the shot)."))
 def bake(shot, out, start, end, step, quiet, no_sublayer):
     """Evaluate the rig over a frame range and write a UsdSkel SkelAnimation."""
+    if len(shot) > 1 or _folder(out):
+        return _many("bake", shot, out, quiet, start=start, end=end, step=step, sublayer=not no_sublayer)
     from .bake import bake as run_bake
 
-    result = run_bake(shot, out, start, end, step, quiet, sublayer=not no_sublayer)
+    result = run_bake(shot[0], out, start, end, step, quiet, sublayer=not no_sublayer)
     if not quiet:
         echo(f"wrote {result.file} ({result.frames} frames; evaluate {result.evaluate_seconds:.3f} s, "
              f"write {result.write_seconds:.3f} s)")
@@ -342,6 +374,23 @@ def bind(rig, mesh, out, max_influences, method, quiet):
     echo(f"wrote {', '.join(str(f) for f in result.files)} ({result.vertices} points, "
          f"{result.influences} influences; solver {result.solver}; visibility {result.visibility}; "
          f"{result.seconds:.2f} s)")
+
+
+@command("batch",
+         arg("manifest", type=Path, help="The jobs: a JSON or TOML manifest (docs/batch.md)."),
+         arg("--workers", type=int, metavar="N", help="Local worker processes (default: every core)."),
+         arg("--scheduler", metavar="ADDRESS", help="Run on a Dask distributed cluster (tcp://host:port)."),
+         arg("--dry-run", action="store_true", help="Print the jobs in run order (up to date or not); run nothing."),
+         arg("--report", type=Path, metavar="FILE", help="Write every job's status, time and outputs as JSON."),
+         arg("--force", action="store_true", help="Run jobs whose outputs are newer than their inputs too."),
+         arg("--emit-openjd", type=Path, metavar="FILE", help="Write an Open Job Description template; run nothing."),
+         arg("--job", metavar="N|NAME", help="Run one job alone, here (a farm task): its position or name."),
+         arg("--quiet", action="store_true", help="No progress bar."))
+def batch(manifest, workers, scheduler, dry_run, report, force, emit_openjd, job, quiet):
+    """Run a manifest of build, validate, bake, bind and render jobs: local pool, Dask or a farm."""
+    from .batch.command import batch as run_batch
+
+    return _printed(run_batch(manifest, workers, scheduler, dry_run, report, force, emit_openjd, job, quiet))
 
 
 @command("schema-path")

@@ -15,10 +15,10 @@ class Progress:
         self._bar.start()
         self._task = self._bar.add_task(label, total=total)
 
-    def advance(self, done: int) -> None:
-        """Set how much is done."""
+    def advance(self, done: int, label: str | None = None) -> None:
+        """Set how much is done (and, if given, what the bar says: a batch's failures)."""
         if self._bar is not None:
-            self._bar.update(self._task, completed=done)
+            self._bar.update(self._task, completed=done, **({} if label is None else {"description": label}))
 
     def close(self) -> None:
         if self._bar is not None:

@@ -1,0 +1,144 @@
+"""The job kinds a manifest may name, one registry entry each: its options and what runs it.
+
+Each kind runs the library function of its command (`usdrig bake` -> usdrig.bake.bake),
+imported inside the job, so a batch writes the bytes the single command writes, through
+the same atomic writers, and the process that plans a batch never loads the evaluator. A
+new command becomes a job kind with one `KINDS` entry: its options (name -> check and
+default, the checks naming the manifest entry in their one-line errors) and a function
+from the job to the files it wrote.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from ..checks import number, numbers_of
+from ..errors import UsdrigError
+
+
+def _flag(value, what: str) -> bool:
+    if not isinstance(value, bool):
+        raise UsdrigError(f"{what} must be true or false, not {value!r}")
+    return value
+
+
+def _whole(value, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise UsdrigError(f"{what} must be a whole number, not {value!r}")
+    return value
+
+
+def _text(value, what: str) -> str:
+    if not isinstance(value, str) or not value:
+        raise UsdrigError(f"{what} must be a non-empty string, not {value!r}")
+    return value
+
+
+def _texts(value, what: str) -> list[str]:
+    if not isinstance(value, list) or not value:
+        raise UsdrigError(f"{what} must be a non-empty list of strings, not {value!r}")
+    return [_text(v, what) for v in value]
+
+
+def _frames(value, what: str) -> tuple[float, float, float]:
+    start, end, step = numbers_of(value, f"{what} ([start, end, step])", 3)
+    number(step, f"{what} step", positive=True)
+    return start, end, step
+
+
+@dataclass(frozen=True)
+class Option:
+    check: Callable[[Any, str], Any]
+    default: Any = None
+    path: bool = False  # a file the job reads: relative to the manifest, an input for up-to-date checks
+    required: bool = False
+
+
+def _path(required: bool = False) -> Option:
+    return Option(_text, None, path=True, required=required)
+
+
+@dataclass(frozen=True)
+class Kind:
+    run: Callable  # (job) -> (files written, UsdrigError of a failure after writing, or None)
+    options: dict[str, Option] = field(default_factory=dict)
+    output_required: bool = True
+    into_folder: Callable[[str], str] | None = None  # output file name in a folder (the shorthands)
+
+
+def _build(job):
+    from ..build import build
+
+    return build(job.input, job.output, job.options["keep_asymmetry"]).files, None
+
+
+def _bake(job):
+    from ..bake import bake
+
+    o = job.options
+    return [bake(job.input, job.output, o["start"], o["end"], o["step"], True, o["sublayer"]).file], None
+
+
+def _bind(job):
+    from ..bind import bind
+
+    o = job.options
+    return bind(job.input, o["mesh"], job.output, o["max_influences"], o["method"], True).files, None
+
+
+def _render(job):
+    from ..render import render
+
+    o = job.options
+    frames = tuple(o["frames"]) if o["frames"] is not None else None
+    render(job.input, job.output, view=o["view"], time=o["time"], size=o["size"], mesh=o["mesh"],
+           labels=o["labels"], frames=frames)
+    return [job.output], None
+
+
+def _validate(job):
+    """The report `usdrig validate FILE --format json` prints, naming the file as the
+    manifest does; findings fail the job with exit 1, as they fail the command."""
+    from .. import validate as checks
+    from ..atomic import AtomicWriter
+
+    report = checks.validate(job.input, job.options["rules"])
+    report.file = job.shown
+    data = report.as_dict()
+    files = []
+    if job.output is not None:
+        with AtomicWriter(protected=[job.input]) as writer:
+            writer.add_text(job.output, json.dumps(data, indent=2) + "\n")
+        files.append(job.output)
+    errors, warnings = data["counts"]["error"], data["counts"]["warning"]
+    if errors or (job.options["strict"] and warnings):
+        return files, UsdrigError(f"{job.shown}: {errors} error(s), {warnings} warning(s)", exit_code=1)
+    return files, None
+
+
+def _rig_name(name: str) -> str:
+    """hero.widgets.usda -> hero.usda (any other name is kept: w.usda -> w.usda)"""
+    path = Path(name)
+    stem = path.stem.removesuffix(".widgets") or path.stem
+    return f"{stem}{path.suffix}"
+
+
+def _anim_name(name: str) -> str:
+    """s01.usda -> s01.anim.usda"""
+    path = Path(name)
+    return f"{path.stem}.anim{path.suffix}"
+
+
+KINDS: dict[str, Kind] = {
+    "build": Kind(_build, {"keep_asymmetry": Option(_flag, False)}, into_folder=_rig_name),
+    "validate": Kind(_validate, {"rules": Option(_texts), "strict": Option(_flag, False)}, output_required=False),
+    "bake": Kind(_bake, {"start": Option(number), "end": Option(number), "step": Option(number, 1.0),
+                         "sublayer": Option(_flag, True)}, into_folder=_anim_name),
+    "bind": Kind(_bind, {"mesh": _path(required=True), "max_influences": Option(_whole, 4),
+                         "method": Option(_text, "heat")}),
+    "render": Kind(_render, {"view": Option(_text, "front"), "time": Option(number, 0.0),
+                             "size": Option(_text, "1600x1200"), "mesh": _path(), "labels": Option(_flag, False),
+                             "frames": Option(_frames)}),
+}
