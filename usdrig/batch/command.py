@@ -26,6 +26,7 @@ class Result:
 
 
 def _executor(workers: int | None, scheduler: str | None, jobs: int):
+    """Dask when asked; else the pool, sized to the jobs that will run; one job runs here."""
     if scheduler is not None:
         if workers is not None:
             raise UsdrigError("--workers is for the local pool; a Dask cluster has its own workers")
@@ -33,7 +34,7 @@ def _executor(workers: int | None, scheduler: str | None, jobs: int):
     if workers is not None and workers < 1:
         raise UsdrigError(f"--workers must be at least 1, not {workers}")
     count = min(workers or cores(), jobs)
-    return InProcess() if count == 1 and workers is None else LocalPool(count)
+    return InProcess() if count <= 1 and workers is None else LocalPool(max(count, 1))
 
 
 def execute(plan: graph.Plan, base: Path, source: str, label: str, *, workers=None, scheduler=None, force=False,
@@ -42,10 +43,11 @@ def execute(plan: graph.Plan, base: Path, source: str, label: str, *, workers=No
     from ..progress import Progress
 
     began = time.perf_counter()
-    executor = _executor(workers, scheduler, len(plan.jobs))
+    runs = graph.stale(plan, force)
+    executor = _executor(workers, scheduler, sum(runs))
     bar = Progress(label, len(plan.jobs), quiet)
     try:
-        outcomes = runner.run(plan, executor, force,
+        outcomes = runner.run(plan, executor, runs,
                               lambda done, failed: bar.advance(done, f"{label}: {done}/{len(plan.jobs)} done, "
                                                                      f"{failed} failed"))
     finally:
@@ -76,24 +78,20 @@ def batch(manifest_file, workers=None, scheduler=None, dry_run=False, report_fil
         report.write_text(emit_openjd, yaml_text(template(plan, manifest_file, emit_openjd, force)), [manifest_file])
         return Result(0, [f"wrote {shown(emit_openjd)} ({len(plan.jobs)} tasks)"])
     if dry_run:
-        return Result(0, [_planned(plan, i, force) for i in plan.order])
+        runs = graph.stale(plan, force)
+        return Result(0, [_planned(plan, i, runs[i]) for i in plan.order])
     if job is not None:
         return _one(plan, _chosen(plan, job, source), base, source, force, report_file, manifest_file)
     return execute(plan, base, source, "batch", workers=workers, scheduler=scheduler, force=force,
                    report_file=report_file, quiet=quiet, protected=[manifest_file])
 
 
-def _upstream(plan: graph.Plan, i: int) -> list[Path]:
-    return [plan.jobs[n].output for n in plan.needs[i] if plan.jobs[n].output is not None]
-
-
-def _planned(plan: graph.Plan, i: int, force: bool) -> str:
+def _planned(plan: graph.Plan, i: int, runs: bool) -> str:
     job = plan.jobs[i]
     after = [shown(plan.jobs[n].name) for n in plan.needs[i]]
-    fresh = not force and graph.Freshness().up_to_date(job, _upstream(plan, i))
     target = "" if job.target is None else f" -> {shown(job.target)}"
     return (f"{i:>4}  {job.kind:<9} {shown(job.shown)}{target}{'  after ' + ', '.join(after) if after else ''}"
-            f"{'  (up to date)' if fresh else ''}")
+            f"{'' if runs else '  (up to date)'}")
 
 
 def _chosen(plan: graph.Plan, name: str, source: str) -> int:
@@ -107,7 +105,7 @@ def _one(plan: graph.Plan, i: int, base: Path, source: str, force: bool, report_
     """One job alone, here, the jobs it runs after taken as done (a farm ran them first)."""
     began = time.perf_counter()
     job = plan.jobs[i]
-    if not force and graph.Freshness().up_to_date(job, _upstream(plan, i)):
+    if not force and graph.Freshness().up_to_date(job, plan.upstream(i)):
         result = worker.outcome("up-to-date", outputs=[job.output])
     else:
         result = InProcess().submit(job).result

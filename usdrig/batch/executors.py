@@ -15,7 +15,6 @@ import concurrent.futures as cf
 import contextlib
 import multiprocessing
 import os
-import secrets
 
 from ..errors import UsdrigError
 from . import worker
@@ -86,8 +85,9 @@ class LocalPool:
         self._pool.shutdown(wait=True, cancel_futures=cancel)
 
 
-class DaskCluster:
-    """A Dask distributed scheduler's workers (each keeps its imports warm between jobs)."""
+class DaskCluster(LocalPool):
+    """A Dask distributed scheduler's workers (each keeps its imports warm between jobs),
+    through Dask's concurrent.futures front, so waiting is the pool's."""
 
     def __init__(self, address: str):
         try:
@@ -100,16 +100,10 @@ class DaskCluster:
             raise UsdrigError(f"--scheduler {address}: cannot reach the Dask scheduler "
                               f"({type(exc).__name__}: {exc})") from None
         self.description = f"Dask scheduler {address}"
-        self._run = secrets.token_hex(4)
+        self._pool = self._client.get_executor(pure=False, retries=0)
 
     def submit(self, job):
-        return self._client.submit(worker.run, job, 1, key=f"usdrig-{job.kind}-{job.index}-{self._run}",
-                                   pure=False, retries=0)
-
-    def wait(self, handles):
-        from distributed import wait
-
-        return list(wait(list(handles), return_when="FIRST_COMPLETED").done)
+        return self._pool.submit(worker.run, job, 1)
 
     def outcome(self, handle) -> dict:
         try:
@@ -119,4 +113,7 @@ class DaskCluster:
                 f"the Dask worker running it failed ({type(exc).__name__}: {exc})", exit_code=1))
 
     def close(self, cancel: bool = False) -> None:
-        self._client.close()
+        try:
+            self._pool.shutdown(wait=not cancel)  # not waiting: cancelled
+        finally:
+            self._client.close()

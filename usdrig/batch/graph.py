@@ -27,6 +27,10 @@ class Plan:
     needs: list[tuple[int, ...]]  # the jobs each job runs after (indices)
     order: list[int]  # every job after those it needs; manifest order where free
 
+    def upstream(self, i: int) -> list[Path]:
+        """The outputs of the jobs job i runs after (inputs of its up-to-date check)."""
+        return [self.jobs[n].output for n in self.needs[i] if self.jobs[n].output is not None]
+
     def dependents(self) -> list[list[int]]:
         out: list[list[int]] = [[] for _ in self.jobs]
         for i, needs in enumerate(self.needs):
@@ -79,6 +83,18 @@ def _order(needs: list[tuple[int, ...]], jobs: list[Job], source: str) -> list[i
         names = " -> ".join(f"'{shown(jobs[i].name)}'" for i in reversed(cycle))
         raise UsdrigError(f"{source}: the jobs wait for one another in a cycle: {names}")
     return order
+
+
+def stale(plan: Plan, force: bool) -> list[bool]:
+    """Which jobs will run: those not up to date, and every job after one that runs. Exact
+    before the run (unless files change meanwhile): a job whose dependencies do not run
+    reads the same files then as now."""
+    runs = [force] * len(plan.jobs)
+    if not force:
+        fresh = Freshness()
+        for i in plan.order:
+            runs[i] = any(runs[n] for n in plan.needs[i]) or not fresh.up_to_date(plan.jobs[i], plan.upstream(i))
+    return runs
 
 
 class Freshness:

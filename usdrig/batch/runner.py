@@ -2,8 +2,8 @@
 
 A job is handed to the executor as soon as every job it runs after has finished; a job
 whose dependency failed (or was itself skipped) is skipped and says which, and jobs that
-do not depend on a failure run on. Up-to-date checks happen at that moment, after the
-dependencies wrote their outputs. Ctrl-C or SIGTERM stops the workers (their atomic
+do not depend on a failure run on. Jobs found up to date before the run (graph.stale)
+are reported so and not handed out. Ctrl-C or SIGTERM stops the workers (their atomic
 writers remove their temporaries) and then takes its usual course.
 """
 from __future__ import annotations
@@ -15,7 +15,7 @@ from collections import deque
 from typing import Callable
 
 from ..atomic import shown
-from .graph import Freshness, Plan
+from .graph import Plan
 from .worker import outcome
 
 PASSED = ("ok", "up-to-date")
@@ -47,14 +47,14 @@ def _sigterm_unwinds():
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def run(plan: Plan, executor, force: bool, progress: Callable[[int, int], None]) -> dict[int, dict]:
-    """Every job's outcome (worker.outcome data) by its index."""
+def run(plan: Plan, executor, runs: list[bool], progress: Callable[[int, int], None]) -> dict[int, dict]:
+    """Every job's outcome (worker.outcome data) by its index; `runs`: graph.stale's verdict
+    (the others are up to date)."""
     outcomes: list[dict | None] = [None] * len(plan.jobs)
     dependents = plan.dependents()
     left = [len(n) for n in plan.needs]
     ready = deque(i for i in plan.order if left[i] == 0)
     running: dict = {}  # executor handle -> job index
-    fresh = Freshness()
     done = failed = 0
 
     def finish(i: int, result: dict) -> None:
@@ -80,8 +80,7 @@ def run(plan: Plan, executor, force: bool, progress: Callable[[int, int], None])
                         finish(i, {**outcome("skipped"), "exit_code": None,
                                    "error": f"not run: it runs after '{shown(first.name)}', which "
                                             f"{'failed' if outcomes[first.index]['status'] == 'failed' else 'was skipped'}"})
-                    elif not force and fresh.up_to_date(job, [plan.jobs[n].output for n in plan.needs[i]
-                                                               if plan.jobs[n].output is not None]):
+                    elif not runs[i]:
                         finish(i, outcome("up-to-date", outputs=[job.output]))
                     else:
                         running[executor.submit(job)] = i
