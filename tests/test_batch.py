@@ -253,7 +253,7 @@ def test_rerun_skips_up_to_date_jobs_and_redoes_what_a_change_touches(farm, tmp_
 
 
 def test_dask_cluster_writes_the_same_bytes(farm):
-    distributed = pytest.importorskip("distributed")  # the test extras install it: CI runs this
+    import distributed  # in the test extras: never skipped
     folder = _copy_inputs(farm["pool"], farm["root"] / "dask")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         code, out = usdrig("batch", folder / "jobs.toml", "--scheduler", cluster.scheduler_address,
@@ -264,8 +264,8 @@ def test_dask_cluster_writes_the_same_bytes(farm):
 
 
 def test_openjd_template_validates_and_a_task_writes_the_pool_bytes(farm):
-    model = pytest.importorskip("openjd.model")
-    yaml = pytest.importorskip("yaml")
+    import openjd.model as model  # openjd-model and openjd-cli are in the test extras
+    import yaml
     folder = _copy_inputs(farm["pool"], farm["root"] / "openjd")
     assert usdrig("batch", folder / "jobs.toml", "--emit-openjd", folder / "job.yaml")[0] == 0
     template = model.decode_job_template(template=yaml.safe_load((folder / "job.yaml").read_text()))
@@ -292,3 +292,126 @@ def test_openjd_template_validates_and_a_task_writes_the_pool_bytes(farm):
     written = _files(folder)
     assert written and all(f.startswith("rigs/tall.") for f in written)
     assert written == {f: b for f, b in farm["reference"].items() if f.startswith("rigs/tall.")}
+
+
+def test_bake_and_build_take_several_inputs_into_a_folder(farm):
+    pool, reference = farm["pool"], farm["reference"]
+    with inside(pool):
+        code, out = usdrig("bake", "shots/hero_0.usda", "shots/fox_1.usda", "-o", "anim2/", "--start", "1",
+                           "--end", "100")
+        assert code == 0 and out.startswith("usdrig bake: 2 ok, 0 failed")
+        code, out = usdrig("build", "chars/tall.widgets.usda", "-o", "rigs2/")  # one input, a folder: tall.usda
+        assert code == 0, out
+    assert (pool / "anim2" / "hero_0.anim.usda").read_bytes() == reference["anim/hero_0.anim.usda"]
+    assert (pool / "anim2" / "fox_1.anim.usda").read_bytes() == reference["anim/fox_1.anim.usda"]
+    assert {p.name for p in (pool / "rigs2").iterdir()} == {f.split("/")[1] for f in reference
+                                                            if f.startswith("rigs/tall.")}
+    assert all((pool / "rigs2" / f.split("/")[1]).read_bytes() == b for f, b in reference.items()
+               if f.startswith("rigs/tall."))
+
+
+def test_several_inputs_need_a_folder_output(cli, farm):
+    with inside(farm["pool"]):
+        result = cli("bake", "shots/hero_0.usda", "shots/hero_1.usda", "-o", "one.anim.usda")
+    assert result.code == 2 and result.out == ""
+    assert result.err == "usdrig: error: bake: several inputs are written into a folder: give -o FOLDER/, " \
+                         "not 'one.anim.usda'\n"
+    assert not (farm["pool"] / "one.anim.usda").exists()
+
+
+def test_one_job_alone_exits_with_its_own_code(cli, farm):
+    manifest = farm["pool"] / "jobs.toml"
+    result = cli("batch", manifest, "--job", "rigs/hero.usda")
+    assert result.code == 0 and result.out.startswith("batch: 0 ok, 0 failed, 0 skipped, 1 up to date")
+    result = cli("batch", manifest, "--job", "anim/broken.anim.usda")
+    assert result.code == 2 and "shots/broken.usda: not a readable USD layer" in result.err
+    assert len(result.err.splitlines()) == 1
+    result = cli("batch", manifest, "--job", "99")
+    assert result.code == 2 and result.err.endswith("jobs.toml: no job at position '99'\n")
+
+
+@pytest.mark.parametrize("text, message", [
+    ('[[jobs]]\nkind = "bake"\ninput = "a.usda"\n', "jobs[0]: a bake job needs 'output'"),
+    ('[[jobs]]\nkind = "cook"\ninput = "a.usda"\n', "jobs[0]: 'kind' must be one of build, validate, bake"),
+    ('[[jobs]]\nkind = "bake"\ninput = "a.usda"\noutput = "b.usda"\nstrat = 1\n',
+     "jobs[0]: unknown key(s) strat for a bake job (keys: kind, name, input, output, after, start, end, step"),
+    ('[[jobs]]\nkind = "bake"\ninput = "a.usda"\noutput = "b.usda"\nstep = "fast"\n',
+     "jobs[0]: step must be a number, not 'fast'"),
+    ('[[jobs]]\nkind = "bake"\ninput = "a.usda"\noutput = "b.usda"\nstep = nan\n',
+     "jobs[0]: step must be a finite number, not nan"),
+    ('[[jobs]]\nkind = "bind"\ninput = "rig.usda"\noutput = "c.usda"\n', "jobs[0]: a bind job needs 'mesh'"),
+    ('[[jobs]]\nkind = "build"\ninput = "w.usda"\noutput = "rig.usda"\n\n'
+     '[[jobs]]\nkind = "build"\ninput = "v.usda"\noutput = "./rig.usda"\n', "jobs[1]: jobs[0] writes ./rig.usda too"),
+    ('[[jobs]]\nkind = "build"\ninput = "w.usda"\noutput = "w.usda"\n',
+     "jobs[0]: the output w.usda is the job's own input"),
+    ('[[jobs]]\nkind = "validate"\ninput = "r.usda"\nafter = ["nothing"]\n', "jobs[0]: 'after' names no job: 'nothing'"),
+    ('[[jobs]]\nkind = "validate"\nname = "42"\ninput = "r.usda"\n', "jobs[0]: a job name may not be a number"),
+    ('[[jobs]]\nkind = "bake"\ninput = "a.anim.usda"\noutput = "b.anim.usda"\n\n'
+     '[[jobs]]\nkind = "bake"\ninput = "b.anim.usda"\noutput = "a.anim.usda"\n',
+     "the jobs wait for one another in a cycle: 'b.anim.usda' -> 'a.anim.usda' -> 'b.anim.usda'"),
+    ('jobs = []\n', "the manifest needs a non-empty 'jobs' list"),
+    ('[[jobs]\n', "not valid TOML"),
+    ('[defaults.cook]\nstep = 1\n[[jobs]]\nkind = "bake"\n', "'defaults' must map job kinds"),
+])
+def test_bad_manifests_are_one_line_errors_and_run_nothing(cli, tmp_path, text, message):
+    manifest = tmp_path / "jobs.toml"
+    manifest.write_text(text)
+    result = cli("batch", manifest, "--report", tmp_path / "report.json")
+    assert result.code == 2 and result.out == ""
+    assert result.err.startswith(f"usdrig: error: {manifest}") and message in result.err, result.err
+    assert len(result.err.splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["jobs.toml"]
+
+
+def test_json_and_toml_manifests_are_the_same_jobs(tmp_path):
+    from usdrig.batch import manifest
+
+    entries = [{"kind": "build", "input": "w.usda", "output": "rigs/a.usda", "keep_asymmetry": True},
+               {"kind": "bake", "input": "s.usda", "output": "a.anim.usda", "after": ["rigs/a.usda"], "end": 24}]
+    (tmp_path / "jobs.json").write_text(json.dumps({"defaults": {"bake": {"step": 0.5}}, "jobs": entries}))
+    (tmp_path / "jobs.toml").write_text("[defaults.bake]\nstep = 0.5\n\n" + _toml(entries))
+    from_json, from_toml = manifest.read(tmp_path / "jobs.json"), manifest.read(tmp_path / "jobs.toml")
+    assert from_json == from_toml
+    bake = from_json[1]
+    assert bake.options == {"start": None, "end": 24, "step": 0.5, "sublayer": True}
+    assert bake.input == tmp_path / "s.usda" and bake.output == tmp_path / "a.anim.usda"  # beside the manifest
+
+
+def test_a_failure_skips_what_runs_after_it_and_nothing_else(tmp_path):
+    from usdrig.batch import graph, manifest, runner
+    from usdrig.batch.executors import InProcess
+    from usdrig.widgets import init
+
+    init(tmp_path / "good.usda", "quadruped")
+    (tmp_path / "bad.usda").write_text("#usda 1.0\ndef Xform \"Nothing\" {}\n")
+    entries = [{"kind": "build", "input": "bad.usda", "output": "bad_rig.usda"},
+               {"kind": "validate", "input": "bad_rig.usda"},
+               {"kind": "bake", "input": "shot.usda", "output": "shot.anim.usda", "after": ["validate bad_rig.usda"]},
+               {"kind": "build", "input": "good.usda", "output": "good_rig.usda"}]
+    (tmp_path / "jobs.json").write_text(json.dumps({"jobs": entries}))
+    plan = graph.plan(manifest.read(tmp_path / "jobs.json"), "jobs.json")
+    assert plan.needs == [(), (0,), (1,), ()]
+    outcomes = runner.run(plan, InProcess(), [True] * 4, lambda done, failed: None)
+    assert [outcomes[i]["status"] for i in range(4)] == ["failed", "skipped", "skipped", "ok"]
+    assert outcomes[0]["exit_code"] == 2 and "bad.usda" in outcomes[0]["error"]
+    assert outcomes[1]["error"] == "not run: it runs after 'bad_rig.usda', which failed"
+    assert outcomes[2]["error"] == "not run: it runs after 'validate bad_rig.usda', which was skipped"
+    assert (tmp_path / "good_rig.usda").is_file() and not (tmp_path / "bad_rig.usda").exists()
+
+
+def test_openjd_splits_kinds_that_wait_on_each_other_by_depth(tmp_path):
+    """render (widgets) -> build -> render (rig): one step per kind would be a cycle."""
+    import openjd.model as model
+
+    from usdrig.batch import graph, manifest
+    from usdrig.batch.openjd import template
+
+    entries = [{"kind": "render", "input": "w.usda", "output": "w.png"},
+               {"kind": "build", "input": "w.usda", "output": "rig.usda", "after": ["w.png"]},
+               {"kind": "render", "input": "rig.usda", "output": "rig.png"}]
+    (tmp_path / "jobs.json").write_text(json.dumps({"jobs": entries}))
+    plan = graph.plan(manifest.read(tmp_path / "jobs.json"), "jobs.json")
+    data = template(plan, tmp_path / "jobs.json", tmp_path / "job.yaml")
+    decoded = model.decode_job_template(template=data)
+    assert [(s.name, [d.dependsOn for d in s.dependencies or []]) for s in decoded.steps] == [
+        ("render-1", []), ("build-2", ["render-1"]), ("render-3", ["build-2"])]

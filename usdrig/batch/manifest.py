@@ -152,8 +152,8 @@ def unique(jobs: list[Job], source: str) -> list[Job]:
             continue
         out = key(job.output)
         if out in outputs:
-            raise UsdrigError(f"{where}: jobs[{outputs[out]}] writes {shown(job.output)} too")
+            raise UsdrigError(f"{where}: jobs[{outputs[out]}] writes {shown(job.target)} too")
         if out in {key(p) for p in job.reads()}:
-            raise UsdrigError(f"{where}: the output {shown(job.output)} is the job's own input")
+            raise UsdrigError(f"{where}: the output {shown(job.target)} is the job's own input")
         outputs[out] = job.index
     return jobs
