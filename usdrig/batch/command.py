@@ -45,7 +45,7 @@ def execute(plan: graph.Plan, base: Path, source: str, label: str, *, workers=No
     began = time.perf_counter()
     runs = graph.stale(plan, force)
     executor = _executor(workers, scheduler, sum(runs))
-    bar = Progress(label, len(plan.jobs), quiet)
+    bar = Progress(f"{label}: 0/{len(plan.jobs)} done, 0 failed", len(plan.jobs), quiet)
     try:
         outcomes = runner.run(plan, executor, runs,
                               lambda done, failed: bar.advance(done, f"{label}: {done}/{len(plan.jobs)} done, "

@@ -47,6 +47,11 @@ def _sigterm_unwinds():
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
+def _skipped(name: str, status: str) -> dict:
+    because = "failed" if status == "failed" else "was skipped"
+    return {**outcome("skipped"), "exit_code": None, "error": f"not run: it runs after '{shown(name)}', which {because}"}
+
+
 def run(plan: Plan, executor, runs: list[bool], progress: Callable[[int, int], None]) -> dict[int, dict]:
     """Every job's outcome (worker.outcome data) by its index; `runs`: graph.stale's verdict
     (the others are up to date)."""
@@ -61,7 +66,7 @@ def run(plan: Plan, executor, runs: list[bool], progress: Callable[[int, int], N
         nonlocal done, failed
         outcomes[i] = result
         done += 1
-        failed += result["status"] not in PASSED
+        failed += result["status"] == "failed"
         progress(done, failed)
         for d in dependents[i]:
             left[d] -= 1
@@ -76,10 +81,7 @@ def run(plan: Plan, executor, runs: list[bool], progress: Callable[[int, int], N
                     job = plan.jobs[i]
                     blocked = [n for n in plan.needs[i] if outcomes[n]["status"] not in PASSED]
                     if blocked:
-                        first = plan.jobs[blocked[0]]
-                        finish(i, {**outcome("skipped"), "exit_code": None,
-                                   "error": f"not run: it runs after '{shown(first.name)}', which "
-                                            f"{'failed' if outcomes[first.index]['status'] == 'failed' else 'was skipped'}"})
+                        finish(i, _skipped(plan.jobs[blocked[0]].name, outcomes[blocked[0]]["status"]))
                     elif not runs[i]:
                         finish(i, outcome("up-to-date", outputs=[job.output]))
                     else:
