@@ -161,12 +161,14 @@ def init(out, biped, quadruped, template, parts, height, up_axis, meters_per_uni
 
 
 def _into_folder(help_text: str):
-    """-o as typed: a trailing '/' (or an existing folder) asks for one output per input there."""
+    """-o as typed: a trailing '/' asks for one output per input in that folder."""
     return arg("-o", "--output", dest="out", required=True, metavar="FILE|FOLDER/", help=help_text)
 
 
 def _folder(out: str) -> bool:
-    return out.endswith(("/", os.sep)) or Path(out).is_dir()
+    """-o FOLDER/ (one input into a folder). An existing folder named without the '/' is
+    still refused as the output file it would have to be."""
+    return out.endswith(("/", os.sep))
 
 
 def _printed(result, quiet: bool = False) -> int:
@@ -182,7 +184,7 @@ def _many(kind: str, inputs: list[Path], out: str, quiet: bool, **options) -> in
     """Several inputs (or a folder output): one job each on the batch's local pool."""
     from .batch.command import many
 
-    if not _folder(out):
+    if not (_folder(out) or Path(out).is_dir()):
         raise UsdrigError(f"{kind}: several inputs are written into a folder: give -o FOLDER/, not '{out}'")
     return _printed(many(kind, inputs, Path(out), {k: v for k, v in options.items() if v is not None}, quiet), quiet)
 
