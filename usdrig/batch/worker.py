@@ -5,14 +5,21 @@ evaluator's thread pool stay warm between them, which is what makes a hundred sm
 cost little more than their work. Each job reads its inputs afresh (usdrig's stage
 opening reloads cached layers from disk), so a rig rebuilt by an earlier job is seen as
 it is now. Failures come back as data, never as exceptions: the batch goes on.
+
+One job at a time per process, whatever the threads: a Dask worker started with several
+threads would otherwise run two jobs side by side, and usdrig's commands capture USD's
+C++ diagnostics on the process's stderr descriptor, which two jobs cannot share.
 """
 from __future__ import annotations
 
 import os
 import signal
+import threading
 import time
 
 from ..errors import UsdrigError
+
+_ONE_AT_A_TIME = threading.Lock()
 
 
 def start(threads: int) -> None:
@@ -40,12 +47,13 @@ def run(job, threads: int | None = None) -> dict:
 
     if threads is not None:
         share_cores(threads)
-    began = time.perf_counter()
-    files, error = [], None
-    try:
-        files, error = KINDS[job.kind].run(job)
-    except UsdrigError as exc:
-        error = exc
-    except Exception as exc:  # a bug, not the input: still one job's failure, named
-        error = UsdrigError(f"{job.shown}: internal error ({type(exc).__name__}: {exc})", exit_code=1)
-    return outcome("ok" if error is None else "failed", time.perf_counter() - began, error, files)
+    with _ONE_AT_A_TIME:
+        began = time.perf_counter()
+        files, error = [], None
+        try:
+            files, error = KINDS[job.kind].run(job)
+        except UsdrigError as exc:
+            error = exc
+        except Exception as exc:  # a bug, not the input: still one job's failure, named
+            error = UsdrigError(f"{job.shown}: internal error ({type(exc).__name__}: {exc})", exit_code=1)
+        return outcome("ok" if error is None else "failed", time.perf_counter() - began, error, files)
