@@ -415,3 +415,32 @@ def test_openjd_splits_kinds_that_wait_on_each_other_by_depth(tmp_path):
     decoded = model.decode_job_template(template=data)
     assert [(s.name, [d.dependsOn for d in s.dependencies or []]) for s in decoded.steps] == [
         ("render-1", []), ("build-2", ["render-1"]), ("render-3", ["build-2"])]
+
+
+def _concatenate(job):
+    """A test kind: its input and its parts, one after another."""
+    from usdrig.atomic import AtomicWriter
+
+    with AtomicWriter(protected=job.reads()) as writer:
+        writer.add_bytes(job.output, b"".join(p.read_bytes() for p in job.reads()))
+    return [job.output], None
+
+
+def test_a_new_kind_is_one_registry_entry_with_list_path_options(tmp_path, monkeypatch):
+    """Files named in a list option are inputs too: a job writing one runs first, and a
+    change to one makes the job stale."""
+    from usdrig.batch import command, kinds
+
+    monkeypatch.setitem(kinds.KINDS, "concatenate", kinds.Kind(_concatenate, {
+        "parts": kinds.Option(kinds._texts, path=True)}))
+    for name in "abc":
+        (tmp_path / f"{name}.txt").write_text(name)
+    entries = [{"kind": "concatenate", "input": "a.txt", "parts": ["out/bc.txt", "c.txt"], "output": "out/all.txt"},
+               {"kind": "concatenate", "input": "b.txt", "parts": ["c.txt"], "output": "out/bc.txt"}]
+    (tmp_path / "jobs.json").write_text(json.dumps({"jobs": entries}))
+    monkeypatch.setattr(command, "cores", lambda: 1)  # this process: the test kind exists only here
+    result = command.batch(tmp_path / "jobs.json")
+    assert result.code == 0 and (tmp_path / "out" / "all.txt").read_text() == "abcc"
+    assert command.batch(tmp_path / "jobs.json", dry_run=True).out[-1].endswith("(up to date)")
+    os.utime(tmp_path / "c.txt")
+    assert not any(line.endswith("(up to date)") for line in command.batch(tmp_path / "jobs.json", dry_run=True).out)

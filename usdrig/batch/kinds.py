@@ -5,7 +5,12 @@ imported inside the job, so a batch writes the bytes the single command writes, 
 the same atomic writers, and the process that plans a batch never loads the evaluator. A
 new command becomes a job kind with one `KINDS` entry: its options (name -> check and
 default, the checks naming the manifest entry in their one-line errors) and a function
-from the job to the files it wrote.
+from the job to the files it wrote. `usdrig export`, say:
+
+    "export": Kind(_export, {"anims": Option(_texts, path=True), "naming": Option(_text),
+                             "max_influences": Option(_whole, 4), ...}),
+
+with `_export(job)` calling usdrig.export.export(job.input, job.output, o["anims"] or [], ...).
 """
 from __future__ import annotations
 
@@ -52,7 +57,8 @@ def _frames(value, what: str) -> tuple[float, float, float]:
 class Option:
     check: Callable[[Any, str], Any]
     default: Any = None
-    path: bool = False  # a file the job reads: relative to the manifest, an input for up-to-date checks
+    path: bool = False  # files the job reads (a path, or a list with check=_texts): relative to the
+    # manifest, inputs of up-to-date checks, and a job writing one of them runs first
     required: bool = False
 
 

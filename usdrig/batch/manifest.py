@@ -37,9 +37,13 @@ class Job:
     target: str | None  # the output as the manifest writes it
 
     def reads(self) -> list[Path]:
-        """The files this job reads: its input and its path options."""
-        kind = KINDS[self.kind]
-        return [self.input] + [self.options[k] for k, o in kind.options.items() if o.path and self.options[k]]
+        """The files this job reads: its input and its path options (a path, or a list of them)."""
+        files = [self.input]
+        for name, option in KINDS[self.kind].options.items():
+            value = self.options[name]
+            if option.path and value:
+                files += value if isinstance(value, list) else [value]
+        return files
 
 
 def key(path: Path) -> str:
@@ -130,7 +134,9 @@ def make_job(index: int, fields: dict, base: Path, where: str) -> Job:
             options[name] = option.default
             continue
         value = option.check(fields[name], f"{where}: {name}")
-        options[name] = _absolute(base, value) if option.path else value
+        if option.path:
+            value = [_absolute(base, v) for v in value] if isinstance(value, list) else _absolute(base, value)
+        options[name] = value
     name = text.get("name") or text.get("output") or f"{fields['kind']} {text['input']}"
     if name.isdigit():
         raise UsdrigError(f"{where}: a job name may not be a number ('{name}': numbers name jobs by position)")
