@@ -294,6 +294,39 @@ def test_openjd_template_validates_and_a_task_writes_the_pool_bytes(farm):
     assert written == {f: b for f, b in farm["reference"].items() if f.startswith("rigs/tall.")}
 
 
+def test_export_jobs_write_the_export_commands_bytes(farm, tmp_path):
+    """The bound characters and their bakes to glTF (a .glb, and a .gltf with its .bin),
+    each job after the bind and the bakes it reads (found by path), as `usdrig export` writes."""
+    pool = farm["pool"]
+    entries = [{"kind": "export", "input": str(pool / "characters/hero.usda"), "output": "hero.glb",
+                "anims": [str(pool / "anim/hero_0.anim.usda"), str(pool / "anim/hero_1.anim.usda")],
+                "naming": "unreal"},
+               {"kind": "export", "input": str(pool / "characters/fox.usda"), "output": "fox.gltf",
+                "anims": [str(pool / "anim/fox_2.anim.usda")], "merge_twist": True, "max_influences": 8}]
+    (tmp_path / "jobs.json").write_text(json.dumps({"jobs": entries}))
+    code, out = usdrig("batch", tmp_path / "jobs.json", "--workers", 2, "--quiet")
+    assert code == 0 and out.startswith("batch: 2 ok, 0 failed"), out
+    single = tmp_path / "single"
+    assert usdrig("export", pool / "characters/hero.usda", "--anim", pool / "anim/hero_0.anim.usda",
+                  "--anim", pool / "anim/hero_1.anim.usda", "--naming", "unreal", "-o", single / "hero.glb")[0] == 0
+    assert usdrig("export", pool / "characters/fox.usda", "--anim", pool / "anim/fox_2.anim.usda", "--merge-twist",
+                  "--max-influences", 8, "-o", single / "fox.gltf")[0] == 0
+    written = sorted(p.name for p in single.iterdir())
+    assert written == ["fox.bin", "fox.gltf", "hero.glb"]
+    assert all((tmp_path / name).read_bytes() == (single / name).read_bytes() for name in written)
+    assert len(json.loads((single / "fox.gltf").read_text())["animations"]) == 1
+    # a manifest of the pool's jobs and these: each export runs after its bind and bakes
+    from usdrig.batch import graph, manifest as manifests
+
+    whole = jobs() + [{**e, "input": e["input"].replace(f"{pool}/", ""), "output": f"glb/{e['output']}",
+                       "anims": [a.replace(f"{pool}/", "") for a in e["anims"]]} for e in entries]
+    (tmp_path / "whole.json").write_text(json.dumps({"jobs": whole}))
+    plan = graph.plan(manifests.read(tmp_path / "whole.json"), "whole.json")
+    names = [[plan.jobs[n].name for n in plan.needs[i]] for i in (len(whole) - 2, len(whole) - 1)]
+    assert names == [["anim/hero_0.anim.usda", "anim/hero_1.anim.usda", "characters/hero.usda"],
+                     ["anim/fox_2.anim.usda", "characters/fox.usda"]]
+
+
 def test_bake_and_build_take_several_inputs_into_a_folder(farm):
     pool, reference = farm["pool"], farm["reference"]
     with inside(pool):
@@ -352,6 +385,12 @@ def test_one_job_alone_exits_with_its_own_code(cli, farm):
     ('jobs = []\n', "the manifest needs a non-empty 'jobs' list"),
     ('[[jobs]\n', "not valid TOML"),
     ('[defaults.cook]\nstep = 1\n[[jobs]]\nkind = "bake"\n', "'defaults' must map job kinds"),
+    ('[[jobs]]\nkind = "export"\ninput = "c.usda"\noutput = "c.glb"\nnaming = "maya"\n',
+     "jobs[0]: naming must be one of unreal, unity, mixamo, not 'maya'"),
+    ('[[jobs]]\nkind = "export"\ninput = "c.usda"\noutput = "c.glb"\nmax_influences = 4.0\n',
+     "jobs[0]: max_influences must be one of 4, 8, not 4.0"),
+    ('[[jobs]]\nkind = "export"\ninput = "c.usda"\noutput = "c.glb"\nanims = "s.anim.usda"\n',
+     "jobs[0]: anims must be a non-empty list of strings"),
 ])
 def test_bad_manifests_are_one_line_errors_and_run_nothing(cli, tmp_path, text, message):
     manifest = tmp_path / "jobs.toml"

@@ -443,7 +443,7 @@ def bind(rig, mesh, out, max_influences, method, quiet):
          arg("--job", metavar="N|NAME", help="Run one job alone, here (a farm task): its position or name."),
          arg("--quiet", action="store_true", help="No progress bar."))
 def batch(manifest, workers, scheduler, dry_run, report, force, emit_openjd, job, quiet):
-    """Run a manifest of build, validate, bake, bind and render jobs: local pool, Dask or a farm."""
+    """Run a manifest of build, validate, bake, bind, export and render jobs: local pool, Dask or a farm."""
     from .batch.command import batch as run_batch
 
     return _printed(run_batch(manifest, workers, scheduler, dry_run, report, force, emit_openjd, job, quiet))

@@ -5,12 +5,8 @@ imported inside the job, so a batch writes the bytes the single command writes, 
 the same atomic writers, and the process that plans a batch never loads the evaluator. A
 new command becomes a job kind with one `KINDS` entry: its options (name -> check and
 default, the checks naming the manifest entry in their one-line errors) and a function
-from the job to the files it wrote. `usdrig export`, say:
-
-    "export": Kind(_export, {"anims": Option(_texts, path=True), "naming": Option(_text),
-                             "max_influences": Option(_whole, 4), ...}),
-
-with `_export(job)` calling usdrig.export.export(job.input, job.output, o["anims"] or [], ...).
+from the job to the files it wrote, as `export` is: its shots a list of paths (`anims`,
+inputs like any path option), its choices checked before anything runs.
 """
 from __future__ import annotations
 
@@ -45,6 +41,27 @@ def _texts(value, what: str) -> list[str]:
     if not isinstance(value, list) or not value:
         raise UsdrigError(f"{what} must be a non-empty list of strings, not {value!r}")
     return [_text(v, what) for v in value]
+
+
+def _one_of(*choices) -> Callable[[Any, str], Any]:
+    def check(value, what: str):
+        if not any(type(value) is type(c) and value == c for c in choices):  # 4, not 4.0 or True
+            raise UsdrigError(f"{what} must be one of {', '.join(map(str, choices))}, not {value!r}")
+        return value
+
+    return check
+
+
+def _naming(value, what: str) -> str:
+    from ..export.profiles import PROFILES  # the export package only when a manifest names a profile
+
+    return _one_of(*PROFILES)(value, what)
+
+
+def _no_scale(value, what: str) -> str:
+    from ..export.command import SCALE_MODES
+
+    return _one_of(*SCALE_MODES)(value, what)
 
 
 def _frames(value, what: str) -> tuple[float, float, float]:
@@ -92,6 +109,14 @@ def _bind(job):
 
     o = job.options
     return bind(job.input, o["mesh"], job.output, o["max_influences"], o["method"], True).files, None
+
+
+def _export(job):
+    from ..export import export
+
+    o = job.options
+    return export(job.input, job.output, o["anims"] or [], o["naming"], o["merge_twist"], o["root_motion"],
+                  o["no_scale"], o["max_influences"]).files, None
 
 
 def _render(job):
@@ -144,6 +169,9 @@ KINDS: dict[str, Kind] = {
                          "sublayer": Option(_flag, True)}, into_folder=_anim_name),
     "bind": Kind(_bind, {"mesh": _path(required=True), "max_influences": Option(_whole, 4),
                          "method": Option(_text, "heat")}),
+    "export": Kind(_export, {"anims": Option(_texts, path=True), "naming": Option(_naming),
+                             "merge_twist": Option(_flag, False), "root_motion": Option(_flag, False),
+                             "no_scale": Option(_no_scale), "max_influences": Option(_one_of(4, 8), 4)}),
     "render": Kind(_render, {"view": Option(_text, "front"), "time": Option(number, 0.0),
                              "size": Option(_text, "1600x1200"), "mesh": _path(), "labels": Option(_flag, False),
                              "frames": Option(_frames)}),
