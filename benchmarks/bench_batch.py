@@ -10,12 +10,18 @@ workers (xargs -P). The pool is the whole `usdrig batch` command in a fresh proc
 start-up included, with --force so every run bakes every shot. Every output of the pool is
 checked to be byte-identical to the separate command's. Target: the pool at least 5x
 faster than the processes one after another, on a 2-core machine.
+
+The CPU seconds of each (user + system of the child processes, the pool's workers
+included) are printed too: on a machine other work keeps busy the wall-clock ratio sinks
+toward the CPU ratio (the pool's two workers get no more of the cores than one process
+does), while the CPU ratio is the work the pool saves whatever else runs.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import tempfile
@@ -47,14 +53,20 @@ def _shots(folder: Path, count: int) -> list[str]:
     return names
 
 
-def _seconds(commands: list[list[str]], at_once: int, cwd: Path) -> float:
+def _cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _seconds(commands: list[list[str]], at_once: int, cwd: Path) -> tuple[float, float]:
+    """Wall-clock and CPU seconds (the children's, once they have been waited for)."""
     env = child_env()
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), _cpu()
     with ThreadPoolExecutor(at_once) as threads:
         for run in threads.map(lambda c: subprocess.run(c, cwd=cwd, env=env, capture_output=True), commands):
             if run.returncode:
                 raise SystemExit(f"{' '.join(run.args)} failed:\n{run.stderr.decode()}")
-    return time.perf_counter() - start
+    return time.perf_counter() - start, _cpu() - cpu
 
 
 def main() -> None:
@@ -72,9 +84,10 @@ def main() -> None:
         batch = usdrig_command("batch", "jobs.json", "--quiet", "--force")
         separate = [usdrig_command("bake", s, "-o", f"single/{Path(s).stem}.anim.usda", "--quiet") for s in shots]
         _seconds([batch, separate[0]], 1, folder)  # bytecode written, numba's kernel cache loaded
-        pool = statistics.median(_seconds([batch], 1, folder) for _ in range(args.runs))
-        one_by_one = _seconds(separate, 1, folder)
-        side_by_side = _seconds(separate, cores, folder)
+        pools = [_seconds([batch], 1, folder) for _ in range(args.runs)]
+        pool, pool_cpu = statistics.median(w for w, _ in pools), statistics.median(c for _, c in pools)
+        one_by_one, one_cpu = _seconds(separate, 1, folder)
+        side_by_side, _ = _seconds(separate, cores, folder)
         same = all((folder / "pool" / p.name).read_bytes() == p.read_bytes() for p in (folder / "single").iterdir())
         assert same and len(list((folder / "single").iterdir())) == args.shots, "outputs differ"
     n = args.shots
@@ -86,6 +99,8 @@ def main() -> None:
     print(f"`usdrig batch` on the local pool (median of {args.runs})          {pool:7.2f} s "
           f"({pool / n * 1e3:6.1f} ms a bake) = {one_by_one / pool:5.2f} x faster than one after another "
           f"(target >= {TARGET:g} x), {side_by_side / pool:5.2f} x faster than {cores} at a time")
+    print(f"CPU seconds: {n} processes {one_cpu:7.2f} s, the pool {pool_cpu:7.2f} s = {one_cpu / pool_cpu:5.2f} x "
+          f"less; load average at the end {os.getloadavg()[0]:.1f} on {cores} cores")
 
 
 if __name__ == "__main__":
