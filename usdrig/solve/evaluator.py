@@ -115,6 +115,9 @@ class Evaluator:
         constraints = {path: Constraint(self, prim, path) for path, prim in self.rig.constraints.items()}
         operators = [op for op in (JOINT_OPERATORS[d.type_name](self, d) for d in self.rig.operators) if op.active]
         operators, phases = self._schedule(constraints, operators)
+        # what a rebuild of the rig elsewhere needs (usdrig.blender): the loaded constraints, the
+        # joint operators in run order and each control-rig Xform's phase
+        self.constraint_ops, self.run_order, self.phases = constraints, operators, phases
         self.index = {path: i for i, path in enumerate(self.rig.xform_order)}
         xforms, op_slots = self._xforms(phases, len(operators))
         driven_keys = self._driven_keys(op_slots)
