@@ -157,6 +157,8 @@ class Builder:
             for op in ops:
                 if op["channel"]:
                     self.channels[(name, op["name"])] = (name, self._rna(op), m, op)
+                    if op["kind"].startswith("rotate"):
+                        self.job(self.set_mode, name, op["kind"][6:])
             self.stand[name] = name
             self.frames[name] = (rest, m)
         else:
@@ -410,6 +412,8 @@ class Builder:
         fc = self.ob.driver_add(path, index) if index >= 0 else self.ob.driver_add(path)
         for mod in list(fc.modifiers):
             fc.modifiers.remove(mod)
+        fc.keyframe_points.clear()  # Blender 5 gives a new driver two Bezier keys (0, 0), (1, 1): they
+        # snap values within 1e-4 of 0 and 1 and bend the rest; without keys the driver's value is used
         d = fc.driver
         d.type = "SCRIPTED"
         for spec in variables:
