@@ -15,10 +15,11 @@ BLENDER_DIR = Path(__file__).resolve().parents[1] / "usdrig" / "blender"
 
 
 def random_shot(rig: Path, out: Path, seed: int, frames=(1, 48), every: int = 8, skip=(), fixed=None,
-                rotate: float = 30.0, move: float = 0.08) -> Path:
+                rotate: float = 30.0, move: float = 0.08, scale: bool = True) -> Path:
     """A shot keying every control channel and custom attribute (within its limits) every
     `every` frames; `skip` names controls left alone, `fixed` {attribute name: value} pins
-    attributes (ikFk 0 for an FK-only shot)."""
+    attributes (ikFk 0 for an FK-only shot; None: random, the spine and tail in FK);
+    scale=False keeps the world control's scale at one."""
     rng = np.random.default_rng(seed)
     stage = Usd.Stage.Open(str(rig))
     layer = Sdf.Layer.CreateNew(str(out))
@@ -38,19 +39,21 @@ def random_shot(rig: Path, out: Path, seed: int, frames=(1, 48), every: int = 8,
             short = ch.attr.removeprefix("usdrig:attr:")
             for t in times:
                 if ch.attr.startswith("xformOp:scale"):
-                    s = float(rng.uniform(0.9, 1.1))
+                    s = float(rng.uniform(0.9, 1.1)) if scale else 1.0
                     value = Gf.Vec3f(s, s, s)
                 elif ch.attr.startswith("xformOp:translate"):
                     value = type(src.Get())(*rng.uniform(-move, move, 3))
                 elif ch.attr.startswith("xformOp:rotate"):
                     value = Gf.Vec3f(*rng.uniform(-rotate, rotate, 3))
                 else:
-                    if fixed and short in fixed:
+                    if fixed and short in fixed and fixed[short] is not None:
                         value = float(fixed[short])
                     else:
                         hard = (src.GetMetadata("limits") or {}).get("hard", {})
                         lo, hi = hard.get("minimum", -1.0), hard.get("maximum", 1.0)
                         value = float(rng.uniform(lo, hi))
+                        if fixed and short in fixed and fixed[short] is None and ("spine" in name or "tail" in name):
+                            value = 0.0  # the spine in FK
                 attr.Set(value, Usd.TimeCode(t))
     layer.Save()
     return out

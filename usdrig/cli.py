@@ -200,6 +200,37 @@ def eval_command(shot, time, format, matrices, space, controls):
         echo(f"{token}: {value}")
 
 
+@command("blender",
+         arg("rig", type=Path, nargs="?", help="The USD rig (or a shot over one) to build in Blender."),
+         _output("The .blend (a rig), .zip (--addon) or .usda shot (--import-keys, --export-shot) to write."),
+         arg("--blender", type=Path, metavar="PATH", help="A Blender executable (run with -b --python); "
+             "default: the bpy module in usdrig's own environment."),
+         arg("--shot", type=Path, help="Key the Blender rig with this USD shot's animation."),
+         arg("--addon", action="store_true", help="Write the Blender add-on (File > Import/Export, the picker)."),
+         arg("--import-keys", type=Path, metavar="KEYS", help="Keys JSON exported from Blender: write a USD shot."),
+         arg("--export-shot", type=Path, metavar="BLEND", help="A .blend whose animation to write as a USD shot."),
+         arg("--per-key", action="store_true", help="With --export-shot: only the keyed frames."))
+def blender(rig, out, blender, shot, addon, import_keys, export_shot, per_key):
+    """A live Blender rig from a USD rig, the add-on, or Blender's animation back to USD."""
+    from .blender import run
+
+    if addon:
+        from .blender.addon import write_addon
+
+        echo(f"wrote {write_addon(out)}")
+        return
+    if rig is None:
+        raise UsdrigError("give the USD rig (RIG), or --addon")
+    if import_keys is not None:
+        echo(f"wrote {out} ({run.import_keys(import_keys, rig, out)} channels)")
+    elif export_shot is not None:
+        echo(f"wrote {out} ({run.export_shot(export_shot, rig, out, blender, per_key)} channels)")
+    else:
+        desc = run.build_blend(rig, out, blender, shot)
+        echo(f"wrote {out} ({len(desc['joints'])} deform bones, "
+             f"{sum(1 for x in desc['xforms'] if x.get('control'))} controls, {len(desc['operators'])} operators)")
+
+
 @command("bake",
          arg("shot", type=Path, help="A shot layer over a rig (or the rig)."),
          _output("The animation layer to write."),

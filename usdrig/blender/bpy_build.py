@@ -846,11 +846,44 @@ class Builder:
         if "range" in self.d:
             scene.frame_start, scene.frame_end = (int(round(v)) for v in self.d["range"])
         text = bpy.data.texts.new("usdrig.json")
-        text.write(json.dumps({"format": 1, "file": self.d["file"], "character": name,
-                               "controls": self.controls, "joints": [j["name"] for j in self.joints],
+        text.write(json.dumps({"format": 1, "file": self.d["file"], "source": self.d.get("source", ""),
+                               "character": name, "controls": self.controls, "parts": self.parts(),
+                               "joints": [j["name"] for j in self.joints],
                                "objectMatrix": [list(r) for r in self.object_matrix()]}, indent=1, sort_keys=True))
         arm["usdrig"] = "usdrig.json"
         return ob
+
+    def parts(self) -> dict:
+        """Per part, what the picker's match buttons move: its settings control (the one
+        whose ikFk weighs its IK), its FK controls with the joints they drive and its IK
+        goal control with the end joint, both in chain order."""
+        out: dict[str, dict] = {}
+
+        def part_of(xform):
+            x = self.xform.get(xform)
+            while x is not None and not x.get("control"):
+                x = self.xform.get(x["parent"]) if x["parent"] else None
+            return x
+
+        for op in self.d["operators"]:
+            if op["type"] == "fk":
+                x = part_of(op["control"])
+                if x is not None and x["name"] == op["control"]:
+                    entry = out.setdefault(x["control"]["part"], {"settings": None, "fk": [], "ik": [], "joints": []})
+                    entry["fk"].append([op["control"], self.joints[op["joint"]]["name"]])
+                    entry["joints"].append(self.joints[op["joint"]]["name"])
+            elif op["type"] == "ik":
+                x = part_of(op["goal"])
+                if x is None:
+                    continue
+                entry = out.setdefault(x["control"]["part"], {"settings": None, "fk": [], "ik": [], "joints": []})
+                end = self.joints[op["joints"][2]]["name"]
+                entry["ik"].append([x["name"], end])
+                entry["joints"] += [self.joints[j]["name"] for j in op["joints"] if
+                                    self.joints[j]["name"] not in entry["joints"]]
+                if "attr" in op["influence"]:
+                    entry["settings"] = op["influence"]["attr"][0]
+        return out
 
     def object_matrix(self) -> Matrix:
         """The USD stage's world to Blender's: Y-up turned Z-up, metres, the skeleton's placement."""

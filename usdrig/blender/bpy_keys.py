@@ -176,6 +176,34 @@ def pose(ob, frames) -> dict:
     return out
 
 
+def inspect(ob) -> dict:
+    """What a test checks without pxr: bones, custom properties with their UI data, drivers
+    (and whether each is a simple expression), constraints, the picker's rows."""
+    props = {}
+    for pb in ob.pose.bones:
+        for key in pb.keys():
+            ui = pb.id_properties_ui(key).as_dict()
+            props.setdefault(pb.name, {})[key] = {"value": pb[key] if not hasattr(pb[key], "__len__") else
+                                                  list(pb[key]), "min": ui.get("min"), "max": ui.get("max"),
+                                                  "soft_min": ui.get("soft_min"), "soft_max": ui.get("soft_max"),
+                                                  "default": ui.get("default"), "description": ui.get("description")}
+    drivers = [{"path": fc.data_path, "index": fc.array_index, "expression": fc.driver.expression,
+                "simple": fc.driver.is_simple_expression, "valid": fc.driver.is_valid}
+               for fc in ob.animation_data.drivers] if ob.animation_data else []
+    shapes = {pb.name: pb.custom_shape.name for pb in ob.pose.bones if pb.custom_shape}
+    colors = {b.name: list(b.color.custom.normal) for b in ob.data.bones if b.color.palette == "CUSTOM"}
+    return {"bones": {b.name: {"parent": b.parent.name if b.parent else None, "deform": b.use_deform,
+                               "head": list(b.head_local), "tail": list(b.tail_local),
+                               "collections": [c.name for c in b.collections]} for b in ob.data.bones},
+            "rotation_modes": {pb.name: pb.rotation_mode for pb in ob.pose.bones},
+            "locks": {pb.name: [list(pb.lock_location), list(pb.lock_rotation), list(pb.lock_scale)]
+                      for pb in ob.pose.bones},
+            "props": props, "drivers": drivers, "shapes": shapes, "colors": colors,
+            "constraints": sum(len(pb.constraints) for pb in ob.pose.bones),
+            "addons": sorted(bpy.context.preferences.addons.keys()),
+            "scripts_auto_execute": bpy.context.preferences.filepaths.use_scripts_auto_execute}
+
+
 def main(argv: list[str]) -> None:
     args = argv[argv.index("--") + 1:] if "--" in argv else argv[1:]
     command, blend = args[0], args[1]
@@ -193,6 +221,9 @@ def main(argv: list[str]) -> None:
         frames = range(scene.frame_start, scene.frame_end + 1)
         with open(args[2], "w", encoding="utf-8") as f:
             json.dump(pose(ob, frames), f)
+    elif command == "inspect":
+        with open(args[2], "w", encoding="utf-8") as f:
+            json.dump(inspect(ob), f)
     else:
         raise SystemExit(f"usdrig: error: unknown command {command}")
 

@@ -93,13 +93,13 @@ def _control(prim: Usd.Prim, file: str) -> dict:
     if shape is not None:
         curves = UsdGeom.BasisCurves(shape)
         color = curves.GetDisplayColorAttr().Get()
-        info["shape"] = {"points": [_floats(p) for p in (curves.GetPointsAttr().Get() or [])],
+        info["curves"] = {"points": [_floats(p) for p in (curves.GetPointsAttr().Get() or [])],
                          "counts": [int(c) for c in (curves.GetCurveVertexCountsAttr().Get() or [])],
                          "periodic": curves.GetWrapAttr().Get() == UsdGeom.Tokens.periodic,
                          "color": _floats(color[0]) if color else [1.0, 1.0, 1.0],
                          "transform": _matrix(UsdGeom.Xformable(shape).GetLocalTransformation())}
     else:
-        info["shape"] = None
+        info["curves"] = None
     info["channelAttrs"] = [c.attr for c in channels(prim)]
     return info
 
@@ -137,7 +137,7 @@ def describe(file: str | os.PathLike) -> dict:
     bone_of, joint_names = _names(ev)
     value = _Values(ev, bone_of)
     meta = stage_metadata(stage)
-    out = {"format": FORMAT, "file": os.path.basename(str(file)),
+    out = {"format": FORMAT, "file": os.path.basename(str(file)), "source": os.path.abspath(str(file)),
            "character": stage.GetDefaultPrim().GetName() if stage.GetDefaultPrim() else rig.skeleton.GetPrim().GetParent().GetName(),
            "upAxis": str(meta.get("upAxis", UsdGeom.GetStageUpAxis(stage))),
            "metersPerUnit": float(meta.get("metersPerUnit", UsdGeom.GetStageMetersPerUnit(stage))),

@@ -11,7 +11,7 @@ import json
 import os
 from pathlib import Path
 
-from pxr import Sdf, Usd
+from pxr import Usd
 
 from ..errors import UsdrigError
 from ..layers import AtomicWriter, apply_metadata, new_layer, open_stage, refuse_overwrite, stage_metadata
@@ -42,6 +42,8 @@ def write_shot(keys: dict, rig: str | os.PathLike, out: str | os.PathLike) -> in
     apply_metadata(layer, stage_metadata(rig_stage))
     if frames:
         layer.startTimeCode, layer.endTimeCode = min(frames), max(frames)
+    if rig_stage.GetDefaultPrim():
+        layer.defaultPrim = rig_stage.GetDefaultPrim().GetName()
     stage = Usd.Stage.Open(layer)
     count = 0
     for name in sorted(keys.get("controls", {})):
@@ -81,5 +83,3 @@ def read_keys(file: str | os.PathLike) -> dict:
         raise UsdrigError(f"{file}: not a keys JSON file (no 'controls')")
     return keys
 
-
-__all__ = ["keys_from_shot", "write_shot", "read_keys", "Sdf"]
