@@ -124,10 +124,8 @@ class USDRIG_OT_select(bpy.types.Operator):
         ob = _rig(context)
         if ob is None:
             return {"CANCELLED"}
-        extend = False
         for b in ob.data.bones:
-            if not extend:
-                b.select = False
+            b.select = False
         bone = ob.data.bones[self.bone]
         bone.select = True
         ob.data.bones.active = bone
