@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from pxr import Usd, UsdSkel, UsdValidation
 
+import externals
 from blendertools import load, random_shot, run_bpy
 from conftest import run_ok
 from usdrig.blender.keys import keys_from_shot
-from usdrig.errors import UsdrigError
 from usdrig.solve import Evaluator
 
 SPLINE_CONTROLS = ("ctl_neck_C", "ctl_head_C", "ctl_tail_base_C", "ctl_tail_mid_C", "ctl_tail_tip_C",
@@ -27,11 +27,9 @@ TOLERANCE = 1e-4
 
 @pytest.fixture(scope="session")
 def bpy_python():
-    from usdrig.blender.environment import bpy_python as find
-
     try:
-        return str(find())
-    except UsdrigError as exc:
+        return str(externals.bpy_python())
+    except externals.Unavailable as exc:
         if os.environ.get("CI"):
             raise
         pytest.skip(f"no bpy for the Blender tests: {exc}")

@@ -23,7 +23,7 @@ from . import naming, schema
 from .checks import number, numbers_of
 from .errors import UsdrigError
 from .layers import AtomicWriter, apply_metadata, new_layer, open_layer, open_stage, stage_metadata, usdrig_data
-from .shot import CHANNEL_TYPES, ShotCopy, channel_size, channels, controls, typed_value, value_at
+from .shot import CHANNEL_TYPES, ShotCopy, channel_value, channels, controls, typed_value
 from .solve.rigdata import find_skeleton
 
 REST_TOLERANCE = 1e-9
@@ -90,7 +90,8 @@ def save(shot_file: str | os.PathLike, time: float, out: str | os.PathLike, part
             continue
         for ch in channels(prim):
             attr = prim.GetAttribute(ch.attr)
-            value = numbers_of(value_at(attr, time), f"{shot_file}:{attr.GetPath()}", limit=MAX_VALUE)
+            value = numbers_of(channel_value(prim, ch.attr, time, str(shot_file)), f"{shot_file}:{attr.GetPath()}",
+                               limit=MAX_VALUE)
             if not value or (only_changed and _is_rest(value, ch.rest)):
                 continue
             spec = Sdf.CreatePrimInLayer(layer, prim.GetPath())
@@ -203,15 +204,15 @@ def apply(pose_file: str | os.PathLike, shot_file: str | os.PathLike, time: floa
     for pv in pose.values:
         if pv.control not in chosen:
             continue
-        prim = copy.controls.get(pv.control)
-        if prim is None or not prim.GetAttribute(pv.attr):
+        size = copy.takes(pv.control, pv.attr)  # a rotation: through the control's rotate op in this shot
+        if size is None:
             missing.append(f"{pv.control}.{pv.attr}")
             continue
         where = f"{pose_file}:{pv.path.AppendProperty(pv.attr)}"
-        if len(pv.value) != channel_size(prim.GetAttribute(pv.attr)):
+        if len(pv.value) != size:
             raise UsdrigError(f"{where}: {len(pv.value)} value(s), but {pv.control}.{pv.attr} of {shot_file} "
-                              f"takes {channel_size(prim.GetAttribute(pv.attr))}")
-        if only_changed and _is_rest(pv.value, _rest_of(prim, pv.attr)):
+                              f"takes {size}")
+        if only_changed and _is_rest(pv.value, _rest_of(copy.controls[pv.control], pv.attr, size)):
             continue
         value = pv.value
         if pv.attr.startswith("xformOp:translate"):  # scaled to the target's proportions: check again
@@ -222,8 +223,9 @@ def apply(pose_file: str | os.PathLike, shot_file: str | os.PathLike, time: floa
     return missing
 
 
-def _rest_of(prim: Usd.Prim, attr: str) -> tuple:
-    return next(ch.rest for ch in channels(prim) if ch.attr == attr)
+def _rest_of(prim: Usd.Prim, attr: str, size: int) -> tuple:
+    """A channel's rest value; a rotation the shot turns through another op rests at zero."""
+    return next((ch.rest for ch in channels(prim) if ch.attr == attr), (0.0,) * size)
 
 
 def _ratio(source: dict[str, float], target: dict[str, float], part: str) -> float:

@@ -53,7 +53,12 @@ def bpy_python(create: bool = True) -> Path:
         if not _has_bpy(Path(given)):
             raise UsdrigError(f"USDRIG_BPY_PYTHON={given}: cannot import bpy there")
         return Path(given)
-    venv = cache_dir()
+    return bpy_venv(cache_dir(), create)
+
+
+def bpy_venv(venv: Path, create: bool = True) -> Path:
+    """The Python of a bpy virtual environment at `venv`, made and filled on first use (a
+    marker file says it is whole; a half-made one is made again)."""
     python = _python_in(venv)
     marker = venv / ".usdrig-ready"
     if marker.exists() and python.exists():
@@ -66,12 +71,12 @@ def bpy_python(create: bool = True) -> Path:
                           f"(set USDRIG_BPY_PYTHON to a Python that has bpy)")
     venv.parent.mkdir(parents=True, exist_ok=True)
     for step in ([base, "-m", "venv", "--clear", str(venv)],
-                 [str(python), "-m", "pip", "install", "--quiet", *REQUIREMENTS]):
+                 [str(python), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", *REQUIREMENTS]):
         done = subprocess.run(step, capture_output=True, text=True)
         if done.returncode != 0:
             tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["failed"]
             raise UsdrigError(f"{venv}: could not install {' '.join(REQUIREMENTS)} ({tail[0][:200]})")
     if not _has_bpy(python):
         raise UsdrigError(f"{venv}: bpy was installed but does not import")
-    marker.write_text(f"bpy {BPY_VERSION}\n")
+    marker.write_text(" ".join(REQUIREMENTS) + "\n")
     return python
