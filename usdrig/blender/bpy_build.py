@@ -505,8 +505,8 @@ class Builder:
         kind = {"parent": "COPY_TRANSFORMS", "orient": "COPY_ROTATION", "point": "COPY_LOCATION"}[c["kind"]]
         self.job(self.constrain, name, kind, blend, c["influence"])
 
-    def constrain_driven(self, bone, kind, target, expression, variables) -> None:
-        con = self.constrain(bone, kind, target)
+    def constrain_driven(self, bone, kind, target, expression, variables, **props) -> None:
+        con = self.constrain(bone, kind, target, **props)
         if not variables:
             con.influence = min(max(eval(expression, {"max": max, "min": min, "clamp": _clamp}), 0.0), 1.0)
             return
@@ -529,6 +529,7 @@ class Builder:
         self.holder: dict[tuple, str] = {}  # (joint, version) -> the bone holding that local
         self.world_key: dict = {}
         self.key_bone: dict = {}
+        self.girths: dict = {}  # (joint, version) -> the register whose scale is its FK length's girth
 
     def ancestors(self, j: int):
         while j >= 0:
@@ -562,10 +563,11 @@ class Builder:
         self.key_bone[key] = bone
         return bone
 
-    def write(self, j: int, k: int, influence) -> str:
+    def write(self, j: int, k: int, influence, keeps: str = "") -> str:
         """A new version of joint j's local, written by operator k: the bone that holds it
         (the deform bone itself when it is j's last write and its parents are final). Its
-        previous local is copied first unless the operator replaces it whatever its weight."""
+        previous local is copied first unless the operator replaces it whatever its weight;
+        keeps="rotation": the operator sets the rest itself and keeps only the rotation."""
         p = self.joints[j]["parent"]
         parent = self.world_bone(p, k + 1) if p >= 0 else None
         name = self.joints[j]["name"]
@@ -574,7 +576,10 @@ class Builder:
             bone = name
         else:
             bone = self.bone(f"MCH-{name}.v{k}", self.joint_rest[j], parent)
-        if previous is not None and not ("const" in influence and influence["const"] >= 1.0):
+        if previous is not None and keeps == "rotation":
+            self.job(self.constrain, bone, "COPY_ROTATION", self.holder[(j, previous)], None,
+                     owner_space="LOCAL", target_space="LOCAL")
+        elif previous is not None and (keeps or not ("const" in influence and influence["const"] >= 1.0)):
             self.job(self.constrain, bone, "COPY_TRANSFORMS", self.holder[(j, previous)], None,
                      owner_space="LOCAL", target_space="LOCAL")
         self.version[j] = k
@@ -606,23 +611,86 @@ class Builder:
     def op_fk(self, k: int, op: dict) -> None:
         j = op["joint"]
         helper = self.helper_on(op["control"], j, "")
-        bone = self.write(j, k, op["influence"])
+        # rotate only keeps the joint's translation and scale (an FK stretch's, say)
+        bone = self.write(j, k, op["influence"], keeps="all" if op["rotateOnly"] else "")
         kind = "COPY_ROTATION" if op["rotateOnly"] else "COPY_TRANSFORMS"
         if not op["parentSpace"]:
             self.job(self.constrain, bone, kind, helper, op["influence"])
-            return
-        if op["space"] is None:  # the control's motion from the world: a still bone with the joint's rest
-            space = self.bone(f"MCH-{self.joints[j]['name']}.still{k}", self.joint_rest[j], None)
         else:
-            space = self.helper_on(op["space"], j, ".space")
-        self.job(self.constrain, bone, kind, helper, op["influence"], owner_space="LOCAL", target_space="CUSTOM",
-                 space_subtarget=space)
+            if op["space"] is None:  # the control's motion from the world: a still bone with the joint's rest
+                space = self.bone(f"MCH-{self.joints[j]['name']}.still{k}", self.joint_rest[j], None)
+            else:
+                space = self.helper_on(op["space"], j, ".space")
+            self.job(self.constrain, bone, kind, helper, op["influence"], owner_space="LOCAL",
+                     target_space="CUSTOM", space_subtarget=space)
+        if op["lengthJoint"] >= 0:
+            self.fk_length(k, op, bone)
+
+    def fk_length(self, k: int, op: dict, bone: str) -> None:
+        """The FK driver's length channel (FK stretch), as the evaluator's fk_length: the
+        ratio k = max(1 + w length / 100, 0.01), the girth its parent passes down (its world
+        scale over the carrier's), the joint's scale g = half(k^(-volume/2) / inherited), the
+        length joint's scale half(1 / held) and translation rest * k / held, held = inherited g;
+        nothing where the operator's weight is 0. Registers hold the numbers; the joint takes g
+        by Copy Scale (local, after its FK constraint), the length joint's channels the rest."""
+        j, lj = op["joint"], op["lengthJoint"]
+        name = self.joints[j]["name"]
+        p, c = self.joints[j]["parent"], op["carrier"]
+        reg = self.bone(f"MCH-{name}.length{k}", self.joint_rest[j], None)
+        variables = []
+        w = self.expr(op["influence"], "w", variables)
+        length = self.expr(op["length"], "n", variables)
+        self.job(self.drive, reg, "location", 0, f"max(1+clamp({w},0,1)*{length}/100,0.01)", variables)
+        self.job(self.drive, reg, "location", 2, f"(1 if {w}>0 else 0)", [v for v in variables if v[0] == "w"])
+        exact = self.girths.get((p, self.version[p])) if p >= 0 else None
+        if exact is not None and self.joints[p]["parent"] == c:
+            # the parent's scale is its own FK length's girth (a half float): read it exactly, not
+            # from float32 world matrices, whose rounding noise flips the half-float grid below
+            self.job(self.drive, reg, "location", 1, "g", [("g", "transform", exact, "SCALE_AVG", "TRANSFORM_SPACE")])
+        elif p >= 0 and p != c:  # Blender's bone scales are relative to the bind: the bind scales drop out
+            inherit = [("sp", "transform", self.world_bone(p, k), "SCALE_AVG", "WORLD_SPACE")]
+            ratio = f"sp/{lit(self.object_matrix().to_scale()[0])}"
+            if c >= 0:
+                inherit.append(("sc", "transform", self.world_bone(c, k), "SCALE_AVG", "WORLD_SPACE"))
+                ratio = "sp/sc"
+            self.job(self.drive, reg, "location", 1, ratio, inherit)
+        else:
+            self.job(self.set_value, reg, "location", 1, 1.0)
+        regs = [("r", "transform", reg, "LOC_X", "TRANSFORM_SPACE"), ("i", "transform", reg, "LOC_Y", "TRANSFORM_SPACE")]
+        vol_vars = list(regs)
+        vol = self.expr(op["volume"], "v", vol_vars)
+        girth = self.bone(f"MCH-{name}.length{k}.girth", self.joint_rest[j], None)
+        for axis in range(3):
+            self.job(self.drive, girth, "scale", axis,
+                     to_half_expr(f"exp(-0.5*clamp({vol},0,1)*log(r))/i"), vol_vars)
+        self.girths[(j, k)] = girth
+        self.job(self.constrain_driven, bone, "COPY_SCALE", girth, "z",
+                 [("z", "transform", reg, "LOC_Z", "TRANSFORM_SPACE")], owner_space="LOCAL", target_space="LOCAL")
+        child = self.write(lj, k, {"const": 1.0}, keeps="rotation")
+        held = [("r", "transform", reg, "LOC_X", "TRANSFORM_SPACE"), ("i", "transform", reg, "LOC_Y", "TRANSFORM_SPACE"),
+                ("z", "transform", reg, "LOC_Z", "TRANSFORM_SPACE"),
+                ("g", "transform", girth, "SCALE_AVG", "TRANSFORM_SPACE")]
+        for axis in range(3):
+            self.job(self.drive, child, "scale", axis, f"1+z*({to_half_expr('1/(i*g)')}-1)", held[1:])
+        offset = self.joint_rest[j].inverted() @ self.joint_rest[lj]
+        along = offset.to_3x3().inverted() @ offset.translation  # the rest translation, in the bone's rest
+        for axis in range(3):
+            if abs(along[axis]) > 1e-12:
+                self.job(self.drive, child, "location", axis, f"z*(r/(i*g)-1)*{lit(along[axis])}", held)
 
     def op_twist(self, k: int, op: dict) -> None:
+        """UsdrigTwistDistribution: the source's rotation relative to the reference since
+        rest, delta = R0 S0^-1 S R^-1 (row vectors, in the reference's rest frame), is the
+        local rotation of a bone on the reference copying a bone carried by the source with
+        the reference's rest. With the axis on the source (the hand below the forearm) the
+        evaluator measures S R^-1 R0 S0^-1, that delta seen in the source's rest frame: its
+        inverse is the local of a bone on the source copying one carried by the reference
+        with the source's rest, and its twist the negative of that bone's."""
         src, ref = op["source"], op["reference"]
-        name = self.joints[ref]["name"]
-        carried = self.bone(f"MCH-{name}.twist{k}.src", self.joint_rest[ref], self.world_bone(src, k))
-        measured = self.bone(f"MCH-{name}.twist{k}", self.joint_rest[ref], self.world_bone(ref, k))
+        on, by, sign = (src, ref, -1.0) if op.get("axisOnSource") else (ref, src, 1.0)
+        name = self.joints[on]["name"]
+        carried = self.bone(f"MCH-{name}.twist{k}.src", self.joint_rest[on], self.world_bone(by, k))
+        measured = self.bone(f"MCH-{name}.twist{k}", self.joint_rest[on], self.world_bone(on, k))
         self.job(self.constrain, measured, "COPY_ROTATION", carried)
         for tj, fraction in zip(op["joints"], op["fractions"]):
             if self.version[tj] is not None:
@@ -631,7 +699,7 @@ class Builder:
             variables = [("a", "transform", measured, "ROT_Y", "LOCAL_SPACE", "SWING_TWIST_Y")]
             w = self.expr(op["influence"], "w", variables)
             self.job(self.set_mode, bone, "YXZ")
-            self.job(self.drive, bone, "rotation_euler", 1, f"{lit(fraction)}*clamp({w},0,1)*a", variables)
+            self.job(self.drive, bone, "rotation_euler", 1, f"{lit(sign * fraction)}*clamp({w},0,1)*a", variables)
 
     def op_ik(self, k: int, op: dict) -> None:
         """UsdrigTwoBoneIk: the bend frame from tracking constraints, the law of cosines,

@@ -213,7 +213,10 @@ def _operator(op, bone_of: dict, value: _Values) -> dict:
     if isinstance(op, FkDriver):
         return {"type": "fk", **common, "joint": int(row["joint"]), "control": row["control"],
                 "space": row["space"] if row["space"] != -1 else None, "rotateOnly": bool(row["rotate_only"]),
-                "parentSpace": bool(row["parent_space"])}
+                "parentSpace": bool(row["parent_space"]), "lengthJoint": int(row["length_joint"]),
+                **({"length": value(row["length"]), "volume": value(row["volume"]), "carrier": int(row["carrier"]),
+                    "carrierScale": float(row["carrier_scale"]), "parentScale": float(row["parent_scale"])}
+                   if row["length_joint"] >= 0 else {})}
     if isinstance(op, TwoBoneIk):
         return {"type": "ik", **common, "joints": [int(j) for j in row["joints"]], "goal": row["goal"],
                 "pole": row["pole"], "lockTarget": row["lock_target"],
@@ -232,5 +235,6 @@ def _operator(op, bone_of: dict, value: _Values) -> dict:
                 "restLength": float(row["rest_length"]), "carrier": int(row["carrier"])}
     if isinstance(op, TwistDistribution):
         return {"type": "twist", **common, "source": int(row["source"]), "reference": int(row["reference"]),
-                "joints": [int(j) for j in row["joints"]], "fractions": _floats(row["fractions"])}
+                "joints": [int(j) for j in row["joints"]], "fractions": _floats(row["fractions"]),
+                "axisOnSource": bool(row["axis_on_source"])}
     raise UsdrigError(f"{op.prim.GetPath()}: no Blender translation for {type(op).__name__}")
