@@ -7,7 +7,7 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd
+from pxr import Gf, Sdf, Usd, UsdGeom
 
 from usdrig.shot import channels, controls, relative_asset
 
@@ -18,10 +18,11 @@ def random_shot(rig: Path, out: Path, seed: int, frames=(1, 48), every: int = 8,
                 rotate: float = 30.0, move: float = 0.08, scale: bool = True) -> Path:
     """A shot keying every control channel and custom attribute (within its limits) every
     `every` frames; `skip` names controls left alone, `fixed` {attribute name: value} pins
-    attributes (ikFk 0 for an FK-only shot; None: random, the spine and tail in FK);
-    scale=False keeps the world control's scale at one."""
+    attributes (ikFk 0 for an FK-only shot; None: random, the spine and tail in FK); moves
+    up to `move` metres; scale=False keeps the world control's scale at one."""
     rng = np.random.default_rng(seed)
     stage = Usd.Stage.Open(str(rig))
+    move /= UsdGeom.GetStageMetersPerUnit(stage)  # metres, in the stage's units
     layer = Sdf.Layer.CreateNew(str(out))
     layer.subLayerPaths.append(relative_asset(str(rig), out))
     layer.startTimeCode, layer.endTimeCode = frames

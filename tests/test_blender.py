@@ -9,10 +9,11 @@ from __future__ import annotations
 import json
 import os
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Usd, UsdSkel, UsdValidation
+from pxr import Usd, UsdGeom, UsdSkel, UsdValidation
 
 import externals
 from blendertools import load, random_shot, run_bpy
@@ -22,7 +23,10 @@ from usdrig.solve import Evaluator
 
 SPLINE_CONTROLS = ("ctl_neck_C", "ctl_head_C", "ctl_tail_base_C", "ctl_tail_mid_C", "ctl_tail_tip_C",
                    "ctl_spine_mid_C", "ctl_chest_C", "ctl_hips_C")
-TOLERANCE = 1e-4
+TOLERANCE = 1e-4  # metres
+FITS = Path(__file__).resolve().parent / "fits"
+FITTED = {"cesiumman": ["--biped", "--height", "1.507"],
+          "fox": ["--quadruped", "--meters-per-unit", "0.01", "--height", "0.6"]}
 
 
 @pytest.fixture(scope="session")
@@ -35,19 +39,30 @@ def bpy_python():
         pytest.skip(f"no bpy for the Blender tests: {exc}")
 
 
-@pytest.fixture(scope="session")
-def blends(bpy_python, default_rigs, tmp_path_factory):
-    """{plan: (rig.usda, rig.blend)} built with `usdrig blender`."""
+def usdrig_main(*args) -> None:
     from usdrig.cli import main
 
+    try:
+        main([str(a) for a in args])
+    except SystemExit as exc:
+        assert exc.code in (0, None), args
+
+
+@pytest.fixture(scope="session")
+def blends(bpy_python, default_rigs, tmp_path_factory):
+    """{plan: (rig.usda, rig.blend)} built with `usdrig blender`: the default biped and
+    quadruped, and CesiumMan and the fox as fitted (tests/fits)."""
     os.environ.setdefault("USDRIG_BPY_PYTHON", bpy_python)
+    folders = dict(default_rigs)
+    for name, init in FITTED.items():
+        folder = folders[name] = tmp_path_factory.mktemp(name)
+        usdrig_main("init", *init, "-o", folder / "w.usda")
+        usdrig_main("widgets", "set", folder / "w.usda", "--from-json", FITS / f"{name}.json")
+        usdrig_main("build", folder / "w.usda", "-o", folder / "rig.usda")
     out = {}
-    for plan, folder in default_rigs.items():
+    for plan, folder in folders.items():
         blend = tmp_path_factory.mktemp(f"blend_{plan}") / "rig.blend"
-        try:
-            main(["blender", str(folder / "rig.usda"), "-o", str(blend)])
-        except SystemExit as exc:
-            assert exc.code in (0, None)
+        usdrig_main("blender", folder / "rig.usda", "-o", blend)
         out[plan] = (folder / "rig.usda", blend)
     return out
 
@@ -63,9 +78,13 @@ def posed(bpy_python, blend, shot, folder, frames):
     return {n: np.array(v) for n, v in pose["bones"].items()}, folder / "posed.blend"
 
 
-def worst_by_part(stage_file, heads, frames) -> dict:
-    ev = Evaluator(Usd.Stage.Open(str(stage_file)))
+def worst_by_part(stage_file, heads, frames, over=None) -> dict:
+    """{part: the largest distance (metres) of a joint's Blender head from the evaluator's};
+    over (a list) gets every joint-frame's distance."""
+    stage = Usd.Stage.Open(str(stage_file))
+    ev = Evaluator(stage)
     world = ev.evaluate(np.array(frames, float)).world
+    metres = UsdGeom.GetStageMetersPerUnit(stage)
     parts = {}
     for prim in ev.stage.Traverse():
         tokens = prim.GetAttribute("usdrig:part:joints").Get() if prim.HasAttribute("usdrig:part:joints") else None
@@ -74,25 +93,35 @@ def worst_by_part(stage_file, heads, frames) -> dict:
     worst = {}
     for i, token in enumerate(ev.rig.tokens):
         name = token.rsplit("/", 1)[-1]
-        err = float(np.linalg.norm(heads[name] - world[:, i, 3, :3], axis=1).max())
+        errs = np.linalg.norm(heads[name] - world[:, i, 3, :3], axis=1) * metres
+        if over is not None:
+            over.extend(errs.tolist())
+        err = float(errs.max())
         part = parts.get(token, "?")
         worst[part] = max(worst.get(part, 0.0), err)
     return worst
 
 
-@pytest.mark.parametrize("plan", ["biped", "quadruped"])
+@pytest.mark.parametrize("plan", ["biped", "quadruped", "cesiumman", "fox"])
 def test_random_shot_poses_every_deform_bone_as_the_evaluator(plan, blends, bpy_python, tmp_path):
     """Every control channel and custom attribute keyed over 48 frames (IK and FK blended,
     stretch, lock, softness, volume, spaces, foot roll, fingers), the spline chains'
     controls left at rest and the spine and tail in FK: every deform bone's head within
-    1e-4 m of the evaluator's joint at every frame."""
+    1e-4 m of the evaluator's joint at every frame but where a half-float girth rounds the
+    other way: Blender's float32 bones put an IK or FK girth within 1e-5 of a rounding
+    midpoint on either side of it now and then, and the flipped step (2^-11, times the
+    blend's share) moves the joints below by up to 2^-11 of the limb's length (docs/blender.md:
+    1.1e-4 m once on the fox's hind leg). So: at most 0.1 % of joint-frames over 1e-4 m,
+    none over 2e-4 m."""
     rig, blend = blends[plan]
     shot = random_shot(rig, tmp_path / "shot.usda", 11, skip=SPLINE_CONTROLS, fixed={"ikFk": None})
     frames = list(range(1, 49))
     heads, _ = posed(bpy_python, blend, shot, tmp_path, frames)
-    worst = worst_by_part(shot, heads, frames)
+    errors = []
+    worst = worst_by_part(shot, heads, frames, errors)
     print(plan, {k: f"{v:.1e}" for k, v in sorted(worst.items())})
-    assert max(worst.values()) < TOLERANCE, worst
+    assert max(worst.values()) < 2 * TOLERANCE, worst
+    assert np.mean(np.array(errors) > TOLERANCE) <= 1e-3, worst
 
 
 def test_fk_shot_of_the_biped_to_rounding(blends, bpy_python, tmp_path):
@@ -109,12 +138,12 @@ def test_round_trip_exported_shot_bakes_to_blenders_pose(blends, bpy_python, tmp
     usdrig bake: every joint where Blender's bone is; the shot validates clean in pxr. The
     world control keeps scale one: a SkelAnimation stores the root's scale as a half float,
     so a baked world scale of 1.0532 is off by up to 2^-11 of the character's size (0.8 mm
-    on the biped) whatever produced the shot; likewise stretch and lock stay 0, because a
-    girth blended by a fractional ikFk leaves the half-float grid (bake and eval then differ
-    by 0.45 mm on this shot, without Blender)."""
+    on the biped) whatever produced the shot; likewise IK stretch and lock and FK length
+    stay 0, because a girth blended by a fractional ikFk leaves the half-float grid (bake and
+    eval then differ by 0.45 mm on this shot, without Blender)."""
     rig, blend = blends["biped"]
     shot = random_shot(rig, tmp_path / "source.usda", 23, skip=SPLINE_CONTROLS,
-                       fixed={"ikFk": None, "stretch": 0.0, "lock": 0.0}, scale=False)
+                       fixed={"ikFk": None, "stretch": 0.0, "lock": 0.0, "length": 0.0}, scale=False)
     frames = list(range(1, 49))
     heads, animated = posed(bpy_python, blend, shot, tmp_path, frames)
     out = tmp_path / "exported.usda"
