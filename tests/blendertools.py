@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom
 
+from usdrig.layers import apply_metadata, stage_metadata
 from usdrig.shot import channels, controls, relative_asset
 
 BLENDER_DIR = Path(__file__).resolve().parents[1] / "usdrig" / "blender"
@@ -26,6 +27,7 @@ def random_shot(rig: Path, out: Path, seed: int, frames=(1, 48), every: int = 8,
     layer = Sdf.Layer.CreateNew(str(out))
     layer.subLayerPaths.append(relative_asset(str(rig), out))
     layer.startTimeCode, layer.endTimeCode = frames
+    apply_metadata(layer, stage_metadata(stage))  # the rig's units and up axis, as usdrig's shots carry them
     shot = Usd.Stage.Open(layer)
     times = list(range(frames[0], frames[1] + 1, every))
     if times[-1] != frames[1]:
