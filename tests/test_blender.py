@@ -180,7 +180,7 @@ def inspected(blends, bpy_python, tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("plan", ["biped", "quadruped"])
+@pytest.mark.parametrize("plan", ["biped", "quadruped", "cesiumman", "fox"])
 def test_every_control_and_attribute_is_in_blender(plan, blends, inspected, cli):
     """Each USD control is a bone of its own name with its shape, colour and rotation order;
     each custom attribute a custom property with the USD limits, default and doc."""
@@ -200,7 +200,7 @@ def test_every_control_and_attribute_is_in_blender(plan, blends, inspected, cli)
             assert prop["default"] == pytest.approx(a["default"]) and prop["description"] == a["doc"]
 
 
-@pytest.mark.parametrize("plan", ["biped", "quadruped"])
+@pytest.mark.parametrize("plan", ["biped", "quadruped", "cesiumman", "fox"])
 def test_every_driver_is_a_simple_expression(plan, inspected):
     """No driver needs Python ('Auto Run Python Scripts' stays off): all simple expressions."""
     drivers = inspected[plan]["drivers"]
@@ -228,9 +228,10 @@ def test_addon_zip_is_the_add_on_and_its_picker_has_every_control(tmp_path, cli,
         assert sorted(z.namelist()) == ["usdrig_blender/__init__.py", "usdrig_blender/bpy_keys.py"]
 
 
-def test_picker_lays_out_a_button_for_every_control(blends, bpy_python, tmp_path):
+@pytest.mark.parametrize("plan", ["biped", "quadruped", "cesiumman", "fox"])
+def test_picker_lays_out_a_button_for_every_control(plan, blends, bpy_python, tmp_path):
     """The add-on installs and registers in Blender, and its picker rows hold every control once."""
-    rig, blend = blends["biped"]
+    rig, blend = blends[plan]
     from usdrig.blender.addon import write_addon
 
     write_addon(tmp_path / "usdrig_blender.zip")

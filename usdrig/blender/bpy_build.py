@@ -81,6 +81,7 @@ class Builder:
         self.origin: dict[str, str] = {}  # Xform -> a bone whose head is the Xform's origin
         self.frames: dict[str, tuple] = {}  # Xform -> (Blender rest, M diagonal) of its stand-in
         self.channels: dict[tuple, tuple] = {}  # (Xform, op attr) -> (bone, rna path, M, kind)
+        self.matrices: dict[tuple, list] = {}  # (Xform, translate op) -> N (rows) where l = t N, not M
         self.controls: dict[str, dict] = {}  # control name -> channel map for the shot exporter
         self.joints = desc["joints"]
         self.joint_rest = [proper_frame(j["bind"])[0] for j in self.joints]
@@ -146,8 +147,11 @@ class Builder:
         parent = self.stand.get(x["parent"]) if x["parent"] else None
         rest, m = proper_frame(x["rest"])
         groups = self._groups(x)
-        fits, pivot = self._single_bone(ops)
+        fits, pivot, axes = self._single_bone(ops)
+        translate_map = None
         if fits:
+            if axes is not None:  # the rotation turns about fixed axes A: the bone's rest turned by them
+                rest, translate_map = self._turned_rest(rest, m, axes)
             if pivot is not None:  # a fixed pivot around the rotation: the bone's head sits on it
                 pivot_world = Vector(x["rest"][3][:3]) + Vector(
                     [sum(pivot[k] * x["rest"][k][c] for k in range(3)) for c in range(3)])
@@ -157,6 +161,8 @@ class Builder:
             for op in ops:
                 if op["channel"]:
                     self.channels[(name, op["name"])] = (name, self._rna(op), m, op)
+                    if translate_map is not None and op["kind"] == "translate":
+                        self.matrices[(name, op["name"])] = translate_map
                     if op["kind"].startswith("rotate"):
                         self.job(self.set_mode, name, op["kind"][6:])
             self.stand[name] = name
@@ -181,15 +187,32 @@ class Builder:
         return "location" if kind == "translate" else "scale" if kind == "scale" else "rotation_euler"
 
     @staticmethod
+    def _turned_rest(rest: Matrix, m, axes) -> tuple:
+        """A control whose rotation turns about fixed axes (USD: orient A, rotate R, inverse
+        orient: local A^-1 R A, row vectors): with the USD frame diag(m) Q, the bone's rest
+        axes are P Q, P = Dn A Dn (Dn = diag(sign m0, 1, 1), a proper rotation), so its Euler
+        channels are R's (signs as for any reflected frame); a translate t before them becomes
+        the location t s Dn P^T (row vector). Returns (rest, that 3x3 as rows)."""
+        a = Matrix([axes[0:3], axes[3:6], axes[6:9]])  # rows
+        sign = -1.0 if m[0] < 0 else 1.0
+        dn = Matrix.Diagonal((sign, 1.0, 1.0))
+        p = dn @ a @ dn
+        turned = (rest.to_3x3() @ p.transposed()).to_4x4()
+        turned.translation = rest.translation
+        n = (dn @ p.transposed()) * abs(m[1])
+        return turned, [list(r) for r in n]
+
+    @staticmethod
     def _single_bone(ops):
-        """(fits, pivot): whether one bone's channels reproduce the ops (constants first: the
-        rest; then translate, rotate, scale in that order, the rotation possibly about a fixed
-        pivot: a constant translate, the rotate, its inverse; constants last move only the
-        origin, not the motion), and that fixed pivot (or None)."""
+        """(fits, pivot, axes): whether one bone's channels reproduce the ops (constants first:
+        the rest; then translate, rotate, scale in that order, the rotation possibly about a
+        fixed pivot (a constant translate, the rotate, its inverse) or about fixed axes (a
+        constant orient, the rotate, its inverse); constants last move only the origin, not the
+        motion), that fixed pivot (or None) and those axes (a 3x3 as 9 floats, or None)."""
         k, n = 0, len(ops)
         while k < n and not ops[k]["channel"]:
             k += 1
-        pivot, seen = None, []
+        pivot, axes, seen = None, None, []
         while k < n:
             op = ops[k]
             kind = op["kind"]
@@ -197,7 +220,7 @@ class Builder:
                 family = "t" if kind == "translate" else "s" if kind == "scale" else "r"
                 if kind == "orient" or len(kind) == 7 and family == "r" \
                         or (seen and "tsr".index(family) <= "tsr".index(seen[-1])):
-                    return False, None  # single-axis rotates and orients: not one bone's Euler
+                    return False, None, None  # single-axis rotates and orients: not one bone's Euler
                 seen.append(family)
                 k += 1
                 continue
@@ -210,10 +233,19 @@ class Builder:
                 seen.append("r")
                 k += 3
                 continue
+            if (not op["channel"] and kind == "orient" and not op["inverse"] and k + 2 < n
+                    and ops[k + 1]["channel"] and ops[k + 1]["kind"].startswith("rotate")
+                    and len(ops[k + 1]["kind"]) == 9 and not ops[k + 1]["inverse"]
+                    and ops[k + 2]["name"] == op["name"] and ops[k + 2]["inverse"]
+                    and axes is None and pivot is None and seen in ([], ["t"])):
+                axes = op["value"]
+                seen.append("r")
+                k += 3
+                continue
             if not op["channel"] and all(not o["channel"] for o in ops[k:]):
                 break  # trailing constants: they move the origin, not the motion
-            return False, None
-        return True, pivot
+            return False, None, None
+        return True, pivot, axes
 
     def _op_chain(self, x, rest, m, parent, groups) -> None:
         """Ops that one bone cannot hold (an animated pivot): the animator's bone carries the
@@ -290,6 +322,8 @@ class Builder:
                 kind = op["kind"]
                 entry = {"attr": attr, "rna": rna, "kind": "translate" if kind == "translate" else
                          "scale" if kind == "scale" else "rotate", "m": list(mm)}
+                if (name, attr) in self.matrices:  # a translate into turned axes: l = t N
+                    entry["n"] = self.matrices[(name, attr)]
                 if entry["kind"] == "rotate":
                     entry["order"] = kind[6:]
                 chans.append(entry)
@@ -469,7 +503,7 @@ class Builder:
                 total = f"{lit(base[axis])} + {total}"
             if rna == "rotation_euler":
                 scale = RAD * (-1.0 if (m[0] < 0 and axis > 0) else 1.0)
-            elif rna == "location":
+            elif rna == "location" and (xform, op_name) not in self.matrices:
                 scale = m[axis]
             else:
                 raise ValueError(f"{xform}: a driven key on {op_name} is not supported")
@@ -488,13 +522,14 @@ class Builder:
         if simple:  # one full-weight parent: Blender's own parenting is that formula
             self.bones[name]["parent"] = self.target_bone(targets[0], x["phase"])
             return
+        if c["kind"] == "aim":
+            self.make_aim(c, x)
+            return
         base = self.bone(f"MCH-{name}.base", rest, self.stand.get(c["base"]) if c["base"] else None)
         blend = self.bone(f"MCH-{name}.blend", rest, None)
         self.job(self.constrain, blend, "COPY_TRANSFORMS", base)
-        variables, weights = [], []
-        for n, t in enumerate(targets):
-            w = self.expr(t["weight"], f"w{n}", variables)
-            weights.append(f"clamp(1-{w},0,1)" if t["inverted"] else f"clamp({w},0,1)")
+        variables = []
+        weights = self.weights(targets, variables)
         total = "(" + "+".join(weights) + ")"
         for n, t in enumerate(targets):
             helper = self.bone(f"MCH-{name}.target{n}", rest, self.target_bone(t, x["phase"]))
@@ -504,6 +539,69 @@ class Builder:
             self.job(self.constrain_driven, blend, "COPY_TRANSFORMS", helper, share, used)
         kind = {"parent": "COPY_TRANSFORMS", "orient": "COPY_ROTATION", "point": "COPY_LOCATION"}[c["kind"]]
         self.job(self.constrain, name, kind, blend, c["influence"])
+
+    def weights(self, targets, variables) -> list[str]:
+        """Each target's weight as an expression: an attribute's or an inverted one clamped to
+        0..1, a fixed one as authored (at least 0)."""
+        out = []
+        for n, t in enumerate(targets):
+            w = self.expr(t["weight"], f"w{n}", variables)
+            if t["inverted"]:
+                out.append(f"clamp(1-{w},0,1)")
+            else:
+                out.append(f"clamp({w},0,1)" if t.get("bounded", True) else f"max({w},0)")
+        return out
+
+    def make_aim(self, c: dict, x: dict) -> None:
+        """Kind 'aim': the smallest turn taking the rest aim (from the Xform's origin to the
+        weighted mean of its targets' rest positions, carried by its hierarchy) onto the
+        weighted mean of their current positions: Blender's Damped Track, with the bone's rest
+        turned so that its +Y is that rest aim. Exact while the rest aim does not depend on
+        the weights (a single target, or targets resting at one point, as usdrig's parts
+        make them); a weighted mean of several target positions is a point bone riding a Copy
+        Location stack (each target by its share so far)."""
+        name = x["name"]
+        targets = c["targets"]
+        points = [Vector(t["restPoint"]) for t in targets]
+        if any((p - points[0]).length > 1e-9 * max(self.unit, 1.0) for p in points[1:]):
+            raise ValueError(f"{name}: an aim whose targets rest at different points is not rebuilt in Blender "
+                             f"(its rest aim would move with the weights)")
+        if any(op["channel"] for op in x["ops"]):
+            raise ValueError(f"{name}: an aim on an Xform with channels is not rebuilt in Blender")
+        rest = self.bones[name]["matrix"]
+        origin = Vector(x["rest"][3][:3])
+        aim = points[0] - origin
+        if aim.length <= 1e-12:
+            raise ValueError(f"{name}: its aim target rests at its origin")
+        rot = rest.to_3x3() @ (rest.to_3x3().inverted() @ aim).to_track_quat("Y", "Z").to_matrix()
+        turned = rot.to_4x4()
+        turned.translation = origin
+        self.bones[name]["matrix"] = turned  # no channels: any rest frame carries the same motion
+        self.frames[name] = (turned, self.frames[name][1])
+        variables = []
+        weights = self.weights(targets, variables)
+        if len(targets) == 1:
+            point = self.target_point(targets[0], x["phase"])
+        else:
+            point = self.bone(f"MCH-{name}.aim", turned, None)
+            for n, t in enumerate(targets):
+                so_far = "(" + "+".join(weights[:n + 1]) + ")"
+                share = f"{weights[n]}/max({so_far},1e-12)"
+                used = [v for v in variables if v[0] in share]
+                self.job(self.constrain_driven, point, "COPY_LOCATION", self.target_point(t, x["phase"]), share, used)
+        gate = "+".join(weights)
+        influence = c["influence"]
+        ivars = list(variables)
+        factor = self.expr(influence, "inf", ivars)
+        expression = f"clamp({factor},0,1)*(1 if ({gate})>0 else 0)"
+        used = [v for v in ivars if v[0] in expression]
+        self.job(self.constrain_driven, name, "DAMPED_TRACK", point, expression, used, track_axis="TRACK_Y")
+
+    def target_point(self, t, phase: int) -> str:
+        """A bone whose head is a constraint target's origin at the given phase."""
+        if t["joint"] >= 0:
+            return self.world_bone(t["joint"], phase)
+        return self.origin[t["xform"]]
 
     def constrain_driven(self, bone, kind, target, expression, variables, **props) -> None:
         con = self.constrain(bone, kind, target, **props)

@@ -20,6 +20,7 @@ import math
 import sys
 
 import bpy
+from mathutils import Matrix, Vector
 
 
 def rig_object():
@@ -41,6 +42,8 @@ def _signs(ch) -> list[float]:
 
 def to_blender(ch, value: list[float]) -> list[float]:
     if ch["kind"] == "translate" and ch["rna"] == "location":
+        if "n" in ch:  # into turned axes: l = t N (row vector)
+            return list(Vector(value) @ Matrix(ch["n"]))
         return [v * m for v, m in zip(value, ch["m"])]
     if ch["kind"] == "rotate":
         return [math.radians(v) * s for v, s in zip(value, _signs(ch))]
@@ -49,6 +52,8 @@ def to_blender(ch, value: list[float]) -> list[float]:
 
 def to_usd(ch, value: list[float]) -> list[float]:
     if ch["kind"] == "translate" and ch["rna"] == "location":
+        if "n" in ch:
+            return list(Vector(value) @ Matrix(ch["n"]).inverted())
         return [v / m for v, m in zip(value, ch["m"])]
     if ch["kind"] == "rotate":
         return [math.degrees(v) * s for v, s in zip(value, _signs(ch))]

@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom
+from pxr import Gf, Sdf, Usd, UsdGeom
 
 from .. import schema
 from ..errors import UsdrigError
@@ -28,7 +28,7 @@ _OP_NAMES = {P.TRANSLATE: "translate", P.SCALE: "scale", P.ROTATE_X: "rotateX", 
              P.ROTATE_Z: "rotateZ", P.ROTATE_XYZ: "rotateXYZ", P.ROTATE_XZY: "rotateXZY", P.ROTATE_YXZ: "rotateYXZ",
              P.ROTATE_YZX: "rotateYZX", P.ROTATE_ZXY: "rotateZXY", P.ROTATE_ZYX: "rotateZYX", P.ORIENT: "orient",
              P.TRANSFORM: "transform"}
-_KINDS = {P.PARENT: "parent", P.ORIENT_ONLY: "orient", P.POINT: "point"}
+_KINDS = {P.PARENT: "parent", P.ORIENT_ONLY: "orient", P.POINT: "point", getattr(P, "AIM", "aim"): "aim"}
 
 
 def _matrix(m) -> list:
@@ -156,8 +156,7 @@ def describe(file: str | os.PathLike) -> dict:
             entry = {"name": op.attr.GetName(), "kind": _OP_NAMES[_op_kind(op)], "inverse": bool(op.inverse),
                      "channel": bool(op.channel)}
             if not op.channel:
-                v = op.attr.Get()
-                entry["value"] = _floats(np.array(v) if v is not None else _default(_op_kind(op)))
+                entry["value"] = _constant(op)
             ops.append(entry)
         parent = rig.xform_parent[path]
         item = {"name": bone_of[path], "path": str(path), "parent": bone_of[parent] if parent is not None else None,
@@ -166,10 +165,20 @@ def describe(file: str | os.PathLike) -> dict:
             item["control"] = _control(prim, str(file))
         xforms.append(item)
     out["xforms"] = xforms
-    out["constraints"] = [_constraint(c, bone_of, value) for c in ev.constraint_ops.values()]
+    out["constraints"] = [_constraint(c, bone_of, value, ev) for c in ev.constraint_ops.values()]
     out["drivenKeys"] = _driven_keys(ev, bone_of, value)
     out["operators"] = [_operator(op, bone_of, value) for op in ev.run_order]
     return out
+
+
+def _constant(op) -> list:
+    """A constant op's value as floats; an orient's as its rotation's rows (3x3, flattened)."""
+    v = op.attr.Get()
+    if v is None:
+        return _floats(_default(_op_kind(op)))
+    if _op_kind(op) == P.ORIENT:
+        return _floats(np.array(Gf.Matrix3d(Gf.Rotation(Gf.Quatd(v))), float))
+    return _floats(np.array(v))
 
 
 def _op_kind(op) -> int:
@@ -186,12 +195,21 @@ def _default(kind: int):
     return np.zeros(P.OP_SIZE[kind])
 
 
-def _constraint(c, bone_of: dict, value: _Values) -> dict:
+def _constraint(c, bone_of: dict, value: _Values, ev: Evaluator) -> dict:
+    """A UsdrigConstraint: its targets with their weights (clamped to 0..1 where the weight is
+    an attribute or inverted, else used as authored, above 0) and rest positions (an aim's)."""
     targets = []
-    for path, slot, inverted, joint in c.targets:
+    for target in c.targets:
+        path, slot, inverted, joint = target[0], target[1], target[2], target[-1]
+        bounded = bool(target[3]) if len(target) == 5 else True
+        rest = ev.rest_world(path) if path is not None else ev.rig.bind_world[joint]
         targets.append({"xform": bone_of[path] if path is not None else None, "joint": int(joint),
-                        "weight": value(slot), "inverted": bool(inverted)})
-    return {"constrained": bone_of[c.constrained], "kind": _KINDS[c.kind], "targets": targets,
+                        "weight": value(slot), "inverted": bool(inverted), "bounded": bounded,
+                        "restPoint": _floats(np.asarray(rest)[3, :3])})
+    kind = _KINDS.get(c.kind)
+    if kind is None:
+        raise UsdrigError(f"{ev.rig.file}:{c.constrained}: no Blender translation for constraint kind {c.kind}")
+    return {"constrained": bone_of[c.constrained], "kind": kind, "targets": targets,
             "base": bone_of[c.base] if c.base is not None else None, "influence": value(c.influence)}
 
 
