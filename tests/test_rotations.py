@@ -12,7 +12,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom
 
 from conftest import run_ok
 from usdrig.rotations import convert_rotation, rotation_value
-from usdrig.shot import typed_value
+from usdrig.shot import rotate_axes, rotate_op, typed_value
 from usdrig.solve import Evaluator
 from usdrig.solve.mathx import decompose, quat_from_rows
 
@@ -30,8 +30,7 @@ class Shot:
         self._evaluator = None
 
     def op(self, control: str) -> UsdGeom.XformOp:
-        return next(o for o in UsdGeom.Xformable(self.prims[control]).GetOrderedXformOps()
-                    if o.GetOpType().name.startswith(("TypeRotate", "TypeOrient")) and not o.IsInverseOp())
+        return rotate_op(self.prims[control])
 
     def key(self, control: str, values) -> None:
         """values[k] (x, y, z) at frame k, on the control's rotate op."""
@@ -43,14 +42,15 @@ class Shot:
         """Key the control so that its joint turns by turns[k] (rotation rows, in the
         joint's own bind frame) at frame k, whatever the control's rest orientation: with
         C the control's rest rotation over the joint's bind rotation, the control's own
-        rotation is C turn C^-1."""
+        rotation is C turn C^-1 (keyed as A C turn C^-1 A^-1 inside a world-aligned goal's
+        orient:axes pair A)."""
         ev = self.evaluator()
         rest = ev.rest_world(self.prims[control].GetPath())[:3, :3]
         bind = ev.rig.bind_world[[t.rsplit("/", 1)[-1] for t in ev.rig.tokens].index(joint)][:3, :3]
         c = decompose(np.r_[np.c_[rest @ np.linalg.inv(bind), np.zeros(3)], [[0, 0, 0, 1]]][None])[1][0]
-        op = self.op(control)
+        op, a = self.op(control), rotate_axes(self.prims[control])
         for k, turn in enumerate(turns):
-            op.Set(Gf.Vec3f(*rotation_value(op.GetName(), c @ turn @ c.T)), float(k))
+            op.Set(Gf.Vec3f(*rotation_value(op.GetName(), a @ c @ turn @ c.T @ a.T)), float(k))
 
     def set(self, control: str, attr: str, value: float) -> None:
         self.prims[control].GetAttribute(f"usdrig:attr:{attr}").Set(float(value))
