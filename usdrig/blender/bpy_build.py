@@ -81,6 +81,7 @@ class Builder:
         self.origin: dict[str, str] = {}  # Xform -> a bone whose head is the Xform's origin
         self.frames: dict[str, tuple] = {}  # Xform -> (Blender rest, M diagonal) of its stand-in
         self.channels: dict[tuple, tuple] = {}  # (Xform, op attr) -> (bone, rna path, M, kind)
+        self.inert: dict[tuple, str] = {}  # (control, attribute) Blender does not rebuild -> why
         self.matrices: dict[tuple, list] = {}  # (Xform, translate op) -> N (rows) where l = t N, not M
         self.controls: dict[str, dict] = {}  # control name -> channel map for the shot exporter
         self.joints = desc["joints"]
@@ -361,7 +362,12 @@ class Builder:
             pb[prop] = float(a["default"])
             ui = pb.id_properties_ui(prop)
             kw = {k: a[k] for k in ("min", "max", "soft_min", "soft_max") if a.get(k) is not None}
-            ui.update(default=float(a["default"]), description=a.get("doc") or "", **kw)
+            doc = a.get("doc") or ""
+            if (name, prop) in self.inert:  # an input Blender does not rebuild: held at 0
+                pb[prop] = 0.0
+                kw = {"min": 0.0, "max": 0.0, "soft_min": 0.0, "soft_max": 0.0}
+                doc = f"{doc} ({self.inert[(name, prop)]})".strip()
+            ui.update(default=0.0 if (name, prop) in self.inert else float(a["default"]), description=doc, **kw)
             pb.property_overridable_library_set(f'["{prop}"]', True)
         shape = c.get("curves")
         if shape:
@@ -806,6 +812,10 @@ class Builder:
         r, m, e = op["joints"]
         rn = self.joints[r]["name"]
         tag = f"{rn}.ik{k}"
+        if op.get("springEnd") is not None and "attr" in op["spring"]:
+            # the spring (UsdrigTwoBoneIk's three-bone goal turn) is not rebuilt: its
+            # attribute stays at 0 in Blender, where the chain is the plain two-bone IK
+            self.inert[tuple(op["spring"]["attr"])] = "the spring is not rebuilt in Blender: it stays 0 here"
         a_bone = self.world_bone(r, k)
         carrier = self.world_bone(op["carrier"], k) if op["carrier"] >= 0 else None
         goal = self.helper_on(op["goal"], e, ".goal")

@@ -28,7 +28,7 @@ _OP_NAMES = {P.TRANSLATE: "translate", P.SCALE: "scale", P.ROTATE_X: "rotateX", 
              P.ROTATE_Z: "rotateZ", P.ROTATE_XYZ: "rotateXYZ", P.ROTATE_XZY: "rotateXZY", P.ROTATE_YXZ: "rotateYXZ",
              P.ROTATE_YZX: "rotateYZX", P.ROTATE_ZXY: "rotateZXY", P.ROTATE_ZYX: "rotateZYX", P.ORIENT: "orient",
              P.TRANSFORM: "transform"}
-_KINDS = {P.PARENT: "parent", P.ORIENT_ONLY: "orient", P.POINT: "point", getattr(P, "AIM", "aim"): "aim"}
+_KINDS = {P.PARENT: "parent", P.ORIENT_ONLY: "orient", P.POINT: "point", P.AIM: "aim"}
 
 
 def _matrix(m) -> list:
@@ -240,7 +240,8 @@ def _operator(op, bone_of: dict, value: _Values) -> dict:
                 "pole": row["pole"], "lockTarget": row["lock_target"],
                 **{name: value(row[name]) for name in ("stretch", "lock", "twist", "softness", "volume")},
                 "lengths": _floats(row["lengths"]), "restReach": float(row["rest_reach"]),
-                "signs": _floats(row["signs"]), "carrier": int(row["carrier"])}
+                "signs": _floats(row["signs"]), "carrier": int(row["carrier"]),
+                "springEnd": row["spring_end"] if row["spring_end"] != -1 else None, "spring": value(row["spring"])}
     if isinstance(op, SplineIk):
         return {"type": "spline", **common, "joints": [int(j) for j in row["joints"]], "start": row["start"],
                 "end": row["end"], "mid": row["mid"] if row["mid"] != -1 else None,
