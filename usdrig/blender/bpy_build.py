@@ -225,21 +225,12 @@ class Builder:
                 seen.append(family)
                 k += 1
                 continue
-            if (not op["channel"] and kind == "translate" and not op["inverse"] and k + 2 < n
-                    and ops[k + 1]["channel"] and ops[k + 1]["kind"].startswith("rotate")
-                    and len(ops[k + 1]["kind"]) == 9 and not ops[k + 1]["inverse"]
-                    and ops[k + 2]["name"] == op["name"] and ops[k + 2]["inverse"]
-                    and pivot is None and seen in ([], ["t"])):
-                pivot = op["value"]
-                seen.append("r")
-                k += 3
-                continue
-            if (not op["channel"] and kind == "orient" and not op["inverse"] and k + 2 < n
-                    and ops[k + 1]["channel"] and ops[k + 1]["kind"].startswith("rotate")
-                    and len(ops[k + 1]["kind"]) == 9 and not ops[k + 1]["inverse"]
-                    and ops[k + 2]["name"] == op["name"] and ops[k + 2]["inverse"]
-                    and axes is None and pivot is None and seen in ([], ["t"])):
-                axes = op["value"]
+            if (kind in ("translate", "orient") and _around_rotate(ops, k) and pivot is None and axes is None
+                    and seen in ([], ["t"])):  # a fixed pivot or fixed axes around the rotation
+                if kind == "translate":
+                    pivot = op["value"]
+                else:
+                    axes = op["value"]
                 seen.append("r")
                 k += 3
                 continue
@@ -1068,6 +1059,17 @@ class Builder:
         if self.d["upAxis"] == "Y":
             m = Matrix.Rotation(math.pi / 2, 4, "X") @ m
         return m
+
+
+def _around_rotate(ops, k: int) -> bool:
+    """ops[k] is a constant op, ops[k + 1] an Euler rotate channel and ops[k + 2] ops[k]'s
+    inverse: the rotation turns about a fixed pivot (translate) or fixed axes (orient)."""
+    op = ops[k]
+    if op["channel"] or op["inverse"] or k + 2 >= len(ops):
+        return False
+    turn, back = ops[k + 1], ops[k + 2]
+    return (turn["channel"] and turn["kind"].startswith("rotate") and len(turn["kind"]) == 9
+            and not turn["inverse"] and back["name"] == op["name"] and back["inverse"])
 
 
 def _clamp(x, lo, hi):
