@@ -5,7 +5,8 @@
   file): target < 3 s;
 - one frame_set of the live biped, keyed on every control, against one frame_set of
   Rigify's generated human rig (bpy.ops.pose.rigify_generate on the human metarig), keyed
-  on every control too, in the same Blender process: target ratio <= 1.
+  on every control too, in the same Blender process, the two played in turn five times
+  (best of each): target ratio <= 1.
 """
 from __future__ import annotations
 
@@ -24,8 +25,8 @@ from _biped import default_biped  # noqa: E402
 FRAMES = 48
 PLAYBACK = """
 import bpy, sys, time, math, random, addon_utils
-random.seed(1)
 def key_all(ob, names):
+    random.seed(1)
     for f in (1, 24, 48):
         for n in names:
             pb = ob.pose.bones[n]
@@ -33,22 +34,20 @@ def key_all(ob, names):
                 pb.rotation_mode = pb.rotation_mode if pb.rotation_mode != 'QUATERNION' else 'XYZ'
                 pb.rotation_euler = [random.uniform(-0.3, 0.3) for _ in range(3)]
                 pb.keyframe_insert('rotation_euler', frame=f)
-def play(ob):
+def play():
     scene = bpy.context.scene
     scene.frame_set(1)
-    best = 1e9
-    for _ in range(3):
-        t = time.perf_counter()
-        for f in range(1, %(frames)d + 1):
-            scene.frame_set(f)
-        best = min(best, (time.perf_counter() - t) / %(frames)d)
-    return best
-bpy.ops.wm.open_mainfile(filepath=sys.argv[-1])
+    t = time.perf_counter()
+    for f in range(1, %(frames)d + 1):
+        scene.frame_set(f)
+    return (time.perf_counter() - t) / %(frames)d
+ours_file, rigify_file = sys.argv[-2], sys.argv[-1]
+bpy.ops.wm.open_mainfile(filepath=ours_file)
 ob = next(o for o in bpy.data.objects if o.type == 'ARMATURE')
 key_all(ob, [b.name for b in ob.data.bones if not b.name.startswith('MCH') and not b.use_deform
              and b.collections and b.collections[0].is_visible])
-usdrig = play(ob)
-ours = len(ob.data.bones)
+bones = len(ob.data.bones)
+bpy.ops.wm.save_as_mainfile(filepath=ours_file)
 bpy.ops.wm.read_factory_settings(use_empty=True)
 addon_utils.enable('rigify', default_set=True, persistent=True)
 bpy.ops.object.armature_human_metarig_add()
@@ -56,8 +55,15 @@ bpy.ops.pose.rigify_generate()
 rig = next(o for o in bpy.data.objects if o.type == 'ARMATURE' and o.name != 'metarig')
 bpy.data.objects.remove(bpy.data.objects['metarig'])
 key_all(rig, [b.name for b in rig.data.bones if not b.name.startswith(('MCH', 'ORG', 'DEF'))])
-rigify = play(rig)
-print('RESULT', usdrig, rigify, ours, len(rig.data.bones))
+rigify_bones = len(rig.data.bones)
+bpy.ops.wm.save_as_mainfile(filepath=rigify_file)
+ours, rigify = [], []
+for _ in range(5):  # interleaved, so that the machine's load weighs on both alike; best of five
+    bpy.ops.wm.open_mainfile(filepath=ours_file)
+    ours.append(play())
+    bpy.ops.wm.open_mainfile(filepath=rigify_file)
+    rigify.append(play())
+print('RESULT', min(ours), min(rigify), bones, rigify_bones)
 """
 
 
@@ -89,8 +95,8 @@ def main() -> None:
         print(f"biped rig built: {build:.2f} s, {build - start:.2f} s beyond Blender's start (target < 3 s)")
         script = folder / "play.py"
         script.write_text(PLAYBACK % {"frames": FRAMES})
-        done = subprocess.run([python, str(script), str(folder / "rig.blend")], capture_output=True,
-                              text=True)
+        done = subprocess.run([python, str(script), str(folder / "rig.blend"), str(folder / "rigify.blend")],
+                              capture_output=True, text=True)
         if done.returncode != 0:
             raise SystemExit(done.stderr[-3000:])
         line = next(l for l in done.stdout.splitlines() if l.startswith("RESULT"))
