@@ -25,10 +25,8 @@ SPLINE_CONTROLS = ("ctl_neck_C", "ctl_head_C", "ctl_tail_base_C", "ctl_tail_mid_
                    "ctl_spine_mid_C", "ctl_chest_C", "ctl_hips_C")
 TOLERANCE = 1e-4  # metres
 # Attributes every shot holds fixed: springBlend is not rebuilt in Blender (held at 0 there,
-# docs/blender.md); autoClavicle strictly between 0 and 1 turns the right clavicle's mirrored
-# frame proper in the evaluator (its aim blends reflected worlds by quaternions: the right
-# arm flips), so the shots keep it fully on, where the aim is exercised without that blend.
-PINNED = {"springBlend": 0.0, "autoClavicle": 1.0}
+# docs/blender.md).
+PINNED = {"springBlend": 0.0}
 NOT_REBUILT = ("springBlend",)
 FITS = Path(__file__).resolve().parent / "fits"
 FITTED = {"cesiumman": ["--biped", "--height", "1.507"],
