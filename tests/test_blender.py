@@ -142,12 +142,12 @@ def test_round_trip_exported_shot_bakes_to_blenders_pose(blends, bpy_python, tmp
     usdrig bake: every joint where Blender's bone is; the shot validates clean in pxr. The
     world control keeps scale one: a SkelAnimation stores the root's scale as a half float,
     so a baked world scale of 1.0532 is off by up to 2^-11 of the character's size (0.8 mm
-    on the biped) whatever produced the shot; likewise IK stretch and lock and FK length
-    stay 0, because a girth blended by a fractional ikFk leaves the half-float grid (bake and
-    eval then differ by 0.45 mm on this shot, without Blender)."""
+    on the biped) whatever produced the shot. IK stretch, lock and FK length are keyed: a
+    partial IK/FK blend puts its girth back on the half-float grid (the evaluator, and the
+    Blender rig after it), so the bake stores what was evaluated."""
     rig, blend = blends["biped"]
     shot = random_shot(rig, tmp_path / "source.usda", 23, skip=SPLINE_CONTROLS,
-                       fixed={"ikFk": None, "stretch": 0.0, "lock": 0.0, "length": 0.0, **PINNED}, scale=False)
+                       fixed={"ikFk": None, **PINNED}, scale=False)
     frames = list(range(1, 49))
     heads, animated = posed(bpy_python, blend, shot, tmp_path, frames)
     out = tmp_path / "exported.usda"

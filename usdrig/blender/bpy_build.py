@@ -707,6 +707,7 @@ class Builder:
         j = op["joint"]
         helper = self.helper_on(op["control"], j, "")
         # rotate only keeps the joint's translation and scale (an FK stretch's, say)
+        previous = self.version[j]
         bone = self.write(j, k, op["influence"], keeps="all" if op["rotateOnly"] else "")
         kind = "COPY_ROTATION" if op["rotateOnly"] else "COPY_TRANSFORMS"
         if not op["parentSpace"]:
@@ -718,8 +719,52 @@ class Builder:
                 space = self.helper_on(op["space"], j, ".space")
             self.job(self.constrain, bone, kind, helper, op["influence"], owner_space="LOCAL",
                      target_space="CUSTOM", space_subtarget=space)
+        if op["rotateOnly"]:
+            target = None  # the scale stays the previous one's
+        elif op["parentSpace"]:
+            target = ([("st", "transform", helper, "SCALE_AVG", "WORLD_SPACE"),
+                       ("ss", "transform", space, "SCALE_AVG", "WORLD_SPACE")], "st/ss")
+        else:
+            target = self.over_parent(helper, bone)
+        self.half_blend(bone, j, k, previous, op["influence"], target)
         if op["lengthJoint"] >= 0:
             self.fk_length(k, op, bone)
+
+    def over_parent(self, target: str, bone: str) -> tuple:
+        """(variables, expression): a world-space target's scale in the owner's parent frame."""
+        parent = self.bones[bone]["parent"]
+        if parent is None:
+            return [("st", "transform", target, "SCALE_AVG", "WORLD_SPACE")], \
+                f"st/{lit(self.object_matrix().to_scale()[0])}"
+        return [("st", "transform", target, "SCALE_AVG", "WORLD_SPACE"),
+                ("ss", "transform", parent, "SCALE_AVG", "WORLD_SPACE")], "st/ss"
+
+    def half_blend(self, bone: str, j: int, k: int, previous, influence, target) -> None:
+        """A partial blend's scale back on the half-float grid, as the evaluator's blend_local:
+        the blended local scale sp + w (t - sp) (sp: the previous version's local scale;
+        target: (variables, t) the blended-in local scale, None: sp) rounded in a register,
+        which a local Copy Scale puts on the joint's bone while 0 < w < 1."""
+        if "const" in influence and not 0.0 < influence["const"] < 1.0:
+            return
+        variables = []
+        w = self.expr(influence, "w", variables)
+        if previous is not None:
+            variables.append(("sp", "transform", self.holder[(j, previous)], "SCALE_AVG", "LOCAL_SPACE"))
+            sp = "sp"
+        else:
+            sp = "1"
+        if target is None:
+            blended = sp
+        else:
+            variables += target[0]
+            blended = f"({sp}+clamp({w},0,1)*({target[1]}-{sp}))"
+        register = self.bone(f"MCH-{bone}.half{k}", self.joint_rest[j], None)
+        for axis in range(3):
+            self.job(self.drive, register, "scale", axis, to_half_expr(blended), variables)
+        gate = [v for v in variables if v[0] == "w"]
+        self.job(self.constrain_driven, bone, "COPY_SCALE", register,
+                 f"(1 if clamp({w},0,1)>0 else 0)*(1 if clamp({w},0,1)<1 else 0)", gate,
+                 owner_space="LOCAL", target_space="LOCAL")
 
     def fk_length(self, k: int, op: dict, bone: str) -> None:
         """The FK driver's length channel (FK stretch), as the evaluator's fk_length: the
@@ -931,14 +976,16 @@ class Builder:
                  track_axis="TRACK_X" if signs[1] > 0 else "TRACK_NEGATIVE_X")
         self.job(self.constrain, endj, "COPY_ROTATION", goal)
         self.job(self.constrain, endj, "COPY_LOCATION", end)
+        previous = [self.version[r], self.version[m], self.version[e]]
         rb = self.write(r, k, op["influence"])
         self.job(self.constrain, rb, "COPY_TRANSFORMS", root, op["influence"])
-        mb = self.write(m, k, op["influence"])
-        self.job(self.constrain, mb, "COPY_TRANSFORMS", midj, op["influence"], owner_space="LOCAL",
-                 target_space="LOCAL")
-        eb = self.write(e, k, op["influence"])
-        self.job(self.constrain, eb, "COPY_TRANSFORMS", endj, op["influence"], owner_space="LOCAL",
-                 target_space="LOCAL")
+        self.half_blend(rb, r, k, previous[0], op["influence"], self.over_parent(root, rb))
+        for joint, bone, before in ((m, midj, previous[1]), (e, endj, previous[2])):
+            written = self.write(joint, k, op["influence"])
+            self.job(self.constrain, written, "COPY_TRANSFORMS", bone, op["influence"], owner_space="LOCAL",
+                     target_space="LOCAL")
+            self.half_blend(written, joint, k, before, op["influence"],
+                            ([("st", "transform", bone, "SCALE_AVG", "LOCAL_SPACE")], "st"))
 
     def _rest_head(self, bone: str) -> Vector:
         return self.bones[bone]["matrix"].translation.copy()
