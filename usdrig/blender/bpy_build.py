@@ -759,12 +759,16 @@ class Builder:
             variables += target[0]
             blended = f"({sp}+clamp({w},0,1)*({target[1]}-{sp}))"
         register = self.bone(f"MCH-{bone}.half{k}", self.joint_rest[j], None)
-        for axis in range(3):
-            self.job(self.drive, register, "scale", axis, to_half_expr(blended), variables)
+        self.job(self.drive, register, "location", 0, to_half_expr(blended), variables)
         gate = [v for v in variables if v[0] == "w"]
-        self.job(self.constrain_driven, bone, "COPY_SCALE", register,
+        # one driver: a Transformation constraint maps the register's X location onto all
+        # three scale axes (linearly, 0 -> 0 and 1 -> 1, extrapolated), replacing the scale
+        self.job(self.constrain_driven, bone, "TRANSFORM", register,
                  f"(1 if clamp({w},0,1)>0 else 0)*(1 if clamp({w},0,1)<1 else 0)", gate,
-                 owner_space="LOCAL", target_space="LOCAL")
+                 owner_space="LOCAL", target_space="LOCAL", map_from="LOCATION", map_to="SCALE",
+                 map_to_x_from="X", map_to_y_from="X", map_to_z_from="X", from_min_x=0.0, from_max_x=1.0,
+                 to_min_x_scale=0.0, to_max_x_scale=1.0, to_min_y_scale=0.0, to_max_y_scale=1.0,
+                 to_min_z_scale=0.0, to_max_z_scale=1.0, use_motion_extrapolate=True, mix_mode_scale="REPLACE")
 
     def fk_length(self, k: int, op: dict, bone: str) -> None:
         """The FK driver's length channel (FK stretch), as the evaluator's fk_length: the
