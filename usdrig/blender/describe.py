@@ -129,7 +129,14 @@ def _names(ev: Evaluator) -> tuple[dict, list[str]]:
 def describe(file: str | os.PathLike) -> dict:
     """The rig of a USD file as a JSON-able dict (format in docs/blender.md)."""
     stage = open_stage(file)
-    ev = Evaluator(stage, str(file))
+    ev = Evaluator(stage, str(file), keep_schedule=True)
+    try:
+        return _describe(stage, ev, file)
+    finally:  # break the evaluator <-> operators cycle, so the stage goes when the caller lets go
+        del ev.constraint_ops, ev.run_order, ev.phases
+
+
+def _describe(stage: Usd.Stage, ev: Evaluator, file) -> dict:
     if not ev.rig.xforms or not ev.run_order:
         raise UsdrigError(f"{file}:{ev.rig.skeleton.GetPath()}: the skeleton has no rig (no controls or no joint "
                           f"operators): nothing to rebuild in Blender")

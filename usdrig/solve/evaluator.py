@@ -104,7 +104,8 @@ class Evaluator:
     every evaluate() after a change refuse one that is not, unless check_scales=False
     (validate, which reports it as a finding instead)."""
 
-    def __init__(self, stage: Usd.Stage, file: str = "<stage>", check_scales: bool = True):
+    def __init__(self, stage: Usd.Stage, file: str = "<stage>", check_scales: bool = True,
+                 keep_schedule: bool = False):
         self.stage = stage
         self.rig = read(stage, file)
         announce_compiling(run, curve_frames)
@@ -117,9 +118,11 @@ class Evaluator:
         operators = [op for op in (JOINT_OPERATORS[d.type_name](self, d) for d in self.rig.operators) if op.active]
         self.length_joints = [op.length_joint for op in operators if getattr(op, "length_joint", -1) >= 0]
         operators, phases = self._schedule(constraints, operators)
-        # what a rebuild of the rig elsewhere needs (usdrig.blender): the loaded constraints, the
-        # joint operators in run order and each control-rig Xform's phase
-        self.constraint_ops, self.run_order, self.phases = constraints, operators, phases
+        if keep_schedule:  # what a rebuild of the rig elsewhere needs (usdrig.blender): the loaded
+            # constraints, the joint operators in run order and each control-rig Xform's phase; only
+            # on request, since they refer back to the evaluator (a cycle that keeps its stage, and
+            # a layer edited on disk meanwhile, alive until the garbage collector runs)
+            self.constraint_ops, self.run_order, self.phases = constraints, operators, phases
         self.index = {path: i for i, path in enumerate(self.rig.xform_order)}
         xforms, op_slots = self._xforms(phases, len(operators))
         driven_keys = self._driven_keys(op_slots)
