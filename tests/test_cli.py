@@ -66,14 +66,25 @@ def test_render_help_shows_the_frame_syntax_literally(cli):
     assert "--frames START:END:STEP" in " ".join(out.split())
 
 
-def test_usage_error_is_a_usage_line_and_one_error(cli, tmp_path):
+def test_usage_error_is_one_line(cli, tmp_path):
     result = cli("build", tmp_path / "w.usda", "--nope", "-o", tmp_path / "rig.usda")
     assert result.code == 2
-    lines = result.err.strip().splitlines()
-    assert lines[0].startswith("Usage: usdrig build")
-    assert lines[-1] == "usdrig build: error: unrecognized arguments: --nope"
-    assert "Traceback" not in result.err
+    assert result.err == "usdrig: error: build: unrecognized arguments: --nope (see 'usdrig build --help')\n"
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("args, expect", [
+    (("eval", "anim.usda", "--time", "abc"), "usdrig: error: eval: argument --time: invalid float value: 'abc'"),
+    (("bake", "anim.usda"), "usdrig: error: bake: the following arguments are required: -o/--output"),
+    (("pose", "apply", "p.usda", "--nope"), "usdrig: error: pose apply: "),
+    (("nope",), "usdrig: error: argument COMMAND: invalid choice: 'nope'"),
+])
+def test_every_argument_error_is_one_line(cli, tmp_path, args, expect):
+    """argparse's errors (a bad value, a missing option, an unknown command) in usdrig's
+    one-line form, exit 2: no usage block before them."""
+    result = cli(*args)
+    assert result.code == 2 and result.out == ""
+    assert len(result.err.splitlines()) == 1 and result.err.startswith(expect), result.err
 
 
 def test_command_or_group_alone_prints_its_help(cli):

@@ -61,12 +61,20 @@ def command(name: str, *arguments, group: str | None = None):
 
 class _Parser(argparse.ArgumentParser):
     """argparse's parser, reading '-1e308', '-inf' and '-nan' as the negative numbers they are
-    (argparse knows only '-2' and '-0.5'; no usdrig option looks like a number)."""
+    (argparse knows only '-2' and '-0.5'; no usdrig option looks like a number), and with
+    usdrig's one-line errors (argparse's own print the usage first)."""
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$",
                                                    re.IGNORECASE)
+
+    def error(self, message: str):
+        """`usdrig: error: eval: argument --time: ... (see 'usdrig eval --help')`, exit 2."""
+        command = self.prog.removeprefix("usdrig").strip()
+        echo(f"usdrig: error: {command + ': ' if command else ''}{' '.join(message.split())} "
+             f"(see '{self.prog} --help')", err=True)
+        sys.exit(2)
 
 
 def _doc(fn) -> str:

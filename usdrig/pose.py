@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Sdf, Usd
 
-from . import naming, schema
+from . import naming, schema, shot_typos
 from .checks import number, numbers_of
 from .errors import UsdrigError
 from .layers import AtomicWriter, apply_metadata, new_layer, open_layer, open_stage, stage_metadata, usdrig_data
@@ -79,6 +79,7 @@ def save(shot_file: str | os.PathLike, time: float, out: str | os.PathLike, part
     those off rest); returns how many channels."""
     time = number(time, "--time")
     stage = open_stage(shot_file)
+    shot_typos.refuse(stage, str(shot_file))  # a pose of a shot whose keys are ignored is not its pose
     layer = new_layer(out)
     apply_metadata(layer, stage_metadata(stage))
     found = controls(stage)

@@ -13,17 +13,9 @@ from __future__ import annotations
 
 from pxr import Sdf, Usd
 
+from .rig_stack import split_stack
+
 STAGE_METADATA = ("upAxis", "metersPerUnit", "timeCodesPerSecond", "defaultPrim")
-
-
-def _sublayer_tree(layer: Sdf.Layer, seen: set[str]) -> set[str]:
-    if layer.identifier not in seen:
-        seen.add(layer.identifier)
-        for sub in layer.subLayerPaths:
-            found = Sdf.Layer.FindOrOpen(layer.ComputeAbsolutePath(sub))
-            if found is not None:
-                _sublayer_tree(found, seen)
-    return seen
 
 
 def _without_samples(layer: Sdf.Layer) -> Sdf.Layer:
@@ -47,11 +39,10 @@ def _without_samples(layer: Sdf.Layer) -> Sdf.Layer:
 
 def rest_stage(stage: Usd.Stage, rig: Sdf.Layer | None) -> Usd.Stage:
     """The stage judged at rest: `stage` itself, or one without the time samples of the
-    layers above and beside the rig (rig: the rig's root layer, see validate.rig_layer)."""
+    layers above and beside the rig (rig: the rig's root layer, see rig_stack.rig_layer)."""
     if rig is None:
         return stage
-    own = _sublayer_tree(rig, set())
-    outer = [layer for layer in stage.GetLayerStack(includeSessionLayers=False) if layer.identifier not in own]
+    outer = split_stack(stage, rig)[1]
     if not any(layer.ListAllTimeSamples() for layer in outer):
         return stage
     root = Sdf.Layer.CreateAnonymous("rest")

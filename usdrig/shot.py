@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdUtils
 
-from . import schema
+from . import schema, shot_typos
 from .errors import UsdrigError
 from .layers import AtomicWriter, apply_metadata, new_layer, open_stage, refuse_overwrite, stage_metadata
 from .rotations import convert_rotation, rotation_channel, rotation_kind, rotation_size
@@ -116,6 +116,7 @@ class ShotCopy:
         """`inputs`: other files the command reads (a pose), which the output must not replace either."""
         self.shot_file, self.out = Path(shot_file), Path(out_file)
         source = open_stage(shot_file)
+        shot_typos.refuse(source, str(shot_file))  # values written beside a misspelt name would be lost
         self.inputs = [l.realPath for l in source.GetLayerStack(includeSessionLayers=False) if l.realPath]
         self.inputs += [str(Path(p).resolve()) for p in inputs]
         refuse_overwrite(self.out, self.inputs)  # before any work, not after it

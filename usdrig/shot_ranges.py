@@ -63,10 +63,12 @@ def check(controls: list[Usd.Prim], operators, report) -> None:
                     Sdf.ValueTypeNames.Float, Sdf.ValueTypeNames.Double):
                 continue
             limits = attr.GetHardLimits()
-            documented = (limits.GetMinimum(), limits.GetMaximum())
-            if not all(math.isfinite(v) for v in documented):
+            documented = (limits.GetMinimum(), limits.GetMaximum())  # None without limits
+            if not all(v is not None and math.isfinite(v) for v in documented):
                 documented = (-math.inf, math.inf)
             clamp = ranges.get(attr.GetPath(), OPEN)
+            if documented[0] == -math.inf and clamp is OPEN:
+                continue  # no documented range (an attribute the rig lacks: shot.unknown's)
             lo, hi = max(documented[0], clamp[0]), min(documented[1], clamp[1])
             query = Usd.AttributeQuery(attr)  # resolved once, not per key
             times = query.GetTimeSamples()

@@ -14,11 +14,12 @@ from functools import lru_cache
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, UsdValidation
 
-from . import behaviour, layerstack, schema, shot_ranges
+from . import behaviour, layerstack, schema, shot_ranges, shot_typos
 from .downstream import JOINT_ATTRS, ReadGraph, disjoint_groups, joints_in, part_of
 from .errors import UsdrigError
 from .layers import open_stage
 from .rest_stage import rest_stage
+from .rig_stack import rig_layer, sublayer_tree
 
 BLEND_PREFIXES = ("ikFk", "stretch", "lock", "follow", "neckStretch", "volume", "neckVolume", "autoClavicle",
                   "poleFollow", "springBlend")
@@ -50,6 +51,7 @@ RULES: dict[str, tuple[str, str]] = {
     "rig.layers": ("error", "every sublayer a build wrote carries the build hash of the layer naming it"),
     **behaviour.RULES,
     **shot_ranges.RULES,
+    **shot_typos.RULES,
 }
 
 
@@ -93,6 +95,7 @@ def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
     usd_errors = _usd(stage, report)
     _layer_metadata(stage, report)
     _build_layers(stage, report)
+    _unknown_names(stage, report)
     skel = _skeleton(stage, report)
     if skel is None:
         return
@@ -141,26 +144,14 @@ def check_stage(stage: Usd.Stage, report: Report, isolation: bool) -> None:
 METADATA_FALLBACKS = {"upAxis": str(UsdGeom.GetFallbackUpAxis()), "metersPerUnit": 0.01, "timeCodesPerSecond": 24.0}
 
 
-def rig_layer(stage: Usd.Stage) -> Sdf.Layer | None:
-    """The rig's root layer: the strongest layer of the stack holding build's provenance
-    (customLayerData usdrig with an inputHash, see build.py), or None."""
-    for layer in stage.GetLayerStack(includeSessionLayers=False):
-        data = layer.customLayerData.get("usdrig")
-        if isinstance(data, dict) and "inputHash" in data:
-            return layer
-    return None
-
-
-def _sublayer_tree(layer: Sdf.Layer, seen: set[str] | None = None) -> set[str]:
-    """Identifiers of a layer and of every layer below it through subLayers."""
-    seen = set() if seen is None else seen
-    if layer.identifier not in seen:
-        seen.add(layer.identifier)
-        for sub in layer.subLayerPaths:
-            found = Sdf.Layer.Find(layer.ComputeAbsolutePath(sub))
-            if found is not None:
-                _sublayer_tree(found, seen)
-    return seen
+def _unknown_names(stage, report) -> None:
+    """shot.unknown: each opinion of a shot on a control, op or attribute the rig lacks
+    (shot_typos.py; the commands that evaluate a shot refuse the first one)."""
+    if shot_typos.RULE not in report.rules:
+        return
+    for found in shot_typos.find(stage, report.file):
+        where = "" if found.file == report.file else f"{found.file}: "
+        report.add(shot_typos.RULE, found.prim, where + found.message)
 
 
 def _metadata(layer: Sdf.Layer, key: str, fallback: bool):
@@ -181,11 +172,11 @@ def _layer_metadata(stage, report) -> None:
     rig = rig_layer(stage)
     if rig is None:
         return
-    own = _sublayer_tree(rig)
+    own = sublayer_tree(rig)
     for layer in stage.GetLayerStack(includeSessionLayers=False):
         if layer.identifier in own:
             continue
-        over_rig = rig.identifier in _sublayer_tree(layer)
+        over_rig = rig.identifier in sublayer_tree(layer)
         for key in METADATA_FALLBACKS:
             expected = _metadata(rig, key, fallback=key != "timeCodesPerSecond")
             value = _metadata(layer, key, fallback=over_rig)
@@ -388,6 +379,8 @@ def _control_rules(stage, controls, report) -> None:
             short = attr.GetName()[len(schema.ATTR_NAMESPACE):]
             limits = attr.GetHardLimits()
             lo, hi = limits.GetMinimum(), limits.GetMaximum()
+            if lo is None and hi is None and attr.GetName() not in channels:
+                continue  # not the rig's: a shot's misspelt attribute (shot.unknown)
             expected = (0.0, 1.0) if short.startswith(BLEND_PREFIXES) else (-180.0, 180.0)
             if (lo, hi) != expected:
                 report.add("control.ranges", path, f"{short}: limits {lo}..{hi}, expected {expected[0]}..{expected[1]}")
@@ -433,13 +426,22 @@ def _evaluator(stage, report):
     from .solve import Evaluator
 
     try:
-        return Evaluator(stage, report.file, check_scales=False)  # reported by _uniform_scale instead
+        return Evaluator(stage, report.file, check_scales=False, check_names=False)  # reported as findings instead
     except UsdrigError as exc:
         rule = "schema.cycle" if "cycle" in str(exc) else \
             "control.rotation-order" if "rotate op" in str(exc) else "schema.targets"  # rotations.rotation_channel
-        prim = str(exc).split(": ")[0].split(":")[-1] if ":/" in str(exc) else "/"
-        report.add(rule, prim, str(exc))
+        report.add(rule, _prim_named(str(exc), report.file), str(exc))
         return None
+
+
+def _prim_named(message: str, file: str) -> str:
+    """The prim a 'FILE:PATH: what' message names ('/' where it names none); PATH may be
+    an attribute's ('/A/b.usdrig:attr:x')."""
+    head = message.split(": ")[0].removeprefix(f"{file}:")
+    head = head[head.index(":/") + 1:] if ":/" in head else head  # another file's name
+    if head.startswith("/") and Sdf.Path.IsValidPathString(head):
+        return str(Sdf.Path(head).GetPrimPath())
+    return "/"
 
 
 def _rest(evaluator, report) -> np.ndarray:

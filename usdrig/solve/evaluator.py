@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
-from .. import schema
+from .. import schema, shot_typos
 from ..errors import UsdrigError
 from . import program as P
 from .frame_joints import curve_frames
@@ -102,13 +102,18 @@ class Evaluator:
 
     A control's scale channel must be one uniform positive factor (scales.py): loading and
     every evaluate() after a change refuse one that is not, unless check_scales=False
-    (validate, which reports it as a finding instead)."""
+    (validate, which reports it as a finding instead). Likewise a shot's opinion on a
+    control, op or attribute the rig lacks (a misspelt name the evaluator would silently
+    ignore, shot_typos.py) is refused, unless check_names=False."""
 
-    def __init__(self, stage: Usd.Stage, file: str = "<stage>", check_scales: bool = True):
+    def __init__(self, stage: Usd.Stage, file: str = "<stage>", check_scales: bool = True,
+                 check_names: bool = True):
+        if check_names:
+            shot_typos.refuse(stage, file)
         self.stage = stage
         self.rig = read(stage, file)
         announce_compiling(run, curve_frames)
-        self.values = TrackCache(stage, structure=("xformOpOrder", schema.CONTROL_CHANNELS))
+        self.values = TrackCache(stage, structure=("xformOpOrder", schema.CONTROL_CHANNELS), file=file)
         self.slots = SlotTable(self.values)
         self._scale_channels: list[tuple[Sdf.Path, Usd.Attribute]] = []
         self._scales_checked = -1 if check_scales else None  # the stage version last checked

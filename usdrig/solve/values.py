@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from pxr import Gf, Sdf, Tf, Usd
 
-from ..errors import UsdrigError
+from ..errors import UsdrigError, where
 from .program import Slots, floats, ints
 
 
@@ -30,10 +30,11 @@ def _as_array(value) -> np.ndarray:
 class Track:
     """One attribute's value over time: a constant, or samples to interpolate."""
 
-    def __init__(self, attr: Usd.Attribute | None, default=None):
+    def __init__(self, attr: Usd.Attribute | None, default=None, file: str | None = None):
+        """`file`: the input the errors name before the attribute's path."""
         self.times = None
         samples = attr.GetTimeSamples() if attr else []
-        path = attr.GetPath() if attr else "<attribute>"
+        path = where(file, str(attr.GetPath()) if attr else "<attribute>")
         try:
             if samples:
                 values = np.array([_as_array(attr.Get(t)) for t in samples])
@@ -64,9 +65,11 @@ class Track:
 class TrackCache:
     """Tracks by attribute path, dropped when USD says the attribute (or its prim) changed."""
 
-    def __init__(self, stage: Usd.Stage, structure: tuple[str, ...] = ()):
+    def __init__(self, stage: Usd.Stage, structure: tuple[str, ...] = (), file: str | None = None):
         """structure: property names the evaluator was compiled from (xformOpOrder): a
-        change to one is kept in `restructured` (its first path), not re-read."""
+        change to one is kept in `restructured` (its first path), not re-read. file: the
+        input a track's errors name."""
+        self.file = file
         self.tracks: dict[Sdf.Path, Track] = {}
         self.version = 0
         self.structure, self.restructured = structure, None
@@ -94,7 +97,7 @@ class TrackCache:
         path = attr.GetPath()
         found = self.tracks.get(path)
         if found is None:
-            found = self.tracks[path] = Track(attr, default)
+            found = self.tracks[path] = Track(attr, default, self.file)
         return found
 
 
