@@ -117,6 +117,18 @@ def _string_samples(stage):
     stage.GetRootLayer().SetTimeSample(bad.path, 5.0, "fifty")
 
 
+def _misspelt_control(stage):
+    """`over "ik_hnd_L"` beside the real ik_hand_L: a prim no layer defines."""
+    real = find(stage, "ik_hand_L").GetPath()
+    typo = real.GetParentPath().GetParentPath().AppendChild("ik_hnd_L_offset").AppendChild("ik_hnd_L")
+    stage.OverridePrim(typo).CreateAttribute("xformOp:translate", Sdf.ValueTypeNames.Double3).Set(Gf.Vec3d(0, 1, 0))
+
+
+def _misspelt_attribute(stage):
+    """`usdrig:attr:ikfk` for the rig's ikFk: an attribute the rig does not declare."""
+    find(stage, "settings_arm_L").CreateAttribute("usdrig:attr:ikfk", Sdf.ValueTypeNames.Float).Set(1.0)
+
+
 def _zero_scale(stage):
     """The shot scales the world control to zero from frame 5: a degenerate transform."""
     attr = find(stage, "ctl_world_C").GetAttribute("xformOp:scale")
@@ -392,7 +404,9 @@ CASES: list[Case] = [
     Case("operator-missing-joint", lambda f: (rig(f), edit_rig_stage(f, lambda s: find(s, "drive_forearm_L").GetAttribute("usdrig:joint").Set("root_C/nobody_L"))), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "drive_forearm_L", "nobody_L")),
     Case("constraint-cycle", lambda f: (rig(f), edit_rig_stage(f, lambda s: find(s, "spine_space_C_constraint").GetRelationship("usdrig:targets").SetTargets([find(s, "ctl_head_C").GetPath()]))), lambda f: ["eval", f / "rig.usda"], ("rig.usda", "cycle")),
     Case("no-skeleton", lambda f: (widgets(f)), lambda f: ["eval", f / "w.usda"], ("w.usda", "Skeleton")),
-    Case("wrong-sample-type", lambda f: _shot_edit(f, _string_samples), lambda f: ["eval", f / "shot.usda", "--time", "3"], ("fk_forearm_L", "not numeric")),
+    Case("wrong-sample-type", lambda f: _shot_edit(f, _string_samples), lambda f: ["eval", f / "shot.usda", "--time", "3"], ("shot.usda:/Biped/", "fk_forearm_L", "not numeric")),
+    Case("shot-misspelt-control", lambda f: _shot_edit(f, _misspelt_control), lambda f: ["eval", f / "shot.usda", "--time", "1"], ("shot.usda:/Biped/", "ik_hnd_L", "did you mean ik_hand_L?")),
+    Case("shot-misspelt-attribute", lambda f: _shot_edit(f, _misspelt_attribute), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda:/Biped/", "settings_arm_L", "usdrig:attr:ikfk", "did you mean usdrig:attr:ikFk?")),
     Case("zero-scale-eval", lambda f: _shot_edit(f, _zero_scale), lambda f: ["eval", f / "shot.usda", "--time", "6"], ("shot.usda", "ctl_world_C", "(0, 0, 0) at time 5 is not positive")),
     Case("zero-scale-bake", lambda f: _shot_edit(f, _zero_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "ctl_world_C", "time 5")),
     Case("uneven-scale-bake", lambda f: _shot_edit(f, _uneven_scale), lambda f: ["bake", f / "shot.usda", "-o", f / "a.usda"], ("shot.usda", "ctl_world_C", "(1, 0.5, 1) at time 3 is not uniform")),
