@@ -282,7 +282,8 @@ def pose_mirror(pose_file, out, flip):
          arg("--to", required=True, help="fk or ik."),
          arg("--time", type=float, help="Time to match at (default 0; the frame before keeps the old values)."),
          arg("--frames", metavar="S:E", help="Match at every frame from S to E."),
-         arg("--keys", action="store_true", help="Match at every key of the part's controls and switch."),
+         arg("--keys", action="store_true", help="Match at every key of the part's controls and switch "
+             "(exact at those times only; --frames for every frame)."),
          _output("The matched shot to write."))
 def match(shot, part, to, time, frames, keys, out):
     """Match FK to IK (or IK to FK) so the part does not move when its switch flips."""
@@ -317,7 +318,8 @@ def controls_command(rig, format, part):
          arg("--to", type=float, required=True, metavar="VALUE", help="The new value (0..1)."),
          arg("--time", type=float, help="Switch at this time (the frame before keeps the old values)."),
          arg("--frames", metavar="S:E", help="Switch at every frame from S to E."),
-         arg("--keys", action="store_true", help="Switch at every key of the attribute and of the controls it moves."),
+         arg("--keys", action="store_true", help="Switch at every key of the attribute and of the controls it moves "
+             "(exact at those times only; --frames for every frame)."),
          _output("The switched shot to write."))
 def switch(shot, control, attr, to, time, frames, keys, out):
     """Set a space or follow attribute and re-key the controls it moves, so no joint pops."""
@@ -331,8 +333,9 @@ def switch(shot, control, attr, to, time, frames, keys, out):
     if warning:
         echo(f"usdrig: warning: {warning}", err=True)
     worst = max(r for _, r in result.residuals)
+    between = " (only the keys: between them the new keys interpolate; --frames keys every frame)" if keys else ""
     echo(f"wrote {out} ({', '.join(result.controls)} re-keyed at {len(result.residuals)} time(s); "
-         f"joints within {worst:.1e} m)")
+         f"joints within {worst:.1e} m at those times{between})")
 
 
 @command("validate",
@@ -391,18 +394,26 @@ def render(file, out, view, time, size, mesh, labels, frames):
 
 @command("bind",
          arg("rig", type=Path, help="The rig to bind to."),
-         arg("--mesh", type=Path, required=True, metavar="FILE", help="The character mesh (never modified)."),
+         arg("--mesh", type=Path, required=True, nargs="+", metavar="FILE",
+             help="The character's mesh files: every Mesh prim in them is bound (never modified)."),
          _output("The character layer to write (.usda)."),
          arg("--max-influences", type=int, default=4, metavar="N", help="Influences per vertex (1..8)."),
          arg("--method", default="heat", help="heat (bone heat diffusion) or nearest."),
+         arg("--rigid", default="auto", metavar="auto|none|PATTERN",
+             help="Pieces bound to one joint: auto (small closed pieces on one joint: eyes, teeth, plates), "
+                  "none, or mesh name patterns (comma-separated, with 'auto' to add the rule)."),
+         arg("--strict", action="store_true", help="Warnings are failures: exit 1, nothing written."),
          arg("--quiet", action="store_true", help="No progress bar."))
-def bind(rig, mesh, out, max_influences, method, quiet):
-    """Compute automatic skin weights and bind a mesh to the rig's skeleton."""
+def bind(rig, mesh, out, max_influences, method, rigid, strict, quiet):
+    """Compute automatic skin weights and bind a character's meshes to the rig's skeleton."""
     from .bind import bind as run_bind
 
-    result = run_bind(rig, mesh, out, max_influences, method, quiet)
-    echo(f"wrote {', '.join(str(f) for f in result.files)} ({result.vertices} points, "
-         f"{result.influences} influences; solver {result.solver}; visibility {result.visibility}; "
+    result = run_bind(rig, mesh, out, max_influences, method, quiet, rigid=rigid, strict=strict,
+                      warn=lambda line: echo(f"usdrig: warning: {line}", err=True))
+    for bound, island, joint, why in result.rigid:
+        echo(f"rigid: {bound} island {island} -> {joint} ({why})")
+    echo(f"wrote {', '.join(str(f) for f in result.files)} ({len(result.meshes)} mesh(es), {result.vertices} "
+         f"points, {result.influences} influences; solver {result.solver}; visibility {result.visibility}; "
          f"{result.seconds:.2f} s)")
 
 
@@ -552,6 +563,7 @@ def main(argv: Optional[list[str]] = None) -> None:
         sys.exit(2)
     try:
         code = run(**options)
+        sys.stdout.flush()  # a reader that left shows here, inside the handler, not at exit
     except UsdrigError as exc:
         echo(f"usdrig: error: {exc}", err=True)
         sys.exit(exc.exit_code)
