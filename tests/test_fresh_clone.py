@@ -69,4 +69,4 @@ def test_readme_commands_work_on_a_fresh_clone(tmp_path):
     allowed = ("fresh clone", "cannot mount a tmpfs")
     assert any("fresh clone" in s for s in skipped), skipped
     assert all(any(a in s for a in allowed) for s in skipped), skipped
-    assert "failed" not in summary and "error" not in summary, summary
+    assert not re.search(r"\b\d+ (failed|errors?)\b", summary), summary  # "1 xfailed" is no failure
