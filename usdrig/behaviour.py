@@ -42,6 +42,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom
 
 from . import schema
+from .naming import mirror_name
 from .seeded_poses import RIGID, RIGID_INPUTS, SYMMETRIC, Batch, solve
 
 RULES: dict[str, tuple[str, str]] = {
@@ -290,8 +291,7 @@ def mirror(batch: Batch | None, who: Who, report) -> None:
     names = {n: j for j, n in enumerate(who.names)}
     partner = np.arange(len(who.names))
     for n, j in names.items():
-        if n.endswith(("_L", "_R")):
-            partner[j] = names.get(n[:-2] + ("_R" if n.endswith("_L") else "_L"), j)
+        partner[j] = names.get(mirror_name(n), j)
     frames = batch.frames(SYMMETRIC)
     world = batch.world[frames]
     reflected = _D @ world[:, partner] @ _D

@@ -18,8 +18,9 @@ from . import behaviour, layerstack, schema, shot_ranges, shot_typos
 from .downstream import JOINT_ATTRS, ReadGraph, disjoint_groups, joints_in, part_of
 from .errors import UsdrigError
 from .layers import open_stage
+from .naming import mirror_name
 from .rest_stage import rest_stage
-from .rig_stack import rig_layer, sublayer_tree
+from .rig_stack import rig_layer, split_stack, sublayer_tree
 
 BLEND_PREFIXES = ("ikFk", "stretch", "lock", "follow", "neckStretch", "volume", "neckVolume", "autoClavicle",
                   "poleFollow", "springBlend")
@@ -334,6 +335,7 @@ def _skinning(stage, skel, report) -> None:
 
 def _control_rules(stage, controls, report) -> None:
     looks: dict[tuple, tuple[str, str]] = {}
+    outer = {layer.identifier for layer in split_stack(stage)[1]}  # layers over or beside the rig
     for prim in controls:
         name, path = prim.GetName(), prim.GetPath()
         parent = prim.GetParent()
@@ -365,7 +367,7 @@ def _control_rules(stage, controls, report) -> None:
             value = np.array(op.Get(Usd.TimeCode.Default()) if op.Get() is not None else 0.0, float)
             expected = 1.0 if op.GetOpType() == UsdGeom.XformOp.TypeScale else 0.0
             if not np.allclose(value, expected, atol=1e-9):
-                report.add("control.zero", path, f"{op.GetName()} is {value.tolist()} at rest{_authored_in(op.GetAttr())}")
+                report.add("control.zero", path, f"{op.GetName()} is {value.tolist()} at rest{_authored_in(op.GetAttr(), outer)}")
             if op.GetOpType().name.startswith("TypeRotate"):
                 has_rotation = True
                 if op.GetOpType().name in ("TypeRotateX", "TypeRotateY", "TypeRotateZ"):
@@ -386,15 +388,14 @@ def _control_rules(stage, controls, report) -> None:
                 report.add("control.ranges", path, f"{short}: limits {lo}..{hi}, expected {expected[0]}..{expected[1]}")
 
 
-def _authored_in(attr: Usd.Attribute) -> str:
-    """Where a value off rest comes from, when that is a layer outside the rig (a shot's
-    unkeyed pose): the rest rules judge the rig without it, this finding names it once."""
+def _authored_in(attr: Usd.Attribute, outer: set[str]) -> str:
+    """Where a value off rest comes from, when that is a layer outside the rig (outer: their
+    identifiers; a shot's unkeyed pose): the rest rules judge the rig without it, this
+    finding names it once."""
     stack = attr.GetPropertyStack(Usd.TimeCode.Default())
-    layer = stack[0].layer if stack else None
-    rig = rig_layer(attr.GetPrim().GetStage())
-    if layer is None or rig is None or layer.identifier in sublayer_tree(rig):
+    if not stack or stack[0].layer.identifier not in outer:
         return ""
-    return f" (a default value in {layer.GetDisplayName()}: key it, or the pose is the rig's rest)"
+    return f" (a default value in {stack[0].layer.GetDisplayName()}: key it, or the pose is the rig's rest)"
 
 
 def _redundant(stage, report) -> None:
@@ -566,7 +567,7 @@ def _mirror(controls, evaluator, report, asymmetric: bool) -> None:
     for name, prim in by_name.items():
         if not name.endswith(("_L", "_R")):
             continue
-        partner = name[:-2] + ("_R" if name.endswith("_L") else "_L")
+        partner = mirror_name(name)
         if partner not in by_name:
             report.add("mirror.partners", prim.GetPath(), f"no mirror partner {partner}")
             continue
