@@ -128,6 +128,27 @@ def test_random_shot_poses_every_deform_bone_as_the_evaluator(plan, blends, bpy_
     assert np.mean(np.array(errors) > TOLERANCE) <= 1e-3, worst
 
 
+SPLINE_TOLERANCE = 1e-3  # metres: the issue's bound for spline chains (docs/blender.md)
+
+
+@pytest.mark.parametrize("plan", ["biped", "quadruped", "cesiumman", "fox"])
+def test_random_shot_with_the_spline_chains_posed(plan, blends, bpy_python, tmp_path):
+    """The same, with the spline chains' controls keyed too and the spine and tail blended
+    between FK and spline IK (random ikFk, stretch, volume): Blender's rebuilt spline
+    (bpy_spline.py) puts every joint within 1 mm of the evaluator's, and 99 % of the
+    joint-frames within 1e-4 m (what differs: float32 Newton steps on the keep-length chords
+    of a strongly bent curve, and the joints hanging from them)."""
+    rig, blend = blends[plan]
+    shot = random_shot(rig, tmp_path / "shot.usda", 17, fixed=dict(PINNED))
+    frames = list(range(1, 49))
+    heads, _ = posed(bpy_python, blend, shot, tmp_path, frames)
+    errors = []
+    worst = worst_by_part(shot, heads, frames, errors)
+    print(plan, {k: f"{v:.1e}" for k, v in sorted(worst.items())}, f"over 1e-4: {np.mean(np.array(errors) > TOLERANCE):.2%}")
+    assert max(worst.values()) < SPLINE_TOLERANCE, worst
+    assert np.mean(np.array(errors) > TOLERANCE) <= 1e-2, worst
+
+
 def test_fk_shot_of_the_biped_to_rounding(blends, bpy_python, tmp_path):
     """FK only: Blender's float32 bones agree with the evaluator to a few micrometres."""
     rig, blend = blends["biped"]

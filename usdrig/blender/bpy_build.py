@@ -1148,12 +1148,10 @@ def _piecewise(xs, ys, x: str) -> str:
 
 
 def from_spline(builder: Builder, k: int, op: dict) -> None:
-    """Spline IK, first version: every joint rides rigidly on the start control (exact for a
-    curve that moves rigidly)."""
-    for j in op["joints"]:
-        helper = builder.helper_on(op["start"], j, ".spline")
-        bone = builder.write(j, k, op["influence"])
-        builder.job(builder.constrain, bone, "COPY_TRANSFORMS", helper, op["influence"])
+    """Spline IK: the evaluator's curve and chord steps rebuilt in bpy_spline.py."""
+    from bpy_spline import build_spline
+
+    build_spline(builder, k, op)
 
 
 def main(argv: list[str]) -> None:

@@ -258,7 +258,8 @@ def _operator(op, bone_of: dict, value: _Values) -> dict:
                 "lengths": _floats(row["lengths"]), "restPoints": [_floats(p) for p in row["rest_points"]],
                 "restFrames": [[_floats(r) for r in np.swapaxes(f, 0, 1)] for f in row["rest_frame_t"]],
                 "xStart": _floats(row["x_start"]), "xEnd": _floats(row["x_end"]),
-                "restLength": float(row["rest_length"]), "carrier": int(row["carrier"])}
+                "restLength": float(row["rest_length"]), "carrier": int(row["carrier"]),
+                "samples": P.SPLINE_SAMPLES, "frames": P.SPLINE_FRAMES}
     if isinstance(op, TwistDistribution):
         return {"type": "twist", **common, "source": int(row["source"]), "reference": int(row["reference"]),
                 "joints": [int(j) for j in row["joints"]], "fractions": _floats(row["fractions"]),

@@ -35,7 +35,7 @@ from .linalg import (
     turn_rows,
     unit3,
 )
-from .program import SPLINE_SAMPLES
+from .program import SPLINE_FRAMES, SPLINE_SAMPLES
 
 LOCK_FADE = 0.01  # of the reach: a lock target this near the root or the goal fades the lock
 
@@ -354,8 +354,10 @@ def _interp_index(xp, x):
 
 @kernel
 def curve_setup(points, start_normal, end_normal, arc, normals):
-    """Arc lengths and normals (parallel-transported from start_normal) at the curve's
-    samples; returns the curve's length and the twist (radians) that meets end_normal."""
+    """Arc lengths at the curve's SPLINE_SAMPLES samples, and normals parallel-transported
+    from start_normal at SPLINE_FRAMES + 1 parameters k / SPLINE_FRAMES (each step turns the
+    normal by the smallest rotation from the last tangent onto the next); returns the
+    curve's length and the twist (radians) that meets end_normal."""
     S = SPLINE_SAMPLES
     arc[0] = 0.0
     prev = bezier(points, 0.0)
@@ -363,28 +365,46 @@ def curve_setup(points, start_normal, end_normal, arc, normals):
         pt = bezier(points, k / (S - 1))
         arc[k] = arc[k - 1] + norm3(sub3(pt, prev))
         prev = pt
-    n = unit3(reject3(start_normal, bezier_tangent(points, 0.0)))
+    t = bezier_tangent(points, 0.0)
+    n = unit3(reject3(start_normal, t))
     normals[0, 0], normals[0, 1], normals[0, 2] = n
-    for k in range(1, S):  # parallel transport by projection
-        n = unit3(reject3(n, bezier_tangent(points, k / (S - 1))))
+    for k in range(1, SPLINE_FRAMES + 1):
+        t1 = bezier_tangent(points, k / SPLINE_FRAMES)
+        n = turned_normal(n, t, t1)
+        t = t1
         normals[k, 0], normals[k, 1], normals[k, 2] = n
-    t_end = bezier_tangent(points, 1.0)
-    target = unit3(reject3(end_normal, t_end))
-    return arc[S - 1], math.atan2(dot3(cross3(n, target), t_end), dot3(n, target))
+    target = unit3(reject3(end_normal, t))
+    return arc[S - 1], math.atan2(dot3(cross3(n, target), t), dot3(n, target))
 
 
 @kernel
-def curve_at(points, u, normals, twist):
-    """Point and frame (normal, tangent, binormal) at parameter u; beyond u = 1 the curve
-    goes on straight along its end derivative, with the end's frame."""
-    S = SPLINE_SAMPLES
+def turned_normal(n, t0, t1):
+    """Normal n (across tangent t0) turned by the smallest rotation that takes t0 onto t1."""
+    c = dot3(t0, t1)
+    if c > -0.999999:
+        s = dot3(n, t1) / (1.0 + c)
+        n = (n[0] - s * (t0[0] + t1[0]), n[1] - s * (t0[1] + t1[1]), n[2] - s * (t0[2] + t1[2]))
+    return unit3(reject3(n, t1))
+
+
+@kernel(inline="always")
+def frame_sample(fraction):
+    """The transported normal a joint's frame is turned from: the sample nearest its rest
+    arc-length fraction (fixed per joint, so that the frame is one smooth turn of it)."""
+    return min(max(int(math.floor(fraction * SPLINE_FRAMES + 0.5)), 0), SPLINE_FRAMES)  # noqa: RUF046
+
+
+@kernel
+def curve_at(points, u, normals, twist, sample):
+    """Point and frame (normal, tangent, binormal) at parameter u: the normal is the
+    transported normal at sample k / SPLINE_FRAMES turned by the smallest rotation onto
+    the tangent at u, then twisted by twist * u; beyond u = 1 the curve goes on straight
+    along its end derivative, with the end's frame."""
     uc = clip(u, 0.0, 1.0)
     pos, tan = bezier(points, uc), bezier_tangent(points, uc)
     if u > 1.0:
         pos = add3(pos, scale3(bezier_derivative(points, 1.0), u - 1.0))
-    k, w = _interp_index_uniform(uc, S)
-    nrm = add3(scale3(row3(normals, k), 1.0 - w), scale3(row3(normals, k + 1), w))
-    nrm = unit3(reject3(nrm, tan))
+    nrm = turned_normal(row3(normals, sample), bezier_tangent(points, sample / SPLINE_FRAMES), tan)
     ang = twist * uc
     nrm = add3(scale3(nrm, math.cos(ang)), scale3(cross3(tan, nrm), math.sin(ang)))
     return pos, nrm, tan, cross3(nrm, tan)
@@ -409,7 +429,8 @@ def curve_frames(points, start_normal, end_normal, fractions, at, frames, arc, n
     the curve parameter to meet end_normal. Returns the curve's length."""
     length, twist = curve_setup(points, start_normal, end_normal, arc, normals)
     for i in range(fractions.shape[0]):
-        pos, nrm, tan, bin_ = curve_at(points, parameter_at(points, arc, fractions[i] * length), normals, twist)
+        pos, nrm, tan, bin_ = curve_at(points, parameter_at(points, arc, fractions[i] * length), normals, twist,
+                                       frame_sample(fractions[i]))
         at[i, 0], at[i, 1], at[i, 2] = pos
         for r in range(3):
             frames[i, r, 0], frames[i, r, 1], frames[i, r, 2] = nrm[r], tan[r], bin_[r]
@@ -417,16 +438,10 @@ def curve_frames(points, start_normal, end_normal, fractions, at, frames, arc, n
 
 
 @kernel
-def _interp_index_uniform(u, samples):
-    i = min(max(int(math.floor(u * (samples - 1))), 0), samples - 2)  # noqa: RUF046 (numba needs the int)
-    return i, clip(u * (samples - 1) - i, 0.0, 1.0)
-
-
-@kernel
 def _carried(sp, m, points, u, normals, twist, cs):
     """Where joint m sits at curve parameter u: the curve point plus its rest offset turned
     with the curve's frame (and the character's scale)."""
-    pos, nrm, tan, bin_ = curve_at(points, u, normals, twist)
+    pos, nrm, tan, bin_ = curve_at(points, u, normals, twist, frame_sample(sp.fractions[m]))
     out = pos
     for c in range(3):
         # g = frame @ rest_frame^T maps the rest frame to this one (columns); offset in it
@@ -553,7 +568,7 @@ def spline_ik(sp, i, v, controls, pose, influence, scratch, chain, work):
                                                     * d_end[1, c] + sp.rest_rot[m, r, 2] * d_end[2, c]) / s
             set_rows(out, row3(out, 0), row3(out, 1), row3(out, 2), 1.0, row3(at, n))
             break
-        pos, nrm, tan, bin_ = curve_at(pts, params[n], work.normals, twist)
+        pos, nrm, tan, bin_ = curve_at(pts, params[n], work.normals, twist, frame_sample(sp.fractions[m]))
         for r in range(3):  # g = frame @ rest frame^T: rest frame -> posed frame (columns)
             for c in range(3):
                 g[r, c] = nrm[r] * sp.rest_frame_t[m, 0, c] + tan[r] * sp.rest_frame_t[m, 1, c] \

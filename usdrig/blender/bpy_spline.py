@@ -1,0 +1,415 @@
+"""Spline IK in Blender: usdrig's UsdrigSplineIk (`spline_ik` in solve/frame_joints.py)
+rebuilt with bones, constraints and simple-expression drivers, step by step as the
+evaluator computes it. Runs inside Blender's Python with bpy_build.py (never imports pxr).
+
+Blender's own Spline IK constraint fits bones onto a curve without the joints' rest offsets
+from it, rolls them its own way and steps its own chord lengths, so the evaluator's curve is
+built here instead, from pieces Blender evaluates exactly:
+
+- the four Bezier points (carried by the start and end controls, the mid control's shift of
+  the inner two, the rooted shift of the first two) are bones summed with Copy Location
+  offsets in pose space;
+- a point of the curve at a parameter u is de Casteljau's: the quadratic points Q0(u), Q1(u)
+  are Copy Location stacks of the control points whose influences are the Bernstein weights'
+  shares so far, B(u) = lerp(Q0, Q1, u), and the tangent is the direction Q0 -> Q1; beyond
+  u = 1 the curve goes on straight along its end derivative, as the evaluator's does;
+- the arc-length table is the evaluator's (the same 64 samples, distances summed in
+  registers: mechanism bones whose location holds numbers), and its inverse (parameter_at)
+  a sum of clamped ramps, one per segment;
+- normals are parallel-transported by projection (Locked Track: the previous frame's X
+  rejected from the new tangent) over self.frames steps, a joint's normal is the nearest step's
+  rejected from its own tangent (the evaluator interpolates 64 steps: the difference turns
+  only the joints' rest offsets from the curve, a few millimetres, by a small angle), and
+  the linear twist that meets the end normal is measured by a swing-twist driver variable;
+- the keep-length joints (stretch 0) are Newton's steps on the chord distance from the
+  previous joint, NEWTON of them from the evaluator's guess, each a register;
+- the solved chain (positions blended by stretch, frames at the blended parameter aimed at
+  the next joint, girth on the half-float grid, the end joint in the end control's
+  orientation) is written into the joints as the two-bone IK's is (bpy_build.py).
+"""
+from __future__ import annotations
+
+import math
+
+from mathutils import Matrix, Vector
+
+NEWTON = 6  # Newton steps on a keep-length joint's chord
+TERMS = 6  # clamped ramps per driver of the arc-length inverse (255 characters)
+
+
+def lit(x: float) -> str:
+    text = repr(float(x))
+    return text if len(text) <= 12 else f"{float(x):.10g}"
+
+
+class Spline:
+    """One spline IK operator's mechanism."""
+
+    def __init__(self, b, k: int, op: dict):
+        self.b, self.k, self.op = b, k, op
+        self.tag = f"MCH-{op['prim'].rsplit('/', 1)[-1]}"
+        self.joints = op["joints"]
+        self.count = 0
+        self.samples, self.frames = op["samples"], op["frames"]  # the evaluator's
+        self.level: dict[str, int] = {}  # bone -> how many registers deep it reads
+        self.free: dict[int, list] = {}  # depth -> [register bone, channels used]
+        rest = [Vector(p) for p in op["restPoints"]]
+        self.size = max((rest[3] - rest[0]).length, 1e-6)
+        self.far = 1e3 * self.size  # how far X points sit: heads a few cm apart turn them < 1e-4 rad
+        self.scale_o = b.object_matrix().to_scale()[0]
+
+    # ------------------------------------------------------------ small pieces
+
+    def name(self, what: str) -> str:
+        self.count += 1
+        return f"{self.tag}.{what}{self.count}"
+
+    def point(self, what: str, at, parent=None) -> str:
+        m = Matrix.Identity(4)
+        m.translation = Vector(at)
+        return self.b.bone(self.name(what), m, parent)
+
+    def con(self, bone, kind, target=None, influence=None, **props):
+        self.b.job(self.b.constrain, bone, kind, target, influence, **props)
+
+    def copy_loc(self, bone, target, influence=None, **props):
+        self.con(bone, "COPY_LOCATION", target, influence, owner_space="POSE", target_space="POSE", **props)
+
+    def driven(self, bone, kind, target, expression, variables, **props):
+        self.b.job(self.b.constrain_driven, bone, kind, target, expression, variables, **props)
+
+    def depth(self, variables) -> int:
+        """How many registers deep the bones that variables read are (0: none)."""
+        found = 0
+        for v in variables:
+            for bone in v[2:4] if v[1] in ("transform", "distance") else ():
+                found = max(found, self.level.get(bone, 0))
+        return found
+
+    def set_register(self, expression, variables, what="reg"):
+        """A register (bone, channel) that a driver sets. Blender orders drivers per bone, so a
+        register's bone holds only values of one depth (1 + the deepest register read):
+        none of them reads another's bone, nor anything that depends on it."""
+        depth = 1 + self.depth(variables)
+        free = self.free.get(depth)
+        if free is None or free[1] == 3:
+            free = self.free[depth] = [self.b.bone(self.name(what), Matrix.Identity(4), None), 0]
+            self.level[free[0]] = depth
+        bone, c = free[0], free[1]
+        free[1] += 1
+        self.b.job(self.b.drive, bone, "location", c, expression, variables)
+        return bone, c
+
+    def deepen(self, bones, u) -> None:
+        """Bones that depend on parameter u are as deep as its register."""
+        depth = 0 if isinstance(u, float) else self.level[u[0]]
+        for bone in bones:
+            self.level[bone] = max(self.level.get(bone, 0), depth)
+
+    @staticmethod
+    def read(name, reg):
+        return (name, "transform", reg[0], "LOC_" + "XYZ"[reg[1]], "TRANSFORM_SPACE")
+
+    def value(self, u, name: str, variables: list) -> str:
+        """A parameter (a float or a register) as expression text."""
+        if isinstance(u, float):
+            return f"({lit(u)})"
+        variables.append(self.read(name, u))
+        return name
+
+    def world(self, prefix: str, bone: str) -> list:
+        return [(f"{prefix}{a.lower()}", "transform", bone, f"LOC_{a}", "WORLD_SPACE") for a in "XYZ"]
+
+    # ------------------------------------------------------------ the curve
+
+    def stack(self, what: str, points, weights, at) -> str:
+        """A bone at an affine combination of points: a Copy Location stack, each point taking
+        its weight's share of the weight so far. weights: floats, or expression texts in the
+        clamped parameter `c` with their variables."""
+        bone = self.point(what, at)
+        for i, p in enumerate(points):
+            if i == 0:
+                self.copy_loc(bone, p)
+                continue
+            share = weights[i]
+            if isinstance(share, float):
+                if share > 0.0:
+                    self.con(bone, "COPY_LOCATION", p, {"const": share}, owner_space="POSE", target_space="POSE")
+            else:
+                self.driven(bone, "COPY_LOCATION", p, share[0], share[1], owner_space="POSE", target_space="POSE")
+        return bone
+
+    def bernstein_point(self, u: float, at) -> str:
+        w = 1.0 - u
+        c = (w ** 3, 3 * w * w * u, 3 * w * u * u, u ** 3)
+        shares = [1.0]
+        total = c[0]
+        for i in range(1, 4):
+            total += c[i]
+            shares.append(c[i] / total if total > 0.0 else 0.0)
+        return self.stack("sample", self.P, shares, at)
+
+    def quadratics(self, u, at) -> tuple:
+        """Q0(u), Q1(u): de Casteljau's second level (the tangent runs from Q0 to Q1)."""
+        if isinstance(u, float):
+            c = min(max(u, 0.0), 1.0)
+            s1, s2 = (2 * c / (1 + c), c * c)
+        else:
+            variables = [self.read("u", u)]
+            s1 = ("clamp(2*clamp(u,0,1)/(1+clamp(u,0,1)),0,1)", variables)
+            s2 = ("pow(clamp(u,0,1),2)", variables)
+        q0 = self.stack("q0", self.P[:3], [1.0, s1, s2], at)
+        q1 = self.stack("q1", self.P[1:], [1.0, s1, s2], at)
+        return q0, q1
+
+    def onto_curve(self, bone, u, q1) -> None:
+        """Move bone (at Q0(u)) onto B(u) = lerp(Q0, Q1, clamp(u)), and beyond u = 1 straight
+        on along the end derivative 3 (P3 - P2)."""
+        if isinstance(u, float):
+            if u > 1.0:
+                raise ValueError("a fixed spline parameter beyond the curve")
+            if u > 0.0:
+                self.con(bone, "COPY_LOCATION", q1, {"const": u}, owner_space="POSE", target_space="POSE")
+            return
+        variables = [self.read("u", u)]
+        self.driven(bone, "COPY_LOCATION", q1, "clamp(u,0,1)", variables, owner_space="POSE", target_space="POSE")
+        beyond = self.b.bone(self.name("beyond"), Matrix.Translation(self.b._rest_head(self.P[3])), self.end_axis)
+        self.b.job(self.b.drive, beyond, "location", 1, f"max(u-1,0)*3*d/{lit(self.scale_o)}",
+                   variables + [("d", "distance", self.P[2], self.P[3])])
+        self.driven(bone, "COPY_LOCATION", beyond, "(1 if u>1 else 0)", variables, owner_space="POSE",
+                    target_space="POSE")
+
+    def carried(self, u, m: int, sample: int):
+        """Where joint m sits at parameter u: (its point, the frame bone (X normal, Y tangent,
+        the character's scale), the quadratic points)."""
+        n = self.joints.index(m)
+        at = Vector(self.op["restPoints"][0])
+        frame_rest = Matrix(self.op["restFrames"][n]).to_4x4()
+        rest_joint = Vector(self.b.joints[m]["bind"][3][:3])
+        frame_rest.translation = rest_joint - Vector(self.op["offsets"][n])
+        q0, q1 = self.quadratics(u, at)
+        frame = self.b.bone(self.name("frame"), frame_rest, None)
+        self.copy_loc(frame, q0)
+        self.con(frame, "COPY_ROTATION", self.normals[sample], None, owner_space="POSE", target_space="POSE")
+        self.con(frame, "DAMPED_TRACK", q1, None, track_axis="TRACK_Y")
+        self.onto_curve(frame, u, q1)
+        if self.carrier is not None:
+            self.con(frame, "COPY_SCALE", self.carrier, None, owner_space="POSE", target_space="POSE")
+        turned = self.b.bone(self.name("twist"), frame_rest, frame)
+        variables = [("t", "transform", self.twist, "ROT_Y", "LOCAL_SPACE", "SWING_TWIST_Y")]
+        self.b.job(self.b.drive, turned, "rotation_euler", 1, f"t*clamp({self.value(u, 'u', variables)},0,1)",
+                   variables)
+        self.b.job(self.b.set_mode, turned, "XYZ")
+        pos = self.b.bone(self.name("at"), Matrix.Translation(rest_joint), turned)
+        self.deepen([q0, q1, frame, turned, pos], u)
+        return pos, turned, q0, q1
+
+    # ------------------------------------------------------------ assembly
+
+    def build(self) -> None:
+        b, op, k = self.b, self.op, self.k
+        first, last = self.joints[0], self.joints[-1]
+        start, end = b.stand[op["start"]], b.stand[op["end"]]
+        rest = op["restPoints"]
+        c = op["carrier"]
+        self.carrier = b.world_bone(c, k) if c >= 0 else None
+        cs = [("cs", "transform", self.carrier, "SCALE_AVG", "WORLD_SPACE")] if c >= 0 else []
+        cs_text = "cs" if c >= 0 else lit(self.scale_o)
+        # the control points
+        carried = [self.point("rest", rest[i], start if i < 2 else end) for i in range(4)]
+        shifts = {1: [], 2: []}
+        if op["mid"] is not None:
+            mid = b.origin[op["mid"]]
+            parent = b.stand[op["midParent"]] if op["midParent"] else None
+            mid_rest = self.point("midrest", b._rest_head(mid), parent)
+            for i in (1, 2):
+                shifts[i] += [(mid, False), (mid_rest, True)]
+        root = None
+        if b.joints[first]["parent"] >= 0:  # rooted: the curve starts where the first joint's parent carries it
+            root = b.world_bone(first, k)
+            shifts[1] += [(root, False), (carried[0], True)]
+        self.P = []
+        for i in range(4):
+            p = self.point("p", rest[i])
+            self.copy_loc(p, root if (i == 0 and root) else carried[i])
+            for target, minus in shifts.get(i, []):
+                self.copy_loc(p, target, use_offset=True, invert_x=minus, invert_y=minus, invert_z=minus)
+            self.P.append(p)
+        self.end_axis = self.point("endaxis", rest[3])  # +Y along P3 - P2, at P3
+        self.copy_loc(self.end_axis, self.P[3])
+        self.con(self.end_axis, "DAMPED_TRACK", self.P[2], None, track_axis="TRACK_NEGATIVE_Y")
+        # the normals, parallel-transported from the first joint's X axis as the start control turns it
+        start_x = self._x_point(b.helper_on(op["start"], first, ".splinex"))
+        end_x = self._x_point(b.helper_on(op["end"], last, ".splinex"))
+        self.normals, previous = [], None
+        for s in range(self.frames + 1):
+            q0, q1 = self.quadratics(s / self.frames, rest[0])
+            f = self.point("normal", rest[0])
+            self.copy_loc(f, q0)
+            if previous is None:  # the first: the start's X axis rejected from the tangent
+                self.con(f, "DAMPED_TRACK", q1, None, track_axis="TRACK_Y")
+                self.con(f, "LOCKED_TRACK", start_x, None, lock_axis="LOCK_Y", track_axis="TRACK_X")
+            else:  # then the last one's turned by the smallest rotation onto this tangent
+                self.con(f, "COPY_ROTATION", previous, None, owner_space="POSE", target_space="POSE")
+                self.con(f, "DAMPED_TRACK", q1, None, track_axis="TRACK_Y")
+            self.normals.append(previous := f)
+        self.twist = self.point("endtwist", rest[0], f)
+        self.con(self.twist, "LOCKED_TRACK", end_x, None, lock_axis="LOCK_Y", track_axis="TRACK_X")
+        # the arc-length table: sums of sample distances, in blocks (a short chain of registers)
+        samples = [self.bernstein_point(s / (self.samples - 1), rest[0]) for s in range(self.samples)]
+        arcs, base = [0.0], None
+        for s in range(1, self.samples):
+            lo = (s - 1) // 8 * 8
+            variables = [(f"d{i}", "distance", samples[i], samples[i + 1]) for i in range(lo, s)]
+            if base is not None:
+                variables.append(self.read("a", base))
+            arcs.append(self.set_register("+".join(v[0] for v in variables), variables))
+            if s % 8 == 0:
+                base = arcs[-1]
+        length = arcs[-1]
+        # the joints
+        fractions, lengths = op["fractions"], op["lengths"]
+        stretch_vars = []
+        stretch = self.b.expr(op["stretch"], "st", stretch_vars)
+        kept, spanned, params, kept_q = [], [], [], []
+        for n, m in enumerate(self.joints):
+            sample = self.frame_sample(fractions[n])
+            if n == 0:
+                pos, _, q0, q1 = self.carried(0.0, m, 0)
+                kept.append(pos), spanned.append(pos), params.append((0.0, 0.0)), kept_q.append((q0, q1))
+                continue
+            u_span = 1.0 if n == len(self.joints) - 1 else self._parameter_at(fractions[n], arcs, length)
+            spanned.append(self.carried(u_span, m, sample)[0])
+            # the first-order guess from the previous joint (its parameter u0 and the curve's
+            # speed there), then Newton's steps kept above u0: the root is the evaluator's,
+            # the first joint after u0 at the rest chord length (its bracketed steps find it)
+            u0, _, q0, q1 = params[-1][0], None, *kept_q[-1]
+            variables = [("d", "distance", q0, q1)] + cs
+            a = self.value(u0, "a", variables)
+            u = self.set_register(f"{a}+{lit(lengths[n - 1])}*{cs_text}/max(3*d,1e-30)", variables, f"guess{n}_")
+            for _ in range(NEWTON):
+                pos, _, q0, q1 = self.carried(u, m, sample)
+                variables = [self.read("u", u), ("D", "distance", pos, kept[-1])] + cs + \
+                    self.world("a", pos) + self.world("b", kept[-1]) + self.world("p", q0) + self.world("q", q1)
+                slope = "(3*((ax-bx)*(qx-px)+(ay-by)*(qy-py)+(az-bz)*(qz-pz)))"
+                step = self.set_register(f"(u-(D-{lit(lengths[n - 1])}*{cs_text})*D/{slope} if {slope}>0 else u)",
+                                         variables, f"step{n}_")
+                variables = [self.read("c", step), self.read("u", u)]
+                a = self.value(u0, "a", variables)
+                u = self.set_register(f"(c if c>{a} else 0.5*({a}+u))", variables, f"newton{n}_")
+            pos, _, q0, q1 = self.carried(u, m, sample)
+            kept.append(pos)
+            kept_q.append((q0, q1))
+            params.append((u, u_span))
+        # positions blended by stretch, and the blended parameters' frames
+        at = []
+        for n, m in enumerate(self.joints):
+            bone = self.point("pos", self.b._rest_head(self.b.joints[m]["name"]))
+            self.copy_loc(bone, kept[n])
+            if n > 0:
+                self.con(bone, "COPY_LOCATION", spanned[n], op["stretch"], owner_space="POSE", target_space="POSE")
+            self.level[bone] = max(self.level.get(kept[n], 0), self.level.get(spanned[n], 0))
+            at.append(bone)
+        solved = []
+        volume_vars = []
+        volume = self.b.expr(op["volume"], "vo", volume_vars)
+        held = None
+        parent = None
+        for n, m in enumerate(self.joints):
+            jrest = self.b.joint_rest[m]
+            bone = self.b.bone(self.name("solved"), jrest, parent)
+            self.copy_loc(bone, at[n])
+            sc = self.point("girth", (0, 0, 0))
+            if n < len(self.joints) - 1:
+                keep, span = params[n]
+                variables = list(stretch_vars)
+                ku = self.value(keep, "k", variables)
+                su = self.value(span, "s", variables)
+                u = self.set_register(f"{ku}+({su}-{ku})*clamp({stretch},0,1)", variables, f"blend{n}_") \
+                    if not (isinstance(keep, float) and isinstance(span, float)) else keep
+                sample = self.frame_sample(fractions[n])
+                turned = self.carried(u, m, sample)[1]
+                aim = self.b.bone(self.name("aim"), jrest, turned)
+                self.copy_loc(aim, at[n])  # aimed from the joint itself at the next one
+                self.con(aim, "DAMPED_TRACK", at[n + 1], None, track_axis="TRACK_Y")
+                self.con(bone, "COPY_ROTATION", aim, None, owner_space="POSE", target_space="POSE")
+                variables = [("d", "distance", at[n], at[n + 1])] + cs + volume_vars
+                raw = self.set_register(
+                    f"exp(-0.5*clamp({volume},0,1)*log(max(d/({lit(lengths[n])}*{cs_text}),1e-6)))", variables)
+                variables = [self.read("r", raw)]
+                if held is None:
+                    held = self.set_register(_half("r"), variables)
+                else:
+                    variables.append(self.read("h", held))
+                    held = self.set_register(f"h*{_half('r/h')}", variables)
+                factor = ("h", held)
+                scale_text = f"h*{cs_text}/{lit(self.scale_o)}"
+            else:
+                self.con(bone, "COPY_ROTATION", self.b.helper_on(op["end"], m, ".splinex"), None,
+                         owner_space="POSE", target_space="POSE")
+                variables = [self.read("h", held)] if held is not None else []
+                scale_text = (f"h*{_half('1/h')}" if held is not None else "1") + f"*{cs_text}/{lit(self.scale_o)}"
+                factor = None
+            variables = ([self.read(*factor)] if factor else variables) + cs
+            for axis in range(3):
+                self.b.job(self.b.drive, sc, "scale", axis, scale_text, variables)
+            self.con(bone, "COPY_SCALE", sc, None, owner_space="POSE", target_space="POSE")
+            solved.append(bone)
+            parent = bone
+        self._write(solved)
+
+    def frame_sample(self, fraction: float) -> int:
+        """The transported normal a joint's frame turns from (the evaluator's frame_sample)."""
+        return min(max(int(math.floor(fraction * self.frames + 0.5)), 0), self.frames)
+
+    def _x_point(self, bone: str) -> str:
+        """A bone FAR along bone's X axis: Locked Track toward it is toward that axis."""
+        m = self.b.bones[bone]["matrix"]
+        at = m.translation + m.col[0].to_3d() * self.far
+        x = Matrix.Translation(at)
+        return self.b.bone(self.name("x"), x, bone)
+
+    def _parameter_at(self, fraction: float, arcs: list, length) -> tuple:
+        """The parameter at fraction * length of the arc: the evaluator's piecewise-linear
+        inverse of its arc table (parameter_at), as a sum of one clamped ramp per segment."""
+        target = self.set_register(f"{lit(fraction)}*L", [self.read("L", length)])
+        parts = []
+        for lo in range(0, self.samples - 1, TERMS):
+            hi = min(lo + TERMS, self.samples - 1)
+            variables = [self.read("s", target)]
+            names = {}
+            for i in range(lo, hi + 1):
+                if i == 0:
+                    names[i] = "0"
+                else:
+                    names[i] = f"a{i - lo}"
+                    variables.append(self.read(names[i], arcs[i]))
+            terms = [f"clamp((s-{names[i]})/max({names[i + 1]}-{names[i]},1e-9),0,1)" for i in range(lo, hi)]
+            parts.append(self.set_register("+".join(terms), variables))
+        variables = [self.read(f"c{i}", r) for i, r in enumerate(parts)]
+        return self.set_register(f"({'+'.join(v[0] for v in variables)})/{self.samples - 1}", variables, "span")
+
+    def _write(self, solved: list) -> None:
+        """The solved chain into the joints, blended by the operator's influence (as set_chain:
+        the first against its real parent, the others' locals against the solved parent)."""
+        b, op, k = self.b, self.op, self.k
+        infl = op["influence"]
+        previous = [b.version[j] for j in self.joints]
+        for n, (j, bone) in enumerate(zip(self.joints, solved)):
+            written = b.write(j, k, infl)
+            if n == 0:
+                b.job(b.constrain, written, "COPY_TRANSFORMS", bone, infl)
+                b.half_blend(written, j, k, previous[n], infl, b.over_parent(bone, written))
+            else:
+                b.job(b.constrain, written, "COPY_TRANSFORMS", bone, infl, owner_space="LOCAL", target_space="LOCAL")
+                b.half_blend(written, j, k, previous[n], infl,
+                             ([("st", "transform", bone, "SCALE_AVG", "LOCAL_SPACE")], "st"))
+
+
+def _half(x: str) -> str:
+    step = f"pow(2,10-floor(log({x})/0.6931471805599453))"
+    return f"round(({x})*{step})/{step}"
+
+
+def build_spline(builder, k: int, op: dict) -> None:
+    Spline(builder, k, op).build()
