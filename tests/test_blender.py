@@ -24,10 +24,6 @@ from usdrig.solve import Evaluator
 SPLINE_CONTROLS = ("ctl_neck_C", "ctl_head_C", "ctl_tail_base_C", "ctl_tail_mid_C", "ctl_tail_tip_C",
                    "ctl_spine_mid_C", "ctl_chest_C", "ctl_hips_C")
 TOLERANCE = 1e-4  # metres
-# Attributes every shot holds fixed: springBlend is not rebuilt in Blender (held at 0 there,
-# docs/blender.md).
-PINNED = {"springBlend": 0.0}
-NOT_REBUILT = ("springBlend",)
 FITS = Path(__file__).resolve().parent / "fits"
 FITTED = {"cesiumman": ["--biped", "--height", "1.507"],
           "fox": ["--quadruped", "--meters-per-unit", "0.01", "--height", "0.6"]}
@@ -118,7 +114,7 @@ def test_random_shot_poses_every_deform_bone_as_the_evaluator(plan, blends, bpy_
     1.1e-4 m once on the fox's hind leg). So: at most 0.1 % of joint-frames over 1e-4 m,
     none over 2e-4 m."""
     rig, blend = blends[plan]
-    shot = random_shot(rig, tmp_path / "shot.usda", 11, skip=SPLINE_CONTROLS, fixed={"ikFk": None, **PINNED})
+    shot = random_shot(rig, tmp_path / "shot.usda", 11, skip=SPLINE_CONTROLS, fixed={"ikFk": None})
     frames = list(range(1, 49))
     heads, _ = posed(bpy_python, blend, shot, tmp_path, frames)
     errors = []
@@ -131,7 +127,7 @@ def test_random_shot_poses_every_deform_bone_as_the_evaluator(plan, blends, bpy_
 def test_fk_shot_of_the_biped_to_rounding(blends, bpy_python, tmp_path):
     """FK only: Blender's float32 bones agree with the evaluator to a few micrometres."""
     rig, blend = blends["biped"]
-    shot = random_shot(rig, tmp_path / "shot.usda", 5, skip=SPLINE_CONTROLS, fixed={"ikFk": 0.0, **PINNED})
+    shot = random_shot(rig, tmp_path / "shot.usda", 5, skip=SPLINE_CONTROLS, fixed={"ikFk": 0.0})
     frames = list(range(1, 49))
     heads, _ = posed(bpy_python, blend, shot, tmp_path, frames)
     assert max(worst_by_part(shot, heads, frames).values()) < 2e-5
@@ -147,7 +143,7 @@ def test_round_trip_exported_shot_bakes_to_blenders_pose(blends, bpy_python, tmp
     Blender rig after it), so the bake stores what was evaluated."""
     rig, blend = blends["biped"]
     shot = random_shot(rig, tmp_path / "source.usda", 23, skip=SPLINE_CONTROLS,
-                       fixed={"ikFk": None, **PINNED}, scale=False)
+                       fixed={"ikFk": None}, scale=False)
     frames = list(range(1, 49))
     heads, animated = posed(bpy_python, blend, shot, tmp_path, frames)
     out = tmp_path / "exported.usda"
@@ -187,14 +183,16 @@ def inspected(blends, bpy_python, tmp_path_factory):
 @pytest.mark.parametrize("plan", ["biped", "quadruped", "cesiumman", "fox"])
 def test_every_control_and_attribute_is_in_blender(plan, blends, inspected, cli):
     """Each USD control is a bone of its own name with its shape, colour and rotation order;
-    each custom attribute a custom property with the USD limits, default and doc; an input
-    Blender does not rebuild (the hind legs' springBlend) is there too, held at 0 and saying so."""
+    each custom attribute a custom property with the USD limits, default and doc (the hind
+    legs' springBlend too: Blender rebuilds it over its 0..1)."""
     rig, _ = blends[plan]
     listing = json.loads(run_ok(cli, "controls", rig, "--format", "json").out)["controls"]
     got = inspected[plan]
     assert len(listing) > 50
-    inert = [a["name"] for c in listing for a in c["attributes"] if a["name"] in NOT_REBUILT]
-    assert len(inert) == (2 if plan in ("quadruped", "fox") else 0), inert
+    springs = [got["props"][c["name"]]["springBlend"] for c in listing for a in c["attributes"]
+               if a["name"] == "springBlend"]
+    assert len(springs) == (2 if plan in ("quadruped", "fox") else 0)
+    assert all((p["min"], p["max"]) == (0.0, 1.0) for p in springs), springs
     for c in listing:
         name = c["name"]
         assert name in got["bones"], name
@@ -203,10 +201,6 @@ def test_every_control_and_attribute_is_in_blender(plan, blends, inspected, cli)
             assert got["rotation_modes"][name] == c["rotationOrder"], name
         for a in c["attributes"]:
             prop = got["props"][name][a["name"]]
-            if a["name"] in NOT_REBUILT:  # there, named as such, and held at 0
-                assert prop["min"] == prop["max"] == prop["default"] == 0.0, (name, a)
-                assert prop["description"].startswith(a["doc"]) and "not rebuilt in Blender" in prop["description"]
-                continue
             assert prop["min"] == pytest.approx(a["min"]) and prop["max"] == pytest.approx(a["max"]), (name, a)
             assert prop["default"] == pytest.approx(a["default"]) and prop["description"] == a["doc"]
 

@@ -81,7 +81,6 @@ class Builder:
         self.origin: dict[str, str] = {}  # Xform -> a bone whose head is the Xform's origin
         self.frames: dict[str, tuple] = {}  # Xform -> (Blender rest, M diagonal) of its stand-in
         self.channels: dict[tuple, tuple] = {}  # (Xform, op attr) -> (bone, rna path, M, kind)
-        self.inert: dict[tuple, str] = {}  # (control, attribute) Blender does not rebuild -> why
         self.matrices: dict[tuple, list] = {}  # (Xform, translate op) -> N (rows) where l = t N, not M
         self.controls: dict[str, dict] = {}  # control name -> channel map for the shot exporter
         self.joints = desc["joints"]
@@ -353,12 +352,7 @@ class Builder:
             pb[prop] = float(a["default"])
             ui = pb.id_properties_ui(prop)
             kw = {k: a[k] for k in ("min", "max", "soft_min", "soft_max") if a.get(k) is not None}
-            doc = a.get("doc") or ""
-            if (name, prop) in self.inert:  # an input Blender does not rebuild: held at 0
-                pb[prop] = 0.0
-                kw = {"min": 0.0, "max": 0.0, "soft_min": 0.0, "soft_max": 0.0}
-                doc = f"{doc} ({self.inert[(name, prop)]})".strip()
-            ui.update(default=0.0 if (name, prop) in self.inert else float(a["default"]), description=doc, **kw)
+            ui.update(default=float(a["default"]), description=a.get("doc") or "", **kw)
             pb.property_overridable_library_set(f'["{prop}"]', True)
         shape = c.get("curves")
         if shape:
@@ -845,50 +839,98 @@ class Builder:
             self.job(self.set_mode, bone, "YXZ")
             self.job(self.drive, bone, "rotation_euler", 1, f"{lit(sign * fraction)}*clamp({w},0,1)*a", variables)
 
+    def tracked_frame(self, names, frame: Matrix, a_bone: str, carrier, aim: str, pole: str, twist) -> tuple:
+        """(frame bone, twisted child): a bone at the chain's root with the rest `frame` (+Y
+        toward the aim, +Z toward the pole at rest) that copies the root's location and the
+        carrier's scale (the character's), Damped-Tracks +Y to the aim and Locked-Tracks +Z
+        to the pole; its child turned about +Y by the twist (degrees), as the evaluator turns
+        its bend direction about the aim."""
+        f = self.bone(names[0], frame, None)
+        self.job(self.constrain, f, "COPY_LOCATION", a_bone)
+        if carrier is not None:
+            self.job(self.constrain, f, "COPY_SCALE", carrier)
+        self.job(self.constrain, f, "DAMPED_TRACK", aim, None, track_axis="TRACK_Y")
+        self.job(self.constrain, f, "LOCKED_TRACK", pole, None, track_axis="TRACK_Z", lock_axis="LOCK_Y")
+        ft = self.bone(names[1], frame, f)
+        variables = []
+        turn = self.expr(twist, "t", variables)
+        if variables:
+            self.job(self.drive, ft, "rotation_euler", 1, f"radians({turn})", variables)
+        elif twist["const"] != 0.0:
+            self.job(self.set_value, ft, "rotation_euler", 1, twist["const"] * RAD)
+        self.job(self.set_mode, ft, "XYZ")
+        return f, ft
+
+    def spring_goal(self, tag: str, op: dict, a_bone: str, carrier, goal: str, pole: str) -> str:
+        """UsdrigTwoBoneIk's spring (the evaluator's spring_goal): a bone carrying the goal
+        turned about the spring end toward the three-bone solution by the spring's share.
+
+        The evaluator's frame (x toward the spring end e, y toward the pole, twisted) is a
+        tracked frame at the root; the rest vectors V (root to mid joint plus the third
+        segment) and w (the third segment) are fixed in it, so the hock e - w', w' = w turned
+        about the in-frame constant x × q by alpha - atan2(across, v0) (alpha: the virtual
+        chain root, root + V, e by the law of cosines, a driver), is the head of a bone on a
+        bone at e turned by that angle. The end joint held by the spring end is a bone at e
+        whose +Y points to it; its Damped Track to the hock, with influence spring, is the
+        evaluator's share of the smallest turn (Blender slerps a partial influence), and its
+        child takes the goal in the custom space of an untracked twin: the goal, turned."""
+        r, m, e = op["joints"]
+        end = op["springEnd"]
+        a0, m0, h0 = (self.joint_rest[j].translation for j in (r, m, e))
+        e0 = self._rest_head(self.origin[end])
+        rest_bend = (m0 - a0) - (m0 - a0).dot((h0 - a0).normalized()) * (h0 - a0).normalized()
+        frame = _aim_frame(a0, e0, self._rest_head(pole), rest_bend)
+        _, ft = self.tracked_frame((f"MCH-{tag}.spring", f"MCH-{tag}.spring.twist"), frame, a_bone, carrier,
+                                   self.origin[end], pole, op["twist"])
+        v0, v1, v2 = op["springV"]
+        across = math.hypot(v1, v2)
+        big, small = math.sqrt(v0 * v0 + across * across), op["lengths"][1]
+        x, y, z = (frame.col[c].to_3d() for c in (1, 2, 0))
+        q = y if across < 1e-12 * big else (y * v1 + z * v2).normalized()
+        turn = _aim_frame(e0, e0 + x.cross(q), e0 + x, None)  # +Y the turning axis
+        turned = self.bone(f"MCH-{tag}.spring.turn", turn, ft)
+        self.job(self.constrain, turned, "COPY_LOCATION", self.origin[end])
+        variables = [("d", "distance", a_bone, self.origin[end])]
+        cs = lit(self.object_matrix().to_scale()[0])  # world distances hold the object's scale
+        if carrier is not None:
+            variables.append(("cs", "transform", carrier, "SCALE_AVG", "WORLD_SPACE"))
+            cs = "cs"
+        dc = f"clamp(d/{cs},{lit(abs(big - small))},{lit(big + small)})"  # in character units
+        alpha = f"acos(clamp(({dc}+{lit(big * big - small * small)}/{dc})*{lit(0.5 / big)},-1,1))"
+        self.job(self.set_mode, turned, "XYZ")
+        self.job(self.drive, turned, "rotation_euler", 1, f"{alpha}-{lit(math.atan2(across, v0))}", variables)
+        hock = self.bone(f"MCH-{tag}.spring.hock", Matrix.Translation(h0 - e0) @ turn, turned)
+        held = _aim_frame(e0, h0, None, None)
+        still = self.bone(f"MCH-{tag}.spring.held0", held, self.stand[end])
+        tracking = self.bone(f"MCH-{tag}.spring.held", held, self.stand[end])
+        self.job(self.constrain, tracking, "DAMPED_TRACK", hock, op["spring"], track_axis="TRACK_Y")
+        carried = self.bone(f"MCH-{tag}.spring.goal", held, tracking)
+        self.job(self.constrain, carried, "COPY_TRANSFORMS", goal, None, owner_space="LOCAL",
+                 target_space="CUSTOM", space_subtarget=still)
+        return carried
+
     def op_ik(self, k: int, op: dict) -> None:
         """UsdrigTwoBoneIk: the bend frame from tracking constraints, the law of cosines,
         soft IK, stretch, lock and girth in drivers, the solved chain in MCH bones whose
-        locals the joints take by the operator's influence."""
+        locals the joints take by the operator's influence; the spring turns the goal first."""
         r, m, e = op["joints"]
         rn = self.joints[r]["name"]
         tag = f"{rn}.ik{k}"
-        if op.get("springEnd") is not None and "attr" in op["spring"]:
-            # the spring (UsdrigTwoBoneIk's three-bone goal turn) is not rebuilt: its
-            # attribute stays at 0 in Blender, where the chain is the plain two-bone IK
-            self.inert[tuple(op["spring"]["attr"])] = "the spring is not rebuilt in Blender: it stays 0 here"
         a_bone = self.world_bone(r, k)
         carrier = self.world_bone(op["carrier"], k) if op["carrier"] >= 0 else None
         goal = self.helper_on(op["goal"], e, ".goal")
         pole = self.origin[op["pole"]]
+        if op.get("springEnd") is not None and not ("const" in op["spring"] and op["spring"]["const"] <= 0.0):
+            goal = self.spring_goal(tag, op, a_bone, carrier, goal, pole)
         lock = self.origin[op["lockTarget"]]
         l1, l2 = op["lengths"]
         reach = l1 + l2
         a0 = self.joint_rest[r].translation
-        e0 = self.joint_rest[e].translation
-        pole0 = self._rest_head(pole)
-        y = (e0 - a0).normalized()
-        z = (pole0 - a0) - (pole0 - a0).dot(y) * y
-        z = z.normalized() if z.length > 1e-9 else self.joint_rest[r].col[2].to_3d()
-        xa = y.cross(z)
-        frame = Matrix.Identity(4)
-        for i, axis in enumerate((xa, y, z)):
-            for c in range(3):
-                frame[c][i] = axis[c]
-        frame.translation = a0
-        f = self.bone(f"MCH-{tag}.frame", frame, None)
-        self.job(self.constrain, f, "COPY_LOCATION", a_bone)
-        if carrier is not None:
-            self.job(self.constrain, f, "COPY_SCALE", carrier)
-        self.job(self.constrain, f, "DAMPED_TRACK", goal, None, track_axis="TRACK_Y")
-        self.job(self.constrain, f, "LOCKED_TRACK", pole, None, track_axis="TRACK_Z", lock_axis="LOCK_Y")
-        ft = self.bone(f"MCH-{tag}.twist", frame, f)
-        variables = []
-        twist = self.expr(op["twist"], "t", variables)
-        if variables:
-            self.job(self.drive, ft, "rotation_euler", 1, f"radians({twist})", variables)
-        elif op["twist"]["const"] != 0.0:
-            self.job(self.set_value, ft, "rotation_euler", 1, op["twist"]["const"] * RAD)
-        self.job(self.set_mode, ft, "XYZ")
+        frame = _aim_frame(a0, self.joint_rest[e].translation, self._rest_head(pole),
+                           self.joint_rest[r].col[2].to_3d())
+        xa = frame.col[0].to_3d()
+        f, ft = self.tracked_frame((f"MCH-{tag}.frame", f"MCH-{tag}.twist"), frame, a_bone, carrier, goal, pole,
+                                   op["twist"])
         # the solved distance (soft IK) and the stretch factor, in character units (world /
         # scale), in register bones (a driver expression holds 255 characters)
         start = self.bone(f"MCH-{tag}.reach", frame, None)
@@ -908,18 +950,25 @@ class Builder:
         w = f"({lit(reach)}-c)"
         solved = f"((D if D<=c else c+{w}*(1-exp((c-D)/{w}))) if {w}>0 else min(D,{lit(reach)}))"
         self.job(self.drive, calc, "location", 0, solved, regs0)
+        # reach - solved where the ease (or the reach) gives it without cancellation, else -1
+        gap = f"({w}*exp((c-D)/{w}) if {w}>0 and D>c else (0 if {w}<=0 and D>={lit(reach)} else -1))"
+        self.job(self.drive, calc, "location", 1, gap, regs0)
         stretch_vars = regs0[1:] + [("q", "transform", calc, "LOC_X", "TRANSFORM_SPACE")]
         s = self.expr(op["stretch"], "st", stretch_vars)
         factor = self.bone(f"MCH-{tag}.factor", frame, None)
         self.job(self.drive, factor, "location", 0, f"(1+clamp({s},0,1)*(D/q-1) if q>0 else 1)", stretch_vars)
         regs = [("q", "transform", calc, "LOC_X", "TRANSFORM_SPACE"),
-                ("f", "transform", factor, "LOC_X", "TRANSFORM_SPACE")]
+                ("f", "transform", factor, "LOC_X", "TRANSFORM_SPACE"),
+                ("g", "transform", calc, "LOC_Y", "TRANSFORM_SPACE")]
         # law of cosines on t = dc / f (the cosine does not depend on the stretch factor),
-        # factored as the evaluator does it, so a chain at full reach is exactly straight
+        # factored as the evaluator does it, so a chain at full reach is exactly straight;
+        # near full extension reach - t is the gap the ease gives (a difference of two float32
+        # numbers there would bend the mid joint by 1e-5 m, and flip a half-float girth)
         t = f"clamp(q,{lit(abs(l1 - l2) + 1e-12 * reach)},{lit(reach)})"
         cosine = self.bone(f"MCH-{tag}.cosine", frame, None)
         self.job(self.drive, cosine, "location", 0,
-                 f"max(({t}+{lit(l2 - l1)})*({lit(reach)}-{t}),0)/({lit(2 * l1)}*{t})", regs[:1])
+                 f"max(({t}+{lit(l2 - l1)})*(g if g>=0 else {lit(reach)}-{t}),0)/({lit(2 * l1)}*{t})",
+                 [regs[0], regs[2]])
         self.job(self.drive, cosine, "location", 1,
                  f"max(({lit(l1 - l2)}+{t})*({lit(reach)}+{t}),0)/({lit(2 * l1)}*{t})", regs[:1])
         cregs = [("m", "transform", cosine, "LOC_X", "TRANSFORM_SPACE"),
@@ -929,7 +978,7 @@ class Builder:
         end = self.bone(f"MCH-{tag}.end", frame, ft)
         self.job(self.drive, mid, "location", 1, f"{lit(l1)}*f*clamp(0.5*(p-m),-1,1)", cregs)
         self.job(self.drive, mid, "location", 2, f"{lit(l1)}*f*sqrt(m*p)", cregs)
-        self.job(self.drive, end, "location", 1, f"f*{t}", regs)
+        self.job(self.drive, end, "location", 1, f"f*{t}", regs[:2])
         # lock: the mid joint toward the lock target, the end toward the goal, faded near them
         lvars = [("pa", "distance", lock, a_bone), ("pg", "distance", goal, lock)]
         lw = self.expr(op["lock"], "lk", lvars)
@@ -1110,6 +1159,22 @@ class Builder:
         if self.d["upAxis"] == "Y":
             m = Matrix.Rotation(math.pi / 2, 4, "X") @ m
         return m
+
+
+def _aim_frame(origin: Vector, aim: Vector, up: Vector | None, fallback: Vector | None) -> Matrix:
+    """A rest frame at origin: +Y toward aim, +Z toward up (its part across +Y; fallback,
+    else any perpendicular, where up is on the line), +X = Y x Z."""
+    y = (aim - origin).normalized()
+    z = Vector((0.0, 0.0, 0.0)) if up is None else (up - origin) - (up - origin).dot(y) * y
+    if z.length <= 1e-9 and fallback is not None:
+        z = fallback - fallback.dot(y) * y
+    z = z.normalized() if z.length > 1e-9 else y.orthogonal().normalized()
+    frame = Matrix.Identity(4)
+    for i, axis in enumerate((y.cross(z), y, z)):
+        for c in range(3):
+            frame[c][i] = axis[c]
+    frame.translation = origin
+    return frame
 
 
 def _around_rotate(ops, k: int) -> bool:

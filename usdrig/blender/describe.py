@@ -248,7 +248,8 @@ def _operator(op, bone_of: dict, value: _Values) -> dict:
                 **{name: value(row[name]) for name in ("stretch", "lock", "twist", "softness", "volume")},
                 "lengths": _floats(row["lengths"]), "restReach": float(row["rest_reach"]),
                 "signs": _floats(row["signs"]), "carrier": int(row["carrier"]),
-                "springEnd": row["spring_end"] if row["spring_end"] != -1 else None, "spring": value(row["spring"])}
+                "springEnd": row["spring_end"] if row["spring_end"] != -1 else None, "spring": value(row["spring"]),
+                "springV": _floats(row["spring_v"])}
     if isinstance(op, SplineIk):
         return {"type": "spline", **common, "joints": [int(j) for j in row["joints"]], "start": row["start"],
                 "end": row["end"], "mid": row["mid"] if row["mid"] != -1 else None,
