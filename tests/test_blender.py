@@ -105,14 +105,14 @@ def worst_by_part(stage_file, heads, frames, over=None) -> dict:
 @pytest.mark.parametrize("plan", ["biped", "quadruped", "cesiumman", "fox"])
 def test_random_shot_poses_every_deform_bone_as_the_evaluator(plan, blends, bpy_python, tmp_path):
     """Every control channel and custom attribute keyed over 48 frames (IK and FK blended,
-    stretch, lock, softness, volume, spaces, foot roll, fingers), the spline chains'
-    controls left at rest and the spine and tail in FK: every deform bone's head within
-    1e-4 m of the evaluator's joint at every frame but where a half-float girth rounds the
-    other way: Blender's float32 bones put an IK or FK girth within 1e-5 of a rounding
-    midpoint on either side of it now and then, and the flipped step (2^-11, times the
-    blend's share) moves the joints below by up to 2^-11 of the limb's length (docs/blender.md:
-    1.1e-4 m once on the fox's hind leg). So: at most 0.1 % of joint-frames over 1e-4 m,
-    none over 2e-4 m."""
+    stretch, lock, softness, volume, the hind legs' springBlend, spaces, foot roll, fingers),
+    the spline chains' controls left at rest and the spine and tail in FK: every deform
+    bone's head within 1e-4 m of the evaluator's joint at every frame but where a half-float
+    girth rounds the other way: Blender's float32 bones put an IK or FK girth within a few
+    1e-7 of a rounding midpoint on either side of it now and then, and the flipped step
+    (2^-11, times the blend's share) moves the joints below by 2^-11 of their distance from
+    the flipped joint (docs/blender.md: 2.6e-4 m on another seed's fox front leg). So: at
+    most 0.1 % of joint-frames over 1e-4 m, none over 2e-4 m."""
     rig, blend = blends[plan]
     shot = random_shot(rig, tmp_path / "shot.usda", 11, skip=SPLINE_CONTROLS, fixed={"ikFk": None})
     frames = list(range(1, 49))

@@ -839,6 +839,14 @@ class Builder:
             self.job(self.set_mode, bone, "YXZ")
             self.job(self.drive, bone, "rotation_euler", 1, f"{lit(sign * fraction)}*clamp({w},0,1)*a", variables)
 
+    def world_scale(self, carrier, variables: list) -> str:
+        """The expression of the character's world scale, which turns world distances into
+        character units: the carrier's (a variable "cs" appended), else the object's."""
+        if carrier is None:
+            return lit(self.object_matrix().to_scale()[0])
+        variables.append(("cs", "transform", carrier, "SCALE_AVG", "WORLD_SPACE"))
+        return "cs"
+
     def tracked_frame(self, names, frame: Matrix, a_bone: str, carrier, aim: str, pole: str, twist) -> tuple:
         """(frame bone, twisted child): a bone at the chain's root with the rest `frame` (+Y
         toward the aim, +Z toward the pole at rest) that copies the root's location and the
@@ -891,10 +899,7 @@ class Builder:
         turned = self.bone(f"MCH-{tag}.spring.turn", turn, ft)
         self.job(self.constrain, turned, "COPY_LOCATION", self.origin[end])
         variables = [("d", "distance", a_bone, self.origin[end])]
-        cs = lit(self.object_matrix().to_scale()[0])  # world distances hold the object's scale
-        if carrier is not None:
-            variables.append(("cs", "transform", carrier, "SCALE_AVG", "WORLD_SPACE"))
-            cs = "cs"
+        cs = self.world_scale(carrier, variables)
         dc = f"clamp(d/{cs},{lit(abs(big - small))},{lit(big + small)})"  # in character units
         alpha = f"acos(clamp(({dc}+{lit(big * big - small * small)}/{dc})*{lit(0.5 / big)},-1,1))"
         self.job(self.set_mode, turned, "XYZ")
@@ -936,10 +941,7 @@ class Builder:
         start = self.bone(f"MCH-{tag}.reach", frame, None)
         calc = self.bone(f"MCH-{tag}.solve", frame, None)
         variables = [("d", "distance", a_bone, goal)]
-        cs = "1"
-        if carrier is not None:
-            variables.append(("cs", "transform", carrier, "SCALE_AVG", "WORLD_SPACE"))
-            cs = "cs"
+        cs = self.world_scale(carrier, variables)
         soft_vars = []
         soft = self.expr(op["softness"], "sf", soft_vars)
         self.job(self.drive, start, "location", 0,
@@ -982,8 +984,7 @@ class Builder:
         # lock: the mid joint toward the lock target, the end toward the goal, faded near them
         lvars = [("pa", "distance", lock, a_bone), ("pg", "distance", goal, lock)]
         lw = self.expr(op["lock"], "lk", lvars)
-        if carrier is not None:
-            lvars.append(("cs", "transform", carrier, "SCALE_AVG", "WORLD_SPACE"))
+        self.world_scale(carrier, lvars)
         near = f"clamp(min(pa,pg)/({lit(0.01 * reach)}*{cs}),0,1)"
         lock_w = f"clamp({lw},0,1)*{near}*{near}*(3-2*{near})"
         if not ("const" in op["lock"] and op["lock"]["const"] <= 0.0):
@@ -996,8 +997,7 @@ class Builder:
         # the solved chain, on the joints' rests; girth on the half-float grid
         volume_vars = [("u", "distance", a_bone, mid), ("l", "distance", mid, end)]
         v = self.expr(op["volume"], "vo", volume_vars)
-        if carrier is not None:
-            volume_vars.append(("cs", "transform", carrier, "SCALE_AVG", "WORLD_SPACE"))
+        self.world_scale(carrier, volume_vars)
         girth = self.bone(f"MCH-{tag}.girth", frame, None)
         raw1 = f"exp(-0.5*clamp({v},0,1)*log(max(u/({lit(l1)}*{cs}),1e-6)))"
         raw2 = f"exp(-0.5*clamp({v},0,1)*log(max(l/({lit(l2)}*{cs}),1e-6)))"
