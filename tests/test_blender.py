@@ -124,6 +124,30 @@ def test_random_shot_poses_every_deform_bone_as_the_evaluator(plan, blends, bpy_
     assert np.mean(np.array(errors) > TOLERANCE) <= 1e-3, worst
 
 
+@pytest.mark.parametrize("plan", ["quadruped", "fox"])
+def test_spring_in_full_ik_poses_the_hind_legs_as_the_evaluator(plan, blends, bpy_python, tmp_path):
+    """The hind legs in full IK (ikFk 1) with springBlend keyed over 0..1: the spring turns
+    the hock goal by centimetres (measured against the same shot with springBlend 0), and
+    Blender's rebuilt spring puts every deform bone within 1e-4 m of the evaluator's."""
+    rig, blend = blends[plan]
+    shot = random_shot(rig, tmp_path / "shot.usda", 5, skip=SPLINE_CONTROLS, fixed={"ikFk": 1.0})
+    frames = list(range(1, 49))
+    heads, _ = posed(bpy_python, blend, shot, tmp_path, frames)
+    worst = worst_by_part(shot, heads, frames)
+    print(plan, {k: f"{v:.1e}" for k, v in sorted(worst.items()) if "leg" in k})
+    assert max(worst.values()) < TOLERANCE, worst
+    stage = Usd.Stage.Open(str(shot))
+    sprung = Evaluator(stage).evaluate(np.array(frames, float)).world
+    with Usd.EditContext(stage, stage.GetSessionLayer()):
+        for prim in stage.Traverse():
+            if prim.HasAttribute("usdrig:attr:springBlend"):
+                prim.GetAttribute("usdrig:attr:springBlend").Set(0.0)
+    unsprung = Evaluator(stage).evaluate(np.array(frames, float)).world
+    moved = np.linalg.norm(sprung[:, :, 3, :3] - unsprung[:, :, 3, :3], axis=2) * UsdGeom.GetStageMetersPerUnit(stage)
+    print(plan, f"springBlend moves joints up to {moved.max():.3f} m")
+    assert moved.max() > 0.01
+
+
 def test_fk_shot_of_the_biped_to_rounding(blends, bpy_python, tmp_path):
     """FK only: Blender's float32 bones agree with the evaluator to a few micrometres."""
     rig, blend = blends["biped"]
