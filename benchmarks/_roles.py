@@ -168,14 +168,29 @@ def joint_to_artist(rig_file, t: Truth) -> np.ndarray:
     return np.array(out)
 
 
-def strongest_agreement(rig_file, result, t: Truth) -> float:
-    """% of mesh points whose strongest usdrig joint (mapped to the artist's) is the artist's
-    strongest joint. `result` is a usdrig.bind BindResult for the truth's mesh."""
+def artist_strongest(t: Truth) -> np.ndarray:
+    """Per mesh point, the index (truth's joint order) of the artist's strongest joint."""
+    return t.influence_joints[np.arange(len(t.influence_joints)), np.argmax(t.influence_weights, axis=1)]
+
+
+def strongest_joints(rig_file, result, t: Truth) -> np.ndarray:
+    """Per mesh point, the artist joint (index) its strongest usdrig joint stands for.
+    `result` is a usdrig.bind BindResult for the truth's mesh."""
     mapping = joint_to_artist(rig_file, t)
-    ours = mapping[result.joint_indices[np.arange(len(result.joint_indices)),
-                                        np.argmax(result.joint_weights, axis=1)]]
-    theirs = t.influence_joints[np.arange(len(t.influence_joints)), np.argmax(t.influence_weights, axis=1)]
-    return 100.0 * float(np.mean(ours == theirs))
+    return mapping[result.joint_indices[np.arange(len(result.joint_indices)), np.argmax(result.joint_weights, axis=1)]]
+
+
+def misses_by_role(t: Truth, **bound: np.ndarray) -> list[tuple[str, int, dict[str, int]]]:
+    """Where binds miss the artist's strongest joint: per artist role, its points (those whose
+    artist's strongest joint plays it) and, per named bind (keyword -> strongest_joints'
+    array), how many of them that bind gives another joint. Roles in the truth's order."""
+    theirs = artist_strongest(t)
+    out = []
+    for index, joint in enumerate(t.joint_order):
+        mine = theirs == index
+        if joint in t.roles and mine.any():
+            out.append((t.roles[joint], int(mine.sum()), {k: int(np.sum(v[mine] != index)) for k, v in bound.items()}))
+    return out
 
 
 INIT = {"cesiumman": {"plan": "biped"}, "fox": {"plan": "quadruped", "meters_per_unit": 0.01}}
@@ -202,22 +217,32 @@ def hand_fit_layer(folder: Path, name: str) -> Path:
     return layer
 
 
-def agreement(folder: Path, layer: Path, t: Truth, artist: bool = False, strict: bool = False) -> float:
+def bound(folder: Path, layer: Path, t: Truth, artist: bool = False, strict: bool = False,
+          moves: dict[str, list[float]] | None = None, tag: str = "") -> np.ndarray:
     """Build the layer (with artist=True: a copy with its role widgets moved to the artist's
-    joints, both sides kept; the doubtful roles too with strict) and bind the character's mesh;
-    the strongest-joint agreement in %."""
+    joints, both sides kept; the doubtful roles too with strict; with `moves`: a copy with
+    those widgets at those stage positions, both sides kept, named by `tag`) and bind the
+    character's mesh; strongest_joints' array."""
     from usdrig.bind import bind
     from usdrig.build import build
     from usdrig.widgets import init, read, set_positions
 
     folder = Path(folder)
-    if artist:
-        copy = folder / f"{layer.stem}.artist{'.strict' if strict else ''}.usda"
+    if artist or moves:
+        copy = folder / f"{layer.stem}.{'artist' if artist else 'moved'}{'.strict' if strict else ''}{tag}.usda"
         init(copy, **INIT[t.name])
         set_positions(copy, {name: [float(v) for v in w.position] for name, w in read(layer).widgets.items()})
-        set_positions(copy, artist_positions(t, read(copy), strict))
+        if artist:
+            set_positions(copy, artist_positions(t, read(copy), strict))
+        if moves:
+            set_positions(copy, moves)
         layer = copy
     rig = folder / f"{layer.stem}.rig.usda"
-    build(layer, rig, keep_asymmetry=artist)
+    build(layer, rig, keep_asymmetry=bool(artist or moves))
     result = bind(rig, DATA / f"{t.name}_body.usda", folder / f"{layer.stem}.character.usda")
-    return strongest_agreement(rig, result, t)
+    return strongest_joints(rig, result, t)
+
+
+def agreement(folder: Path, layer: Path, t: Truth, artist: bool = False, strict: bool = False) -> float:
+    """The strongest-joint agreement in % of `bound(...)` (arguments as there)."""
+    return 100.0 * float(np.mean(bound(folder, layer, t, artist, strict) == artist_strongest(t)))

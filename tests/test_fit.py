@@ -110,15 +110,42 @@ def test_fit_binds_about_as_well_as_the_artists_joints(shared_fits, tmp_path, na
     assert fit >= artist - 2.0, f"fit {fit:.1f} % vs artist's joints {artist:.1f} %"
 
 
-@pytest.mark.xfail(strict=True, reason="CesiumMan's artist put the 'ball' 40 % along the foot (doubtful in the "
-                   "roles file), the fit at the ball of the foot: 90.7 % against 94.1 % with every joint moved")
-def test_fit_binds_as_well_as_every_artist_joint(shared_fits, tmp_path):
+@pytest.fixture(scope="module")
+def cesiumman_binds(shared_fits, tmp_path_factory):
+    """CesiumMan's fit and its strict artist-joint copy (every role, the doubtful ball too),
+    each built and bound: per mesh point, the artist joint its strongest joint stands for."""
+    folder, t = tmp_path_factory.mktemp("strict"), _roles.truth("cesiumman")
+    layer = shared_fits["cesiumman"]
+    return t, {"fit": _roles.bound(folder, layer, t), "strict": _roles.bound(folder, layer, t, artist=True, strict=True)}
+
+
+def share_agreeing(t, ours, points=None):
+    theirs = _roles.artist_strongest(t)
+    points = np.ones(len(theirs), bool) if points is None else points
+    return 100.0 * float(np.mean(ours[points] == theirs[points]))
+
+
+@pytest.mark.xfail(strict=True, reason="CesiumMan's artist split the foot at a 'ball' 41 % along it (doubtful in "
+                   "the roles file), usdrig's ball is the ball of the foot (66 %): 90.7 % against 94.1 % with every "
+                   "joint moved; 2.3 of the 3.3 points are the feet, and only a ball at <= 50 % of the foot meets it")
+def test_fit_binds_as_well_as_every_artist_joint(cesiumman_binds):
     """The issue's measure read strictly on CesiumMan (the doubtful ball moved to the artist's
-    joint too): not met; the fox meets it either way (test above). Strict xfail: passing fails."""
-    t = _roles.truth("cesiumman")
-    fit = _roles.agreement(tmp_path, shared_fits["cesiumman"], t)
-    strict = _roles.agreement(tmp_path, shared_fits["cesiumman"], t, artist=True, strict=True)
+    joint too): not met; the fox meets it either way (test above). Strict xfail: passing fails.
+    Where the points go: benchmarks/bench_fit.py's per-role table and ball sweep, docs/fit.md."""
+    t, bound = cesiumman_binds
+    fit, strict = share_agreeing(t, bound["fit"]), share_agreeing(t, bound["strict"])
     assert fit >= strict - 2.0, f"fit {fit:.1f} % vs every artist joint {strict:.1f} %"
+
+
+def test_strict_gap_off_the_feet_is_within_the_measure(cesiumman_binds):
+    """The strict reading holds on the points the artist's ball does not own (the whole body
+    but the fronts of the feet, where the two skeletons define the ball differently: see the
+    xfail above): there the fit is within 2 points of every artist joint."""
+    t, bound = cesiumman_binds
+    theirs = _roles.artist_strongest(t)
+    ball = np.isin(theirs, [t.joint_order.index(j) for j, r in t.roles.items() if r.startswith("ball_")])
+    fit, strict = share_agreeing(t, bound["fit"], ~ball), share_agreeing(t, bound["strict"], ~ball)
+    assert fit >= strict - 2.0, f"off the feet: fit {fit:.1f} % vs every artist joint {strict:.1f} %"
 
 
 def builds_clean(layer: Path, keep_asymmetry: bool = False) -> None:
