@@ -530,6 +530,8 @@ class Builder:
             self.job(self.constrain_driven, blend, "COPY_TRANSFORMS", helper, share, used)
         kind = {"parent": "COPY_TRANSFORMS", "orient": "COPY_ROTATION", "point": "COPY_LOCATION"}[c["kind"]]
         self.job(self.constrain, name, kind, blend, c["influence"])
+        if c["kind"] == "orient":  # the evaluator's orient takes the blend's 3x3: its scale too
+            self.job(self.constrain, name, "COPY_SCALE", blend, c["influence"])
 
     def weights(self, targets, variables) -> list[str]:
         """Each target's weight as an expression: an attribute's or an inverted one clamped to
