@@ -744,8 +744,12 @@ class Builder:
             return
         variables = []
         w = self.expr(influence, "w", variables)
-        if previous is not None:
-            variables.append(("sp", "transform", self.holder[(j, previous)], "SCALE_AVG", "LOCAL_SPACE"))
+        if previous is not None:  # on the half-float grid, as every local scale of the evaluator's is:
+            # snapped, so that float32 matrix noise cannot tip a blend that sits near a midpoint
+            snapped = self.bone(f"MCH-{bone}.previous{k}", self.joint_rest[j], None)
+            self.job(self.drive, snapped, "location", 0, to_half_expr("sp"),
+                     [("sp", "transform", self.holder[(j, previous)], "SCALE_AVG", "LOCAL_SPACE")])
+            variables.append(("sp", "transform", snapped, "LOC_X", "TRANSFORM_SPACE"))
             sp = "sp"
         else:
             sp = "1"

@@ -315,6 +315,7 @@ class Spline:
         volume = self.b.expr(op["volume"], "vo", volume_vars)
         held = None
         parent = None
+        local_scales = [None]  # each solved joint's scale over its solved parent's, read exactly
         for n, m in enumerate(self.joints):
             jrest = self.b.joint_rest[m]
             bone = self.b.bone(self.name("solved"), jrest, parent)
@@ -337,11 +338,13 @@ class Spline:
                 raw = self.set_register(
                     f"exp(-0.5*clamp({volume},0,1)*log(max(d/({lit(lengths[n])}*{cs_text}),1e-6)))", variables)
                 variables = [self.read("r", raw)]
-                if held is None:
+                if held is None:  # the girth so far: a product of half floats, each step its own register
                     held = self.set_register(_half("r"), variables)
                 else:
                     variables.append(self.read("h", held))
-                    held = self.set_register(f"h*{_half('r/h')}", variables)
+                    step = self.set_register(_half("r/h"), variables)
+                    local_scales.append(([self.read("st", step)], "st"))
+                    held = self.set_register("h*f", [self.read("h", held), self.read("f", step)])
                 factor = ("h", held)
                 scale_text = f"h*{cs_text}/{lit(self.scale_o)}"
             else:
@@ -349,6 +352,11 @@ class Spline:
                          owner_space="POSE", target_space="POSE")
                 variables = [self.read("h", held)] if held is not None else []
                 scale_text = (f"h*{_half('1/h')}" if held is not None else "1") + f"*{cs_text}/{lit(self.scale_o)}"
+                if held is not None:
+                    last_step = self.set_register(_half("1/h"), [self.read("h", held)])
+                    local_scales.append(([self.read("st", last_step)], "st"))
+                else:
+                    local_scales.append(None)
                 factor = None
             variables = ([self.read(*factor)] if factor else variables) + cs
             for axis in range(3):
@@ -356,7 +364,7 @@ class Spline:
             self.con(bone, "COPY_SCALE", sc, None, owner_space="POSE", target_space="POSE")
             solved.append(bone)
             parent = bone
-        self._write(solved)
+        self._write(solved, local_scales)
 
     def frame_sample(self, fraction: float) -> int:
         """The transported normal a joint's frame turns from (the evaluator's frame_sample)."""
@@ -389,7 +397,7 @@ class Spline:
         variables = [self.read(f"c{i}", r) for i, r in enumerate(parts)]
         return self.set_register(f"({'+'.join(v[0] for v in variables)})/{self.samples - 1}", variables, "span")
 
-    def _write(self, solved: list) -> None:
+    def _write(self, solved: list, local_scales: list) -> None:
         """The solved chain into the joints, blended by the operator's influence (as set_chain:
         the first against its real parent, the others' locals against the solved parent)."""
         b, op, k = self.b, self.op, self.k
@@ -402,8 +410,10 @@ class Spline:
                 b.half_blend(written, j, k, previous[n], infl, b.over_parent(bone, written))
             else:
                 b.job(b.constrain, written, "COPY_TRANSFORMS", bone, infl, owner_space="LOCAL", target_space="LOCAL")
-                b.half_blend(written, j, k, previous[n], infl,
-                             ([("st", "transform", bone, "SCALE_AVG", "LOCAL_SPACE")], "st"))
+                # the solved local scale is a half float: read from its register, not from float32
+                # matrices, whose rounding noise would flip the blended scale's half-float step
+                exact = local_scales[n] or ([("st", "transform", bone, "SCALE_AVG", "LOCAL_SPACE")], "st")
+                b.half_blend(written, j, k, previous[n], infl, exact)
 
 
 def _half(x: str) -> str:
