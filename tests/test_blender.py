@@ -95,11 +95,20 @@ def worst_by_part(stage_file, heads, frames, over=None) -> dict:
         name = token.rsplit("/", 1)[-1]
         errs = np.linalg.norm(heads[name] - world[:, i, 3, :3], axis=1) * metres
         if over is not None:
-            over.extend(errs.tolist())
+            over.append(errs)
         err = float(errs.max())
         part = parts.get(token, "?")
         worst[part] = max(worst.get(part, 0.0), err)
     return worst
+
+
+def assert_agrees(errors, detail) -> None:
+    """errors (frames, joints), metres: every joint within TOLERANCE of the evaluator but in
+    at most one frame of the shot, where a float32 girth may land one half-float step away
+    (docs/blender.md), which moves the joints below the flipped one by 2^-11 of their
+    distance from it: < 5e-4 m on these characters."""
+    frames_over = int(np.sum(np.any(errors > TOLERANCE, axis=1)))
+    assert frames_over <= 1 and errors.max() < 5 * TOLERANCE, (frames_over, float(errors.max()), detail)
 
 
 @pytest.mark.parametrize("plan", ["biped", "quadruped", "cesiumman", "fox"])
@@ -111,8 +120,8 @@ def test_random_shot_poses_every_deform_bone_as_the_evaluator(plan, blends, bpy_
     girth rounds the other way: Blender's float32 bones put an IK or FK girth within a few
     1e-7 of a rounding midpoint on either side of it now and then, and the flipped step
     (2^-11, times the blend's share) moves the joints below by 2^-11 of their distance from
-    the flipped joint (docs/blender.md: 2.6e-4 m on another seed's fox front leg). So: at
-    most 0.1 % of joint-frames over 1e-4 m, none over 2e-4 m."""
+    the flipped joint (docs/blender.md: 2.6e-4 m on another seed's fox front leg): see
+    assert_agrees."""
     rig, blend = blends[plan]
     shot = random_shot(rig, tmp_path / "shot.usda", 11, skip=SPLINE_CONTROLS, fixed={"ikFk": None})
     frames = list(range(1, 49))
@@ -120,29 +129,23 @@ def test_random_shot_poses_every_deform_bone_as_the_evaluator(plan, blends, bpy_
     errors = []
     worst = worst_by_part(shot, heads, frames, errors)
     print(plan, {k: f"{v:.1e}" for k, v in sorted(worst.items())})
-    assert max(worst.values()) < 2 * TOLERANCE, worst
-    assert np.mean(np.array(errors) > TOLERANCE) <= 1e-3, worst
-
-
-SPLINE_TOLERANCE = 1e-3  # metres: the issue's bound for spline chains (docs/blender.md)
+    assert_agrees(np.array(errors).T, worst)
 
 
 @pytest.mark.parametrize("plan", ["biped", "quadruped", "cesiumman", "fox"])
 def test_random_shot_with_the_spline_chains_posed(plan, blends, bpy_python, tmp_path):
-    """The same, with the spline chains' controls keyed too and the spine and tail blended
+    """The same with nothing held: the spline chains' controls keyed too (the spine's and
+    neck's mid, chest, head and tail controls, their spaces), the spine and tail blended
     between FK and spline IK (random ikFk, stretch, volume): Blender's rebuilt spline
-    (bpy_spline.py) puts every joint within 1 mm of the evaluator's, and 99 % of the
-    joint-frames within 1e-4 m (what differs: float32 Newton steps on the keep-length chords
-    of a strongly bent curve, and the joints hanging from them)."""
+    (bpy_spline.py) holds the same bound as every other part."""
     rig, blend = blends[plan]
-    shot = random_shot(rig, tmp_path / "shot.usda", 17, fixed=None)
+    shot = random_shot(rig, tmp_path / "shot.usda", 17)
     frames = list(range(1, 49))
     heads, _ = posed(bpy_python, blend, shot, tmp_path, frames)
     errors = []
     worst = worst_by_part(shot, heads, frames, errors)
-    print(plan, {k: f"{v:.1e}" for k, v in sorted(worst.items())}, f"over 1e-4: {np.mean(np.array(errors) > TOLERANCE):.2%}")
-    assert max(worst.values()) < SPLINE_TOLERANCE, worst
-    assert np.mean(np.array(errors) > TOLERANCE) <= 1e-2, worst
+    print(plan, {k: f"{v:.1e}" for k, v in sorted(worst.items())})
+    assert_agrees(np.array(errors).T, worst)
 
 
 @pytest.mark.parametrize("plan", ["quadruped", "fox"])
@@ -187,8 +190,7 @@ def test_round_trip_exported_shot_bakes_to_blenders_pose(blends, bpy_python, tmp
     partial IK/FK blend puts its girth back on the half-float grid (the evaluator, and the
     Blender rig after it), so the bake stores what was evaluated."""
     rig, blend = blends["biped"]
-    shot = random_shot(rig, tmp_path / "source.usda", 23, skip=SPLINE_CONTROLS,
-                       fixed={"ikFk": None}, scale=False)
+    shot = random_shot(rig, tmp_path / "source.usda", 23, scale=False)  # the spine in spline IK too
     frames = list(range(1, 49))
     heads, animated = posed(bpy_python, blend, shot, tmp_path, frames)
     out = tmp_path / "exported.usda"
@@ -201,12 +203,20 @@ def test_round_trip_exported_shot_bakes_to_blenders_pose(blends, bpy_python, tmp
     query = cache.GetSkelQuery(skel)
     assert query.GetAnimQuery()  # the baked animation drives the skeleton
     names = [str(t).rsplit("/", 1)[-1] for t in query.GetJointOrder()]
-    worst = 0.0
+    source = Evaluator(Usd.Stage.Open(str(shot)))
+    evaluated = source.evaluate(np.array(frames, float)).world
+    index = {t.rsplit("/", 1)[-1]: i for i, t in enumerate(source.rig.tokens)}
+    off_blender, off_source = np.zeros((len(frames), len(names))), 0.0
     for k, f in enumerate(frames):
         worlds = np.array(query.ComputeJointSkelTransforms(f), float)
         for i, n in enumerate(names):
-            worst = max(worst, float(np.linalg.norm(worlds[i, 3, :3] - heads[n][k])))
-    assert worst < TOLERANCE
+            off_blender[k, i] = float(np.linalg.norm(worlds[i, 3, :3] - heads[n][k]))
+            off_source = max(off_source, float(np.linalg.norm(worlds[i, 3, :3] - evaluated[k, index[n], 3, :3])))
+    # the export and the bake lose nothing: the baked shot is the source shot's evaluation
+    assert off_source < 1e-5, off_source
+    # and Blender's bones are where it bakes, but where a float32 IK girth lands a rounding
+    # step away (docs/blender.md: one half-float step of the limb below the flipped joint)
+    assert_agrees(off_blender, "bake against Blender")
     registry = UsdValidation.ValidationRegistry()
     context = UsdValidation.ValidationContext([registry.GetOrLoadValidatorByName(m.name)
                                                for m in registry.GetAllValidatorMetadata()])

@@ -162,7 +162,7 @@ class Spline:
         q1 = self.stack("q1", self.P[1:], [1.0, s1, s2], at)
         return q0, q1
 
-    def onto_curve(self, bone, u, q1) -> None:
+    def onto_curve(self, bone, u, q1, within: bool = False) -> None:
         """Move bone (at Q0(u)) onto B(u) = lerp(Q0, Q1, clamp(u)), and beyond u = 1 straight
         on along the end derivative 3 (P3 - P2)."""
         if isinstance(u, float):
@@ -173,35 +173,43 @@ class Spline:
             return
         variables = [self.read("u", u)]
         self.driven(bone, "COPY_LOCATION", q1, "clamp(u,0,1)", variables, owner_space="POSE", target_space="POSE")
+        if within:
+            return
         beyond = self.b.bone(self.name("beyond"), Matrix.Translation(self.b._rest_head(self.P[3])), self.end_axis)
         self.b.job(self.b.drive, beyond, "location", 1, f"max(u-1,0)*3*d/{lit(self.scale_o)}",
                    variables + [("d", "distance", self.P[2], self.P[3])])
         self.driven(bone, "COPY_LOCATION", beyond, "(1 if u>1 else 0)", variables, owner_space="POSE",
                     target_space="POSE")
 
-    def carried(self, u, m: int, sample: int):
+    def carried(self, u, m: int, sample: int, frame: bool = False, within: bool = False):
         """Where joint m sits at parameter u: (its point, the frame bone (X normal, Y tangent,
-        the character's scale), the quadratic points)."""
+        the character's scale; frame=True, or where the joint has a rest offset from the
+        curve to turn), the quadratic points). within: u is never past the curve's end."""
         n = self.joints.index(m)
         at = Vector(self.op["restPoints"][0])
         frame_rest = Matrix(self.op["restFrames"][n]).to_4x4()
         rest_joint = Vector(self.b.joints[m]["bind"][3][:3])
-        frame_rest.translation = rest_joint - Vector(self.op["offsets"][n])
+        offset = Vector(self.op["offsets"][n])
+        frame_rest.translation = rest_joint - offset
         q0, q1 = self.quadratics(u, at)
-        frame = self.b.bone(self.name("frame"), frame_rest, None)
-        self.copy_loc(frame, q0)
-        self.con(frame, "COPY_ROTATION", self.normals[sample], None, owner_space="POSE", target_space="POSE")
-        self.con(frame, "DAMPED_TRACK", q1, None, track_axis="TRACK_Y")
-        self.onto_curve(frame, u, q1)
+        bone = self.b.bone(self.name("frame"), frame_rest, None)
+        self.copy_loc(bone, q0)
+        if not frame and offset.length <= 1e-9 * self.size:  # on the curve itself: no frame to turn
+            self.onto_curve(bone, u, q1, within)
+            self.deepen([q0, q1, bone], u)
+            return bone, None, q0, q1
+        self.con(bone, "COPY_ROTATION", self.normals[sample], None, owner_space="POSE", target_space="POSE")
+        self.con(bone, "DAMPED_TRACK", q1, None, track_axis="TRACK_Y")
+        self.onto_curve(bone, u, q1, within)
         if self.carrier is not None:
-            self.con(frame, "COPY_SCALE", self.carrier, None, owner_space="POSE", target_space="POSE")
-        turned = self.b.bone(self.name("twist"), frame_rest, frame)
+            self.con(bone, "COPY_SCALE", self.carrier, None, owner_space="POSE", target_space="POSE")
+        turned = self.b.bone(self.name("twist"), frame_rest, bone)
         variables = [("t", "transform", self.twist, "ROT_Y", "LOCAL_SPACE", "SWING_TWIST_Y")]
         self.b.job(self.b.drive, turned, "rotation_euler", 1, f"t*clamp({self.value(u, 'u', variables)},0,1)",
                    variables)
         self.b.job(self.b.set_mode, turned, "XYZ")
         pos = self.b.bone(self.name("at"), Matrix.Translation(rest_joint), turned)
-        self.deepen([q0, q1, frame, turned, pos], u)
+        self.deepen([q0, q1, bone, turned, pos], u)
         return pos, turned, q0, q1
 
     # ------------------------------------------------------------ assembly
@@ -271,35 +279,49 @@ class Spline:
         fractions, lengths = op["fractions"], op["lengths"]
         stretch_vars = []
         stretch = self.b.expr(op["stretch"], "st", stretch_vars)
-        kept, spanned, params, kept_q = [], [], [], []
+        kept, spanned, params = [], [], []
         for n, m in enumerate(self.joints):
             sample = self.frame_sample(fractions[n])
             if n == 0:
                 pos, _, q0, q1 = self.carried(0.0, m, 0)
-                kept.append(pos), spanned.append(pos), params.append((0.0, 0.0)), kept_q.append((q0, q1))
+                kept.append(pos), spanned.append(pos), params.append((0.0, 0.0))
                 continue
-            u_span = 1.0 if n == len(self.joints) - 1 else self._parameter_at(fractions[n], arcs, length)
-            spanned.append(self.carried(u_span, m, sample)[0])
-            # the first-order guess from the previous joint (its parameter u0 and the curve's
-            # speed there), then Newton's steps kept above u0: the root is the evaluator's,
-            # the first joint after u0 at the rest chord length (its bracketed steps find it)
-            u0, _, q0, q1 = params[-1][0], None, *kept_q[-1]
-            variables = [("d", "distance", q0, q1)] + cs
-            a = self.value(u0, "a", variables)
-            u = self.set_register(f"{a}+{lit(lengths[n - 1])}*{cs_text}/max(3*d,1e-30)", variables, f"guess{n}_")
+            if n == len(self.joints) - 1:
+                u_span = 1.0
+            else:
+                u_span = self._parameter_at(self.set_register(f"{lit(fractions[n])}*L", [self.read("L", length)]), arcs)
+            spanned.append(self.carried(u_span, m, sample, within=True)[0])
+            # the guess: where the arc from the previous joint (its parameter u0) is the rest
+            # chord long (a chord is a little shorter than its arc), then Newton's steps kept
+            # above u0: the root is the evaluator's, the first point after u0 at the chord length
+            u0 = params[-1][0]
+            variables = list(cs)
+            if isinstance(u0, float):
+                target = self.set_register(f"{lit(lengths[n - 1])}*{cs_text}", variables)
+            else:
+                variables.append(self.read("a", self._arc_at(u0, arcs)))
+                target = self.set_register(f"a+{lit(lengths[n - 1])}*{cs_text}", variables)
+            u = self._parameter_at(target, arcs, beyond=True)
+            lo, hi = u0, 1e30  # the evaluator's bracket: below the root, above it (open)
+            chord = f"{lit(lengths[n - 1])}*{cs_text}"
             for _ in range(NEWTON):
                 pos, _, q0, q1 = self.carried(u, m, sample)
                 variables = [self.read("u", u), ("D", "distance", pos, kept[-1])] + cs + \
                     self.world("a", pos) + self.world("b", kept[-1]) + self.world("p", q0) + self.world("q", q1)
                 slope = "(3*((ax-bx)*(qx-px)+(ay-by)*(qy-py)+(az-bz)*(qz-pz)))"
-                step = self.set_register(f"(u-(D-{lit(lengths[n - 1])}*{cs_text})*D/{slope} if {slope}>0 else u)",
-                                         variables, f"step{n}_")
-                variables = [self.read("c", step), self.read("u", u)]
+                step = self.set_register(f"(u-(D-{chord})*D/{slope} if {slope}>0 else -1)", variables, f"step{n}_")
+                variables = [self.read("u", u), ("D", "distance", pos, kept[-1])] + cs
+                lo_text, hi_text = self.value(lo, "l", variables), self.value(hi, "h", variables)
+                lo = self.set_register(f"({lo_text} if D>{chord} else max({lo_text},u))", variables, f"lo{n}_")
+                hi = self.set_register(f"(min({hi_text},u) if D>{chord} else {hi_text})", variables, f"hi{n}_")
+                variables = [self.read("c", step), self.read("u", u), self.read("l", lo), self.read("h", hi),
+                             ("D", "distance", pos, kept[-1])] + cs
                 a = self.value(u0, "a", variables)
-                u = self.set_register(f"(c if c>{a} else 0.5*({a}+u))", variables, f"newton{n}_")
+                # converged (to float32): stay, as the evaluator stops; else its bracketed step
+                u = self.set_register(f"(u if abs(D-{chord})<=1e-6*{chord} else (c if c>=l and c<=h else "
+                                      f"(0.5*(l+h) if h<1e29 else u+2*(u-{a})+0.001)))", variables, f"newton{n}_")
             pos, _, q0, q1 = self.carried(u, m, sample)
             kept.append(pos)
-            kept_q.append((q0, q1))
             params.append((u, u_span))
         # positions blended by stretch, and the blended parameters' frames
         at = []
@@ -329,7 +351,7 @@ class Spline:
                 u = self.set_register(f"{ku}+({su}-{ku})*clamp({stretch},0,1)", variables, f"blend{n}_") \
                     if not (isinstance(keep, float) and isinstance(span, float)) else keep
                 sample = self.frame_sample(fractions[n])
-                turned = self.carried(u, m, sample)[1]
+                turned = self.carried(u, m, sample, frame=True)[1]
                 aim = self.b.bone(self.name("aim"), jrest, turned)
                 self.copy_loc(aim, at[n])  # aimed from the joint itself at the next one
                 self.con(aim, "DAMPED_TRACK", at[n + 1], None, track_axis="TRACK_Y")
@@ -377,10 +399,10 @@ class Spline:
         x = Matrix.Translation(at)
         return self.b.bone(self.name("x"), x, bone)
 
-    def _parameter_at(self, fraction: float, arcs: list, length) -> tuple:
-        """The parameter at fraction * length of the arc: the evaluator's piecewise-linear
-        inverse of its arc table (parameter_at), as a sum of one clamped ramp per segment."""
-        target = self.set_register(f"{lit(fraction)}*L", [self.read("L", length)])
+    def _parameter_at(self, target, arcs: list, beyond: bool = False) -> tuple:
+        """The parameter at arc length `target` (a register): the evaluator's piecewise-linear
+        inverse of its arc table (parameter_at), a sum of one clamped ramp per segment;
+        beyond=True: past the end along the straight continuation, as parameter_at goes."""
         parts = []
         for lo in range(0, self.samples - 1, TERMS):
             hi = min(lo + TERMS, self.samples - 1)
@@ -395,7 +417,30 @@ class Spline:
             terms = [f"clamp((s-{names[i]})/max({names[i + 1]}-{names[i]},1e-9),0,1)" for i in range(lo, hi)]
             parts.append(self.set_register("+".join(terms), variables))
         variables = [self.read(f"c{i}", r) for i, r in enumerate(parts)]
-        return self.set_register(f"({'+'.join(v[0] for v in variables)})/{self.samples - 1}", variables, "span")
+        text = f"({'+'.join(v[0] for v in variables)})/{self.samples - 1}"
+        if beyond:
+            variables += [self.read("s", target), self.read("L", arcs[-1]), ("d", "distance", self.P[2], self.P[3])]
+            text += "+max(s-L,0)/max(3*d,1e-30)"
+        return self.set_register(text, variables, "span")
+
+    def _arc_at(self, u, arcs: list) -> tuple:
+        """The arc length at parameter u (a register): the table's piecewise-linear
+        interpolation, then on along the straight continuation past the end."""
+        parts = []
+        scale = self.samples - 1
+        for lo in range(0, self.samples - 1, TERMS):
+            hi = min(lo + TERMS, self.samples - 1)
+            variables = [self.read("u", u)]
+            names = {}
+            for i in range(lo, hi + 1):
+                names[i] = "0" if i == 0 else f"a{i - lo}"
+                if i > 0:
+                    variables.append(self.read(names[i], arcs[i]))
+            terms = [f"({names[i + 1]}-{names[i]})*clamp(u*{scale}-{i},0,1)" for i in range(lo, hi)]
+            parts.append(self.set_register("+".join(terms), variables))
+        variables = [self.read(f"c{i}", r) for i, r in enumerate(parts)]
+        variables += [self.read("u", u), ("d", "distance", self.P[2], self.P[3])]
+        return self.set_register(f"{'+'.join(v[0] for v in variables[:len(parts)])}+max(u-1,0)*3*d", variables)
 
     def _write(self, solved: list, local_scales: list) -> None:
         """The solved chain into the joints, blended by the operator's influence (as set_chain:

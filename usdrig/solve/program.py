@@ -24,8 +24,8 @@ FK, TWO_BONE_IK, SPLINE_IK, TWIST = 0, 1, 2, 3
 # constraint kinds
 PARENT, ORIENT_ONLY, POINT, AIM = 0, 1, 2, 3
 
-SPLINE_SAMPLES = 64  # arc-length table of a spline IK curve
-SPLINE_FRAMES = 8  # parallel-transport steps of its normal (SPLINE_FRAMES + 1 normals)
+SPLINE_SAMPLES = 16  # arc-length table of a spline IK curve
+SPLINE_FRAMES = 4  # parallel-transport steps of its normal (SPLINE_FRAMES + 1 normals)
 
 
 class Slots(NamedTuple):
