@@ -3,7 +3,7 @@
     python benchmarks/bench_bind.py
 
 Each case runs `usdrig bind` as a whole command in a fresh process (start, imports and all:
-its wall time and peak memory are its own), and, in another process on the same machine,
+its wall time and peak memory are its own; the best of RUNS after one untimed run), and, in another process on the same machine,
 the baseline: building the robust mesh Laplacian of the same mesh alone (the ratio), and
 Blender's automatic weights on the same skeleton where bpy can be had (tests/externals.py
 installs it into the test cache; USDRIG_BPY_PYTHON names another; the operator's own time). Targets: about
@@ -12,12 +12,15 @@ installs it into the test cache; USDRIG_BPY_PYTHON names another; the operator's
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 from _characters import DATA, blender_python, fitted_rig
+from _process import child_env
 
 HERE = Path(__file__).resolve().parent
 
@@ -32,13 +35,13 @@ from usdrig.layers import Conventions, open_stage
 rig, mesh = sys.argv[1:3]
 data = read_meshes(open_stage(mesh), mesh, Conventions.of_stage(open_stage(rig)))[0]
 laplacian(np.eye(3), np.array([[0, 1, 2]]))  # the library's first call
-t = time.perf_counter(); laplacian(data.merged, data.faces); lap = time.perf_counter() - t
+lap = float("inf")
+for _ in range(int(sys.argv[3])):  # the best of RUNS, as for the command
+    t = time.perf_counter(); laplacian(data.merged, data.faces); lap = min(lap, time.perf_counter() - t)
 print(json.dumps({"points": len(data.points), "merged": len(data.merged), "laplacian_s": lap}))
 '''
-TIMED = "import resource, runpy, sys, time; t = time.perf_counter(); sys.argv = ['usdrig'] + sys.argv[1:]\n" \
-        "try:\n    runpy.run_module('usdrig', run_name='__main__')\nexcept SystemExit:\n    pass\n" \
-        "print('TIMED', time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
 TARGETS = ((5000, 0.6), (20000, 1.0), (200000, 5.0))  # (up to this many points, seconds)
+RUNS = 3  # timed runs of each command (the best is shown: the machine's load only adds)
 
 
 def subdivided(source: Path, levels: int, target: Path) -> Path:
@@ -69,15 +72,27 @@ def subdivided(source: Path, levels: int, target: Path) -> Path:
 
 
 def whole_command(rig: Path, mesh: Path, out: Path) -> tuple[float, float, str]:
-    """(wall seconds from the interpreter's start, peak MiB, the command's last line)."""
-    import time
-
-    start = time.perf_counter()
-    run = subprocess.run([sys.executable, "-c", TIMED, "bind", str(rig), "--mesh", str(mesh), "-o", str(out),
-                          "--quiet"], capture_output=True, text=True, check=True)
-    wall = time.perf_counter() - start
-    timed = next(l for l in run.stdout.splitlines() if l.startswith("TIMED")).split()
-    return wall, float(timed[2]), run.stdout.splitlines()[-2]
+    """(wall seconds of `python -m usdrig bind ...` from its start to its exit, its peak
+    MiB, the command's last line), the best of RUNS runs after one untimed (bytecode
+    written). Its peak is read from the child's own resource usage (wait4), not from a
+    wrapper inside it: bind ends its process without the interpreter's teardown."""
+    argv = [sys.executable, "-m", "usdrig", "bind", str(rig), "--mesh", str(mesh), "-o", str(out), "--quiet"]
+    best = None
+    for run in range(RUNS + 1):
+        with tempfile.TemporaryFile("w+") as stdout, tempfile.TemporaryFile("w+") as stderr:
+            start = time.perf_counter()
+            child = subprocess.Popen(argv, stdout=stdout, stderr=stderr, env=child_env())
+            _, status, usage = os.wait4(child.pid, 0)
+            wall = time.perf_counter() - start
+            child.returncode = os.waitstatus_to_exitcode(status)
+            stdout.seek(0)
+            stderr.seek(0)
+            if child.returncode:
+                raise RuntimeError(f"{' '.join(argv)} failed ({child.returncode}): {stderr.read()}")
+            line = stdout.read().splitlines()[-1]
+        if run and (best is None or wall < best[0]):
+            best = (wall, usage.ru_maxrss / 1024, line)
+    return best
 
 
 def blender_seconds(bpy: str | None, character: Path, folder: Path) -> float | None:
@@ -102,8 +117,8 @@ def main() -> None:
         print(f"{'mesh':24} {'points':>7} {'bind s':>7} {'target':>7} {'laplacian s':>11} {'ratio':>6} "
               f"{'blender s':>9} {'peak MiB':>8}  solver / visibility")
         for name, rig, mesh in cases:
-            base = json.loads(subprocess.run([sys.executable, "-c", BASELINE, str(rig), str(mesh)],
-                                             capture_output=True, text=True, check=True).stdout.splitlines()[-1])
+            base = json.loads(subprocess.run([sys.executable, "-c", BASELINE, str(rig), str(mesh), str(RUNS)],
+                                             capture_output=True, text=True, check=True, env=child_env()).stdout.splitlines()[-1])
             wall, peak, line = whole_command(rig, mesh, folder / "out.usda")
             blender = blender_seconds(bpy, folder / "out.usda", folder)
             target = next(t for limit, t in TARGETS if base["points"] <= limit)

@@ -76,9 +76,10 @@ print(json.dumps([float(np.abs(dot(a, b) - a @ b).max()), float(scipy.linalg.det
     assert error == 0.0 and abs(det - 8.0) < 1e-12
 
 
-def test_one_openblas_thread_unless_the_command_needs_more_or_the_user_says(default_rigs, tmp_path):
-    """numpy starts OpenBLAS's thread pool when it loads; commands with only 4x4 algebra ask
-    for one thread, bind keeps the default, and a user's own setting wins."""
+def test_one_openblas_thread_unless_the_user_says(default_rigs, tmp_path):
+    """numpy starts OpenBLAS's thread pool when it loads; a command asks for one thread (its
+    algebra is 4x4 matrices, or bind's factorisations in its own threads), and a user's own
+    setting wins."""
     code = """
 import json, os, sys
 import usdrig.cli as cli
@@ -90,5 +91,44 @@ print(json.dumps(os.environ.get("OPENBLAS_NUM_THREADS")))
     build = f"cli.main(['build', {str(default_rigs['biped'] / 'w.usda')!r}, '-o', {str(tmp_path / 'rig.usda')!r}])"
     env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
     assert json.loads(_python(code.format(call=build), cwd=tmp_path, env=env)) == "1"
-    assert json.loads(_python(code.format(call="cli._blas_threads(('bind',))"), cwd=tmp_path, env=env)) is None
+    assert json.loads(_python(code.format(call="cli._blas_threads()"), cwd=tmp_path, env=env)) == "1"
     assert json.loads(_python(code.format(call=build), cwd=tmp_path, env={**env, "OPENBLAS_NUM_THREADS": "3"})) == "3"
+
+
+def test_bind_as_a_whole_process_ends_without_teardown_but_main_called_returns(default_rigs, tmp_path):
+    """`usdrig bind` (console script, python -m) ends its process as soon as its files are
+    written and its line printed (no atexit handler runs); a bind that fails exits as
+    before, and main([...]) called by a caller's own code returns to it."""
+    code = """
+import atexit, sys
+atexit.register(lambda: print("teardown", flush=True))
+from usdrig.cli import main
+if sys.argv[1] == "call":
+    main(sys.argv[2:])
+    print("returned")
+else:
+    main()
+"""
+    rig = default_rigs["quadruped"] / "rig.usda"
+    mesh = ROOT / "tests" / "data" / "fox_body.usda"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+
+    def run(*args):
+        return subprocess.run([sys.executable, "-c", code, *map(str, args)], cwd=tmp_path, capture_output=True,
+                              text=True, env=env)
+
+    whole = run("bind", rig, "--mesh", mesh, "-o", tmp_path / "a.usda", "--quiet")
+    assert whole.returncode == 0, whole.stderr
+    assert whole.stdout.startswith("wrote ") and "teardown" not in whole.stdout, whole.stdout
+    assert (tmp_path / "a.usda").is_file() and list(tmp_path.glob("a.binding.*.usda"))
+    failed = run("bind", rig, "--mesh", tmp_path / "missing.usda", "-o", tmp_path / "b.usda")
+    assert failed.returncode == 2 and "teardown" in failed.stdout and failed.stderr.startswith("usdrig: error:")
+    called = run("call", "bind", rig, "--mesh", mesh, "-o", tmp_path / "c.usda", "--quiet")
+    assert called.returncode == 0, called.stderr
+    assert called.stdout.splitlines()[-2:] == ["returned", "teardown"], called.stdout
+    other = run("build", default_rigs["quadruped"] / "w.usda", "-o", tmp_path / "rig.usda")
+    assert other.returncode == 0 and other.stdout.rstrip().endswith("teardown"), other.stdout
+    # identical output either way (the files were complete before the process ended)
+    assert (tmp_path / "a.usda").read_text().replace("a.binding", "c.binding") == \
+        (tmp_path / "c.usda").read_text()
+    assert next(tmp_path.glob("a.binding.*.usda")).read_bytes() == next(tmp_path.glob("c.binding.*.usda")).read_bytes()

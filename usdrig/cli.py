@@ -116,18 +116,31 @@ def _command_parser(path: tuple[str, ...]) -> argparse.ArgumentParser:
                  fn, arguments)
 
 
-# Commands whose linear algebra is heavy enough for OpenBLAS's threads; every other
-# command's numpy work is 4x4 matrices, which OpenBLAS never spreads over threads.
-THREADED_BLAS = {("bind",)}
-
-
-def _blas_threads(path: tuple[str, ...]) -> None:
-    """One OpenBLAS thread for a command that does not use more, unless the user says
-    otherwise: numpy starts OpenBLAS's thread pool when it loads, and that start was 40 %
-    of numpy's import on 2 cores (more on many), for threads these commands never use.
-    Only before numpy loads (a pipeline calling main() in its own process is left alone)."""
-    if path not in THREADED_BLAS and "numpy" not in sys.modules:
+def _blas_threads() -> None:
+    """One OpenBLAS thread unless the user says otherwise: numpy starts OpenBLAS's thread
+    pool when it loads, and that start was 40 % of numpy's import on 2 cores (more on many),
+    for threads no command uses: their numpy work is 4x4 matrices, which OpenBLAS never
+    spreads, and bind's factorisations run side by side in its own threads (with OpenBLAS's
+    threads as well, bind of 150k points took 5.0 s instead of 4.6). Only before numpy
+    loads (a pipeline calling main() in its own process is left alone)."""
+    if "numpy" not in sys.modules:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+# Commands whose process ends as soon as their work is written and printed: bind's modules
+# (pxr, scipy, numpy, embree) took 40-90 ms to tear down, a tenth of the whole command on a
+# small mesh, and nothing of that teardown is bind's (its files are committed and synced
+# by then, its threads joined).
+QUICK_EXIT = {("bind",)}
+
+
+def _quick_exit() -> None:
+    """Exit 0 at once, without the interpreter's teardown (modules, atexit handlers):
+    only for a QUICK_EXIT command that succeeded, run as a whole process with no tracer or
+    profiler (coverage, cProfile) waiting to write its results at exit."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 def echo(message: str = "", err: bool = False) -> None:
@@ -631,9 +644,10 @@ def main(argv: Optional[list[str]] = None) -> None:
     """Entry point: one-line errors and exit code 2 for unusable input (usage errors too);
     a command or group named without its arguments prints its help and exits 2; Ctrl-C
     exits 130 with one line."""
+    whole_process = argv is None  # the console script or `python -m usdrig`, not a caller's main([...])
     argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
     path = tuple(argv[:2]) if argv[:1] and argv[0] in GROUPS else tuple(argv[:1])
-    _blas_threads(path)
+    _blas_threads()
     app, rest = (_command_parser(path), argv[len(path):]) if path in COMMANDS else (parser(), argv)
     namespace, unknown = app.parse_known_args(rest)
     options = vars(namespace)
@@ -658,3 +672,5 @@ def main(argv: Optional[list[str]] = None) -> None:
         sys.exit(128 + signal.SIGPIPE)
     if code:
         sys.exit(code)
+    if whole_process and path in QUICK_EXIT and sys.gettrace() is None and sys.getprofile() is None:
+        _quick_exit()

@@ -18,6 +18,7 @@ little; solving every joint on the whole mesh cost 75 solves of the largest fact
 """
 from __future__ import annotations
 
+import functools
 import os
 
 import numpy as np
@@ -36,18 +37,29 @@ def laplacian(points: np.ndarray, faces: np.ndarray):
     return robust_laplacian.mesh_laplacian(points, faces)
 
 
-def factorize(matrix):
-    """A solver of a symmetric positive definite sparse matrix, and its name."""
+@functools.cache
+def _cholmod():
+    """scikit-sparse's CHOLMOD Cholesky, or None where it is not installed: looked up once
+    (a failed import searches the whole path again, and a bind factors dozens of domains)."""
     try:
         from sksparse.cholmod import cholesky
-
-        return cholesky(matrix.tocsc()), "CHOLMOD (scikit-sparse)"
     except ImportError:
-        from scipy.sparse.linalg import splu
+        return None
+    return cholesky
 
-        lu = splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                  options={"SymmetricMode": True})
-        return lu.solve, "SuperLU (scipy)"
+
+def factorize(matrix):
+    """A solver of a symmetric positive definite sparse matrix, and its name. CHOLMOD with
+    an AMD ordering (METIS, its default's second try, cost twice the factorisation on the
+    largest domain of 150k points), else SuperLU."""
+    cholesky = _cholmod()
+    if cholesky is not None:
+        return cholesky(matrix.tocsc(), ordering_method="amd"), "CHOLMOD (scikit-sparse)"
+    from scipy.sparse.linalg import splu
+
+    lu = splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+              options={"SymmetricMode": True})
+    return lu.solve, "SuperLU (scipy)"
 
 
 def _threads() -> int:
@@ -132,11 +144,34 @@ def keep_sides(weights: np.ndarray, column_sides: np.ndarray, lateral: np.ndarra
     return weights
 
 
+def strongest(weights: np.ndarray, count: int) -> np.ndarray:
+    """(n, count) each row's columns by weight, strongest first, a tie to the lower column:
+    the first `count` of a stable argsort of -weights, found by `count` passes of argmax
+    (which takes the first of equal maxima) instead of sorting every row (at 150k points and
+    75 columns the sort was a tenth of the bind). Each pass hides its picks at -inf in
+    `weights` itself (a copy costs more than the passes), put back before returning; a
+    matrix with NaN or -inf (which argmax would rank otherwise) is sorted as before."""
+    if count >= weights.shape[1] or not weights.min(initial=np.inf) > -np.inf:
+        return np.argsort(-weights, axis=1, kind="stable")[:, :count]
+    rows = np.arange(len(weights))
+    order = np.empty((len(weights), count), np.intp)
+    hidden = []
+    try:
+        for k in range(count):
+            order[:, k] = np.argmax(weights, axis=1)
+            hidden.append(weights[rows, order[:, k]])
+            weights[rows, order[:, k]] = -np.inf
+    finally:
+        for k, values in enumerate(hidden):
+            weights[rows, order[:, k]] = values
+    return order
+
+
 def limit(weights: np.ndarray, fallback: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
     """The `count` strongest influences per point, normalised; never an empty point (one
     with no weight takes its `fallback` column whole)."""
     count = min(count, weights.shape[1])
-    order = np.argsort(-weights, axis=1, kind="stable")[:, :count]
+    order = strongest(weights, count)
     values = np.take_along_axis(weights, order, axis=1)
     empty = values.sum(axis=1) <= 1e-12
     if np.any(empty):
