@@ -22,6 +22,7 @@ import numpy as np
 
 from .bones import MIDLINE, Bones, closest_points, ranked, segment_points  # MIDLINE: the mid-line band
 from .pieces import unique_edges
+from .threads import each
 from .visibility import Caster
 
 CANDIDATES = 6  # nearest bones tried for visibility, per point
@@ -55,7 +56,8 @@ def _candidates(points: np.ndarray, bones: Bones, sides: np.ndarray):
     target = np.empty((n, c, 3))
     seg_side = bones.sides[bones.joints]
     centre = points.mean(axis=0)  # the products below lose less precision about the centre
-    for s in range(0, n, CHUNK):
+
+    def fill(s: int) -> None:  # the points of one chunk (numpy's loops let go of the GIL: side by side)
         chunk = points[s:s + CHUNK]
         d, t = closest_points(chunk - centre, bones.segs - centre)
         key = ranked(bones, d, t)
@@ -69,6 +71,8 @@ def _candidates(points: np.ndarray, bones: Bones, sides: np.ndarray):
         dist[s:s + CHUNK] = np.where(np.isfinite(np.take_along_axis(key, o, axis=1)),
                                      np.take_along_axis(d, o, axis=1), np.inf)
         target[s:s + CHUNK] = segment_points(bones.segs, o, np.take_along_axis(t, o, axis=1))
+
+    each(fill, range(0, n, CHUNK))
     return order, dist, target
 
 

@@ -19,16 +19,14 @@ little; solving every joint on the whole mesh cost 75 solves of the largest fact
 from __future__ import annotations
 
 import functools
-import os
 
 import numpy as np
 
-from ..errors import UsdrigError
+from .threads import each
 
 HEAT = 4.0  # c in H = c / d^2: Baran & Popovic use 1; larger keeps weights nearer their bone
 REACH = 2  # the farthest joint (in joints along the skeleton) a point takes weight from
 SHARE = 0.9  # a domain this much inside a factored one, and as large, is solved in it
-MAX_THREADS = 4  # factorisations at once (memory: each holds its factors)
 
 
 def laplacian(points: np.ndarray, faces: np.ndarray):
@@ -49,29 +47,18 @@ def _cholmod():
 
 
 def factorize(matrix):
-    """A solver of a symmetric positive definite sparse matrix, and its name. CHOLMOD with
-    an AMD ordering (METIS, its default's second try, cost twice the factorisation on the
-    largest domain of 150k points), else SuperLU."""
+    """A solver of a symmetric positive definite sparse matrix, and its name: CHOLMOD where
+    scikit-sparse is installed, else SuperLU."""
     cholesky = _cholmod()
     if cholesky is not None:
-        return cholesky(matrix.tocsc(), ordering_method="amd"), "CHOLMOD (scikit-sparse)"
+        return cholesky(matrix.tocsc()), "CHOLMOD (scikit-sparse)"
     from scipy.sparse.linalg import splu
 
-    lu = splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+    # panels of 4 columns: 15 % less time than SuperLU's default on the largest domain of 150k
+    # points (0.72 s against 0.85), the same factors to rounding
+    lu = splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, panel_size=4,
               options={"SymmetricMode": True})
     return lu.solve, "SuperLU (scipy)"
-
-
-def _threads() -> int:
-    """USDRIG_THREADS (as the evaluator reads it), else the cores, at most MAX_THREADS: each
-    factorisation in flight holds its own factors in memory."""
-    value = os.environ.get("USDRIG_THREADS", "").strip()
-    if value:
-        if not value.isdigit() or int(value) < 1:
-            raise UsdrigError(f"USDRIG_THREADS: '{value}' is not a positive whole number")
-        return int(value)
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, min(cores, MAX_THREADS))
 
 
 def heat_weights(points: np.ndarray, faces: np.ndarray, column: np.ndarray, distance: np.ndarray,
@@ -119,14 +106,7 @@ def heat_weights(points: np.ndarray, faces: np.ndarray, column: np.ndarray, dist
                     weights[rows, k] = np.where(keep, solve(rhs), 0.0)
         return name
 
-    threads = min(len(hosts), _threads())
-    if threads > 1:  # SuperLU lets go of the GIL: the factorisations run side by side
-        from concurrent.futures import ThreadPoolExecutor
-
-        with ThreadPoolExecutor(threads) as pool:
-            names = list(pool.map(run, range(len(hosts))))
-    else:
-        names = [run(h) for h in range(len(hosts))]
+    names = each(run, range(len(hosts)))  # SuperLU lets go of the GIL: side by side, the largest first
     solver = names[0] if names else solver
     np.maximum(weights, 0.0, out=weights)
     return weights, solver
