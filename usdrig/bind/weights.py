@@ -98,10 +98,11 @@ def heat_weights(points: np.ndarray, faces: np.ndarray, column: np.ndarray, dist
     def run(h: int) -> str:  # one factorisation and its groups' columns (no two hosts share a column)
         rows = np.nonzero(hosts[h])[0]
         solve, name = factorize(A[rows][:, rows])
+        sources, hot = column[rows], heat[rows]
         for g in guests[h]:
             keep = domains[g][rows]
             for k in np.nonzero(groups == g)[0]:
-                rhs = np.where(column[rows] == k, heat[rows], 0.0)
+                rhs = np.where(sources == k, hot, 0.0)
                 if rhs.any():
                     weights[rows, k] = np.where(keep, solve(rhs), 0.0)
         return name
