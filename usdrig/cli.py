@@ -127,10 +127,10 @@ def _blas_threads() -> None:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
-# Commands whose process ends as soon as their work is written and printed: bind's modules
-# (pxr, scipy, numpy, embree) took 40-90 ms to tear down, a tenth of the whole command on a
-# small mesh, and nothing of that teardown is bind's (its files are committed and synced
-# by then, its threads joined).
+# Commands whose process ends as soon as their work is written and printed: tearing down
+# bind's modules (pxr, scipy, numpy, embree) took about 50 ms (up to 100 under load), a
+# tenth of a small mesh's whole command, and none of it is bind's (its files are committed
+# and synced by then, its threads joined).
 QUICK_EXIT = {("bind",)}
 
 
