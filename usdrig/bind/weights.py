@@ -18,16 +18,15 @@ little; solving every joint on the whole mesh cost 75 solves of the largest fact
 """
 from __future__ import annotations
 
-import os
+import functools
 
 import numpy as np
 
-from ..errors import UsdrigError
+from .threads import each
 
 HEAT = 4.0  # c in H = c / d^2: Baran & Popovic use 1; larger keeps weights nearer their bone
 REACH = 2  # the farthest joint (in joints along the skeleton) a point takes weight from
 SHARE = 0.9  # a domain this much inside a factored one, and as large, is solved in it
-MAX_THREADS = 4  # factorisations at once (memory: each holds its factors)
 
 
 def laplacian(points: np.ndarray, faces: np.ndarray):
@@ -36,30 +35,30 @@ def laplacian(points: np.ndarray, faces: np.ndarray):
     return robust_laplacian.mesh_laplacian(points, faces)
 
 
-def factorize(matrix):
-    """A solver of a symmetric positive definite sparse matrix, and its name."""
+@functools.cache
+def _cholmod():
+    """scikit-sparse's CHOLMOD Cholesky, or None where it is not installed: looked up once
+    (a failed import searches the whole path again, and a bind factors dozens of domains)."""
     try:
         from sksparse.cholmod import cholesky
-
-        return cholesky(matrix.tocsc()), "CHOLMOD (scikit-sparse)"
     except ImportError:
-        from scipy.sparse.linalg import splu
-
-        lu = splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                  options={"SymmetricMode": True})
-        return lu.solve, "SuperLU (scipy)"
+        return None
+    return cholesky
 
 
-def _threads() -> int:
-    """USDRIG_THREADS (as the evaluator reads it), else the cores, at most MAX_THREADS: each
-    factorisation in flight holds its own factors in memory."""
-    value = os.environ.get("USDRIG_THREADS", "").strip()
-    if value:
-        if not value.isdigit() or int(value) < 1:
-            raise UsdrigError(f"USDRIG_THREADS: '{value}' is not a positive whole number")
-        return int(value)
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, min(cores, MAX_THREADS))
+def factorize(matrix):
+    """A solver of a symmetric positive definite sparse matrix, and its name: CHOLMOD where
+    scikit-sparse is installed, else SuperLU."""
+    cholesky = _cholmod()
+    if cholesky is not None:
+        return cholesky(matrix.tocsc()), "CHOLMOD (scikit-sparse)"
+    from scipy.sparse.linalg import splu
+
+    # panels of 4 columns: 15 % less time than SuperLU's default on the largest domain of 150k
+    # points (0.72 s against 0.85), the same factors to rounding
+    lu = splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, panel_size=4,
+              options={"SymmetricMode": True})
+    return lu.solve, "SuperLU (scipy)"
 
 
 def heat_weights(points: np.ndarray, faces: np.ndarray, column: np.ndarray, distance: np.ndarray,
@@ -99,22 +98,16 @@ def heat_weights(points: np.ndarray, faces: np.ndarray, column: np.ndarray, dist
     def run(h: int) -> str:  # one factorisation and its groups' columns (no two hosts share a column)
         rows = np.nonzero(hosts[h])[0]
         solve, name = factorize(A[rows][:, rows])
+        sources, hot = column[rows], heat[rows]
         for g in guests[h]:
             keep = domains[g][rows]
             for k in np.nonzero(groups == g)[0]:
-                rhs = np.where(column[rows] == k, heat[rows], 0.0)
+                rhs = np.where(sources == k, hot, 0.0)
                 if rhs.any():
                     weights[rows, k] = np.where(keep, solve(rhs), 0.0)
         return name
 
-    threads = min(len(hosts), _threads())
-    if threads > 1:  # SuperLU lets go of the GIL: the factorisations run side by side
-        from concurrent.futures import ThreadPoolExecutor
-
-        with ThreadPoolExecutor(threads) as pool:
-            names = list(pool.map(run, range(len(hosts))))
-    else:
-        names = [run(h) for h in range(len(hosts))]
+    names = each(run, range(len(hosts)))  # SuperLU lets go of the GIL: side by side, the largest first
     solver = names[0] if names else solver
     np.maximum(weights, 0.0, out=weights)
     return weights, solver
@@ -132,11 +125,34 @@ def keep_sides(weights: np.ndarray, column_sides: np.ndarray, lateral: np.ndarra
     return weights
 
 
+def strongest(weights: np.ndarray, count: int) -> np.ndarray:
+    """(n, count) each row's columns by weight, strongest first, a tie to the lower column:
+    the first `count` of a stable argsort of -weights, found by `count` passes of argmax
+    (which takes the first of equal maxima) instead of sorting every row (at 150k points and
+    75 columns the sort was a tenth of the bind). Each pass hides its picks at -inf in
+    `weights` itself (a copy costs more than the passes), put back before returning; a
+    matrix with NaN or -inf (which argmax would rank otherwise) is sorted as before."""
+    if count >= weights.shape[1] or not weights.min(initial=np.inf) > -np.inf:
+        return np.argsort(-weights, axis=1, kind="stable")[:, :count]
+    rows = np.arange(len(weights))
+    order = np.empty((len(weights), count), np.intp)
+    hidden = []
+    try:
+        for k in range(count):
+            order[:, k] = np.argmax(weights, axis=1)
+            hidden.append(weights[rows, order[:, k]])
+            weights[rows, order[:, k]] = -np.inf
+    finally:
+        for k, values in enumerate(hidden):
+            weights[rows, order[:, k]] = values
+    return order
+
+
 def limit(weights: np.ndarray, fallback: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
     """The `count` strongest influences per point, normalised; never an empty point (one
     with no weight takes its `fallback` column whole)."""
     count = min(count, weights.shape[1])
-    order = np.argsort(-weights, axis=1, kind="stable")[:, :count]
+    order = strongest(weights, count)
     values = np.take_along_axis(weights, order, axis=1)
     empty = values.sum(axis=1) <= 1e-12
     if np.any(empty):
