@@ -33,7 +33,7 @@ import math
 
 from mathutils import Matrix, Vector
 
-NEWTON = 6  # Newton steps on a keep-length joint's chord
+NEWTON = 3  # Newton steps on a keep-length joint's chord
 TERMS = 6  # clamped ramps per driver of the arc-length inverse (255 characters)
 
 
@@ -304,6 +304,8 @@ class Spline:
             u = self._parameter_at(target, arcs, beyond=True)
             lo, hi = u0, 1e30  # the evaluator's bracket: below the root, above it (open)
             chord = f"{lit(lengths[n - 1])}*{cs_text}"
+            beyond = self._root_beyond(spanned[-1] if n == len(self.joints) - 1 else
+                                       self.carried(1.0, m, sample)[0], kept[-1], chord, cs)
             for _ in range(NEWTON):
                 pos, _, q0, q1 = self.carried(u, m, sample)
                 variables = [self.read("u", u), ("D", "distance", pos, kept[-1])] + cs + \
@@ -318,8 +320,12 @@ class Spline:
                              ("D", "distance", pos, kept[-1])] + cs
                 a = self.value(u0, "a", variables)
                 # converged (to float32): stay, as the evaluator stops; else its bracketed step
+                variables.append(self.read("e", beyond))
+                # no upper bound yet: the root on the straight continuation when it lies further
+                # on (the evaluator grows its bracket toward it instead, in more steps)
                 u = self.set_register(f"(u if abs(D-{chord})<=1e-6*{chord} else (c if c>=l and c<=h else "
-                                      f"(0.5*(l+h) if h<1e29 else u+2*(u-{a})+0.001)))", variables, f"newton{n}_")
+                                      f"(0.5*(l+h) if h<1e29 else (e if e>u else u+2*(u-{a})+0.001))))",
+                                      variables, f"newton{n}_")
             pos, _, q0, q1 = self.carried(u, m, sample)
             kept.append(pos)
             params.append((u, u_span))
@@ -398,6 +404,17 @@ class Spline:
         at = m.translation + m.col[0].to_3d() * self.far
         x = Matrix.Translation(at)
         return self.b.bone(self.name("x"), x, bone)
+
+    def _root_beyond(self, end, previous, chord: str, cs: list) -> tuple:
+        """The parameter past u = 1 where the joint (at `end` for u = 1) is `chord` from the
+        previous joint, on the curve's straight continuation X(1) + (u - 1) 3 (P3 - P2): a
+        line through a sphere, in closed form (0 where it does not reach)."""
+        w = self.world("a", end) + self.world("b", previous) + self.world("p", self.P[3]) + self.world("q", self.P[2])
+        b = self.set_register("3*((ax-bx)*(px-qx)+(ay-by)*(py-qy)+(az-bz)*(pz-qz))", w)
+        c = self.set_register(f"D*D-{chord}*{chord}",
+                              [("D", "distance", end, previous)] + cs)
+        variables = [self.read("b", b), self.read("c", c), ("d", "distance", self.P[2], self.P[3])]
+        return self.set_register("(1+(-b+sqrt(max(b*b-9*d*d*c,0)))/(9*d*d) if d>0 else 0)", variables)
 
     def _parameter_at(self, target, arcs: list, beyond: bool = False) -> tuple:
         """The parameter at arc length `target` (a register): the evaluator's piecewise-linear
