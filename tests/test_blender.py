@@ -124,12 +124,7 @@ def test_random_shot_poses_every_deform_bone_as_the_evaluator(plan, blends, bpy_
     assert_agrees."""
     rig, blend = blends[plan]
     shot = random_shot(rig, tmp_path / "shot.usda", 11, skip=SPLINE_CONTROLS, fixed={"ikFk": None})
-    frames = list(range(1, 49))
-    heads, _ = posed(bpy_python, blend, shot, tmp_path, frames)
-    errors = []
-    worst = worst_by_part(shot, heads, frames, errors)
-    print(plan, {k: f"{v:.1e}" for k, v in sorted(worst.items())})
-    assert_agrees(np.array(errors).T, worst)
+    poses_as_the_evaluator(plan, blend, shot, bpy_python, tmp_path)
 
 
 @pytest.mark.parametrize("plan", ["biped", "quadruped", "cesiumman", "fox"])
@@ -140,6 +135,12 @@ def test_random_shot_with_the_spline_chains_posed(plan, blends, bpy_python, tmp_
     (bpy_spline.py) holds the same bound as every other part."""
     rig, blend = blends[plan]
     shot = random_shot(rig, tmp_path / "shot.usda", 17)
+    poses_as_the_evaluator(plan, blend, shot, bpy_python, tmp_path)
+
+
+def poses_as_the_evaluator(plan, blend, shot, bpy_python, tmp_path) -> None:
+    """The shot played in the .blend (without the add-on) against usdrig's evaluator, over
+    48 frames; prints the worst per part."""
     frames = list(range(1, 49))
     heads, _ = posed(bpy_python, blend, shot, tmp_path, frames)
     errors = []
