@@ -13,16 +13,16 @@ built here instead, from pieces Blender evaluates exactly:
   are Copy Location stacks of the control points whose influences are the Bernstein weights'
   shares so far, B(u) = lerp(Q0, Q1, u), and the tangent is the direction Q0 -> Q1; beyond
   u = 1 the curve goes on straight along its end derivative, as the evaluator's does;
-- the arc-length table is the evaluator's (the same 64 samples, distances summed in
+- the arc-length table is the evaluator's (the same samples, distances summed in
   registers: mechanism bones whose location holds numbers), and its inverse (parameter_at)
   a sum of clamped ramps, one per segment;
-- normals are parallel-transported by projection (Locked Track: the previous frame's X
-  rejected from the new tangent) over self.frames steps, a joint's normal is the nearest step's
-  rejected from its own tangent (the evaluator interpolates 64 steps: the difference turns
-  only the joints' rest offsets from the curve, a few millimetres, by a small angle), and
-  the linear twist that meets the end normal is measured by a swing-twist driver variable;
-- the keep-length joints (stretch 0) are Newton's steps on the chord distance from the
-  previous joint, NEWTON of them from the evaluator's guess, each a register;
+- the normal is parallel-transported as the evaluator does it: Copy Rotation of the last
+  step's frame, then Damped Track onto the next tangent (the smallest rotation), over the
+  evaluator's steps; a joint's frame is its step's normal turned onto its own tangent the
+  same way, and the linear twist that meets the end normal is a swing-twist driver variable;
+- the keep-length joints (stretch 0) are the evaluator's bracketed Newton steps on the chord
+  from the previous joint, NEWTON of them from an arc-length guess, each a curve query and
+  registers; an open bracket takes the root on the straight continuation in closed form;
 - the solved chain (positions blended by stretch, frames at the blended parameter aimed at
   the next joint, girth on the half-float grid, the end joint in the end control's
   orientation) is written into the joints as the two-bone IK's is (bpy_build.py).
@@ -323,11 +323,11 @@ class Spline:
                 variables.append(self.read("e", beyond))
                 # no upper bound yet: the root on the straight continuation when it lies further
                 # on (the evaluator grows its bracket toward it instead, in more steps)
+                last = u
                 u = self.set_register(f"(u if abs(D-{chord})<=1e-6*{chord} else (c if c>=l and c<=h else "
                                       f"(0.5*(l+h) if h<1e29 else (e if e>u else u+2*(u-{a})+0.001))))",
                                       variables, f"newton{n}_")
-            pos, _, q0, q1 = self.carried(u, m, sample)
-            kept.append(pos)
+            kept.append(self._step_along(pos, q0, q1, last, u))
             params.append((u, u_span))
         # positions blended by stretch, and the blended parameters' frames
         at = []
@@ -404,6 +404,22 @@ class Spline:
         at = m.translation + m.col[0].to_3d() * self.far
         x = Matrix.Translation(at)
         return self.b.bone(self.name("x"), x, bone)
+
+    def _step_along(self, pos, q0, q1, before, after) -> str:
+        """The joint at parameter `after` from its point `pos` at `before` (Newton's last
+        step, a few 1e-6 of the curve at most once converged): along the curve's derivative
+        there, 3 (Q1 - Q0), to first order (the step's square is below float32's noise)."""
+        bone = self.point("kept", self.b._rest_head(pos))
+        self.copy_loc(bone, pos)
+        variables = [self.read("a", before), self.read("b", after)]
+        for sign, plus, minus in ((1, q1, q0), (-1, q0, q1)):
+            share = f"clamp({3 * sign}*(b-a),0,1)"
+            self.driven(bone, "COPY_LOCATION", plus, share, variables, owner_space="POSE", target_space="POSE",
+                        use_offset=True)
+            self.driven(bone, "COPY_LOCATION", minus, share, variables, owner_space="POSE", target_space="POSE",
+                        use_offset=True, invert_x=True, invert_y=True, invert_z=True)
+        self.level[bone] = max(self.level.get(pos, 0), self.level[after[0]])
+        return bone
 
     def _root_beyond(self, end, previous, chord: str, cs: list) -> tuple:
         """The parameter past u = 1 where the joint (at `end` for u = 1) is `chord` from the
