@@ -295,13 +295,11 @@ class Spline:
             # chord long (a chord is a little shorter than its arc), then Newton's steps kept
             # above u0: the root is the evaluator's, the first point after u0 at the chord length
             u0 = params[-1][0]
-            variables = list(cs)
-            if isinstance(u0, float):
-                target = self.set_register(f"{lit(lengths[n - 1])}*{cs_text}", variables)
-            else:
-                variables.append(self.read("a", self._arc_at(u0, arcs)))
-                target = self.set_register(f"a+{lit(lengths[n - 1])}*{cs_text}", variables)
-            u = self._parameter_at(target, arcs, beyond=True)
+            variables = list(cs) + [self.read("L", length)]
+            a, g, h = (self.value(x, name, variables) for x, name in ((u0, "a"), (u_span, "g"), (params[-1][1], "h")))
+            span = f"{lit(fractions[n] - fractions[n - 1])}*L"  # the spanned bone's arc length
+            u = self.set_register(f"{a}+({g}-{h})*{lit(lengths[n - 1])}*{cs_text}/max({span},1e-30)", variables,
+                                  f"guess{n}_")
             lo, hi = u0, 1e30  # the evaluator's bracket: below the root, above it (open)
             chord = f"{lit(lengths[n - 1])}*{cs_text}"
             beyond = self._root_beyond(spanned[-1] if n == len(self.joints) - 1 else
@@ -455,25 +453,6 @@ class Spline:
             variables += [self.read("s", target), self.read("L", arcs[-1]), ("d", "distance", self.P[2], self.P[3])]
             text += "+max(s-L,0)/max(3*d,1e-30)"
         return self.set_register(text, variables, "span")
-
-    def _arc_at(self, u, arcs: list) -> tuple:
-        """The arc length at parameter u (a register): the table's piecewise-linear
-        interpolation, then on along the straight continuation past the end."""
-        parts = []
-        scale = self.samples - 1
-        for lo in range(0, self.samples - 1, TERMS):
-            hi = min(lo + TERMS, self.samples - 1)
-            variables = [self.read("u", u)]
-            names = {}
-            for i in range(lo, hi + 1):
-                names[i] = "0" if i == 0 else f"a{i - lo}"
-                if i > 0:
-                    variables.append(self.read(names[i], arcs[i]))
-            terms = [f"({names[i + 1]}-{names[i]})*clamp(u*{scale}-{i},0,1)" for i in range(lo, hi)]
-            parts.append(self.set_register("+".join(terms), variables))
-        variables = [self.read(f"c{i}", r) for i, r in enumerate(parts)]
-        variables += [self.read("u", u), ("d", "distance", self.P[2], self.P[3])]
-        return self.set_register(f"{'+'.join(v[0] for v in variables[:len(parts)])}+max(u-1,0)*3*d", variables)
 
     def _write(self, solved: list, local_scales: list) -> None:
         """The solved chain into the joints, blended by the operator's influence (as set_chain:
