@@ -33,7 +33,7 @@ import math
 
 from mathutils import Matrix, Vector
 
-NEWTON = 3  # Newton steps on a keep-length joint's chord
+NEWTON = 4  # Newton steps on a keep-length joint's chord
 TERMS = 6  # clamped ramps per driver of the arc-length inverse (255 characters)
 
 
