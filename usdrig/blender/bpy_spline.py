@@ -21,7 +21,7 @@ built here instead, from pieces Blender evaluates exactly:
   evaluator's steps; a joint's frame is its step's normal turned onto its own tangent the
   same way, and the linear twist that meets the end normal is a swing-twist driver variable;
 - the keep-length joints (stretch 0) are the evaluator's bracketed Newton steps on the chord
-  from the previous joint, NEWTON of them from an arc-length guess, each a curve query and
+  from the previous joint, NEWTON of them from a guess, each a curve query and
   registers; an open bracket takes the root on the straight continuation in closed form;
 - the solved chain (positions blended by stretch, frames at the blended parameter aimed at
   the next joint, girth on the half-float grid, the end joint in the end control's
