@@ -203,10 +203,20 @@ class Spline:
         self.onto_curve(bone, u, q1, within)
         if self.carrier is not None:
             self.con(bone, "COPY_SCALE", self.carrier, None, owner_space="POSE", target_space="POSE")
-        turned = self.b.bone(self.name("twist"), frame_rest, bone)
         variables = [("t", "transform", self.twist, "ROT_Y", "LOCAL_SPACE", "SWING_TWIST_Y")]
-        self.b.job(self.b.drive, turned, "rotation_euler", 1, f"t*clamp({self.value(u, 'u', variables)},0,1)",
-                   variables)
+        angle = f"t*clamp({self.value(u, 'u', variables)},0,1)"  # the twist about the tangent
+        if not frame:  # only the point: its rest offset turned by the twist, as channels of one bone
+            at_rest = frame_rest.copy()
+            at_rest.translation = rest_joint
+            pos = self.b.bone(self.name("at"), at_rest, bone)
+            ox, _, oz = frame_rest.to_3x3().transposed() @ offset  # in the frame: x normal, z binormal
+            for axis, text in ((0, f"{lit(ox)}*(cos({angle})-1)+{lit(oz)}*sin({angle})"),
+                               (2, f"{lit(oz)}*(cos({angle})-1)-{lit(ox)}*sin({angle})")):
+                self.b.job(self.b.drive, pos, "location", axis, text, variables)
+            self.deepen([q0, q1, bone, pos], u)
+            return pos, None, q0, q1
+        turned = self.b.bone(self.name("twist"), frame_rest, bone)
+        self.b.job(self.b.drive, turned, "rotation_euler", 1, angle, variables)
         self.b.job(self.b.set_mode, turned, "XYZ")
         pos = self.b.bone(self.name("at"), Matrix.Translation(rest_joint), turned)
         self.deepen([q0, q1, bone, turned, pos], u)
