@@ -144,6 +144,8 @@ class USDRIG_OT_switch(bpy.types.Operator):
 
     def execute(self, context):
         ob = _rig(context)
+        if ob is None:
+            return {"CANCELLED"}
         pb = ob.pose.bones[self.bone]
         held = pb.matrix.copy()
         pb[self.prop] = self.value

@@ -24,12 +24,14 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 
-import bpy
-from mathutils import Matrix, Vector
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # its sibling modules (blender --python too)
 
-LN2 = 0.6931471805599453
+import bpy  # noqa: E402
+from bpy_expr import lit, to_half_expr  # noqa: E402
+from mathutils import Matrix, Vector  # noqa: E402
 MIN_LENGTH = 1e-3
 RAD = math.pi / 180.0
 
@@ -55,19 +57,6 @@ def proper_frame(rows):
             m[k][i] = axes[i][k]
     m.translation = Vector(rows[3][:3])
     return m, (sign * scales[0], scales[1], scales[2])
-
-
-def to_half_expr(x: str) -> str:
-    """x rounded to the nearest half-precision float, as a simple expression."""
-    step = f"pow(2,10-floor(log({x})/{LN2!r}))"
-    return f"round(({x})*{step})/{step}"
-
-
-def lit(x: float) -> str:
-    """A number as short as it can be written: its shortest exact form, else 10 significant
-    digits (driver expressions hold at most 255 characters)."""
-    text = repr(float(x))
-    return text if len(text) <= 12 else f"{float(x):.10g}"
 
 
 # ----------------------------------------------------------------------------- the builder
@@ -1235,5 +1224,4 @@ def main(argv: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, __file__.rsplit("/", 1)[0])
     main(sys.argv)

@@ -31,15 +31,11 @@ from __future__ import annotations
 
 import math
 
+from bpy_expr import lit, to_half_expr
 from mathutils import Matrix, Vector
 
 NEWTON = 4  # Newton steps on a keep-length joint's chord
 TERMS = 6  # clamped ramps per driver of the arc-length inverse (255 characters)
-
-
-def lit(x: float) -> str:
-    text = repr(float(x))
-    return text if len(text) <= 12 else f"{float(x):.10g}"
 
 
 class Spline:
@@ -53,6 +49,7 @@ class Spline:
         self.samples, self.frames = op["samples"], op["frames"]  # the evaluator's
         self.level: dict[str, int] = {}  # bone -> how many registers deep it reads
         self.free: dict[int, list] = {}  # depth -> [register bone, channels used]
+        self.fixed: dict[float, tuple] = {}  # a fixed parameter -> its quadratic points
         rest = [Vector(p) for p in op["restPoints"]]
         self.size = max((rest[3] - rest[0]).length, 1e-6)
         self.far = 1e3 * self.size  # how far X points sit: heads a few cm apart turn them < 1e-4 rad
@@ -82,7 +79,8 @@ class Spline:
         """How many registers deep the bones that variables read are (0: none)."""
         found = 0
         for v in variables:
-            for bone in v[2:4] if v[1] in ("transform", "distance") else ():
+            bones = v[2:4] if v[1] == "distance" else v[2:3] if v[1] == "transform" else ()
+            for bone in bones:
                 found = max(found, self.level.get(bone, 0))
         return found
 
@@ -150,17 +148,20 @@ class Spline:
         return self.stack("sample", self.P, shares, at)
 
     def quadratics(self, u, at) -> tuple:
-        """Q0(u), Q1(u): de Casteljau's second level (the tangent runs from Q0 to Q1)."""
+        """Q0(u), Q1(u): de Casteljau's second level (the tangent runs from Q0 to Q1); a fixed
+        parameter's pair is made once per chain."""
         if isinstance(u, float):
-            c = min(max(u, 0.0), 1.0)
-            s1, s2 = (2 * c / (1 + c), c * c)
-        else:
-            variables = [self.read("u", u)]
-            s1 = ("clamp(2*clamp(u,0,1)/(1+clamp(u,0,1)),0,1)", variables)
-            s2 = ("pow(clamp(u,0,1),2)", variables)
-        q0 = self.stack("q0", self.P[:3], [1.0, s1, s2], at)
-        q1 = self.stack("q1", self.P[1:], [1.0, s1, s2], at)
-        return q0, q1
+            if u not in self.fixed:
+                c = min(max(u, 0.0), 1.0)
+                self.fixed[u] = self._quadratic_pair(2 * c / (1 + c), c * c, at)
+            return self.fixed[u]
+        variables = [self.read("u", u)]
+        return self._quadratic_pair(("clamp(2*clamp(u,0,1)/(1+clamp(u,0,1)),0,1)", variables),
+                                    ("pow(clamp(u,0,1),2)", variables), at)
+
+    def _quadratic_pair(self, s1, s2, at) -> tuple:
+        return (self.stack("q0", self.P[:3], [1.0, s1, s2], at),
+                self.stack("q1", self.P[1:], [1.0, s1, s2], at))
 
     def onto_curve(self, bone, u, q1, within: bool = False) -> None:
         """Move bone (at Q0(u)) onto B(u) = lerp(Q0, Q1, clamp(u)), and beyond u = 1 straight
@@ -301,9 +302,9 @@ class Spline:
             else:
                 u_span = self._parameter_at(self.set_register(f"{lit(fractions[n])}*L", [self.read("L", length)]), arcs)
             spanned.append(self.carried(u_span, m, sample, within=True)[0])
-            # the guess: where the arc from the previous joint (its parameter u0) is the rest
-            # chord long (a chord is a little shorter than its arc), then Newton's steps kept
-            # above u0: the root is the evaluator's, the first point after u0 at the chord length
+            # the guess: the previous joint's parameter u0 plus the rest chord's share of the
+            # spanned bone's parameter span, then Newton's steps kept above u0: the root is the
+            # evaluator's, the first point after u0 at the chord length
             u0 = params[-1][0]
             variables = list(cs) + [self.read("L", length)]
             a, g, h = (self.value(x, name, variables) for x, name in ((u0, "a"), (u_span, "g"), (params[-1][1], "h")))
@@ -375,26 +376,27 @@ class Spline:
                     f"exp(-0.5*clamp({volume},0,1)*log(max(d/({lit(lengths[n])}*{cs_text}),1e-6)))", variables)
                 variables = [self.read("r", raw)]
                 if held is None:  # the girth so far: a product of half floats, each step its own register
-                    held = self.set_register(_half("r"), variables)
+                    held = self.set_register(to_half_expr("r"), variables)
                 else:
                     variables.append(self.read("h", held))
-                    step = self.set_register(_half("r/h"), variables)
+                    step = self.set_register(to_half_expr("r/h"), variables)
                     local_scales.append(([self.read("st", step)], "st"))
                     held = self.set_register("h*f", [self.read("h", held), self.read("f", step)])
-                factor = ("h", held)
+                variables = [self.read("h", held)]
                 scale_text = f"h*{cs_text}/{lit(self.scale_o)}"
             else:
                 self.con(bone, "COPY_ROTATION", self.b.helper_on(op["end"], m, ".splinex"), None,
                          owner_space="POSE", target_space="POSE")
-                variables = [self.read("h", held)] if held is not None else []
-                scale_text = (f"h*{_half('1/h')}" if held is not None else "1") + f"*{cs_text}/{lit(self.scale_o)}"
+                variables = []
+                scale_text = f"{cs_text}/{lit(self.scale_o)}"
                 if held is not None:
-                    last_step = self.set_register(_half("1/h"), [self.read("h", held)])
+                    last_step = self.set_register(to_half_expr("1/h"), [self.read("h", held)])
                     local_scales.append(([self.read("st", last_step)], "st"))
+                    variables = [self.read("h", held), self.read("f", last_step)]
+                    scale_text = f"h*f*{scale_text}"
                 else:
                     local_scales.append(None)
-                factor = None
-            variables = ([self.read(*factor)] if factor else variables) + cs
+            variables += cs
             for axis in range(3):
                 self.b.job(self.b.drive, sc, "scale", axis, scale_text, variables)
             self.con(bone, "COPY_SCALE", sc, None, owner_space="POSE", target_space="POSE")
@@ -440,10 +442,10 @@ class Spline:
         variables = [self.read("b", b), self.read("c", c), ("d", "distance", self.P[2], self.P[3])]
         return self.set_register("(1+(-b+sqrt(max(b*b-9*d*d*c,0)))/(9*d*d) if d>0 else 0)", variables)
 
-    def _parameter_at(self, target, arcs: list, beyond: bool = False) -> tuple:
-        """The parameter at arc length `target` (a register): the evaluator's piecewise-linear
-        inverse of its arc table (parameter_at), a sum of one clamped ramp per segment;
-        beyond=True: past the end along the straight continuation, as parameter_at goes."""
+    def _parameter_at(self, target, arcs: list) -> tuple:
+        """The parameter at arc length `target` (a register, at most the curve's length): the
+        evaluator's piecewise-linear inverse of its arc table (parameter_at), a sum of one
+        clamped ramp per segment."""
         parts = []
         for lo in range(0, self.samples - 1, TERMS):
             hi = min(lo + TERMS, self.samples - 1)
@@ -459,9 +461,6 @@ class Spline:
             parts.append(self.set_register("+".join(terms), variables))
         variables = [self.read(f"c{i}", r) for i, r in enumerate(parts)]
         text = f"({'+'.join(v[0] for v in variables)})/{self.samples - 1}"
-        if beyond:
-            variables += [self.read("s", target), self.read("L", arcs[-1]), ("d", "distance", self.P[2], self.P[3])]
-            text += "+max(s-L,0)/max(3*d,1e-30)"
         return self.set_register(text, variables, "span")
 
     def _write(self, solved: list, local_scales: list) -> None:
@@ -481,11 +480,6 @@ class Spline:
                 # matrices, whose rounding noise would flip the blended scale's half-float step
                 exact = local_scales[n] or ([("st", "transform", bone, "SCALE_AVG", "LOCAL_SPACE")], "st")
                 b.half_blend(written, j, k, previous[n], infl, exact)
-
-
-def _half(x: str) -> str:
-    step = f"pow(2,10-floor(log({x})/0.6931471805599453))"
-    return f"round(({x})*{step})/{step}"
 
 
 def build_spline(builder, k: int, op: dict) -> None:
